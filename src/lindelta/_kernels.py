@@ -1,0 +1,368 @@
+"""Per-sample math of lindelta as plain functions on float arrays.
+
+These functions are the single source of lindelta's numerics. They take the
+packed robot vector ``rp`` (layout :data:`lindelta.params.PACK_FIELDS`), float
+arrays of shape (3,) or (3, 3) and floats, and contain no Python objects, so
+:func:`lindelta._jit.kernel` compiles them with numba; with JIT disabled the
+very same code runs as plain numpy (the reference implementation).
+
+Conventions (SPEC.md): rails along u = e_z; ``D_i - C_i = P - R e_i - q_i e_z``
+with ``R = a - c - d``. The derivations are in ``docs/derivations.md``.
+
+Status codes returned by the kernels:
+0 ok, 1 no real solution (forward/inverse kinematics), 2 singular Jacobian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import kernel
+
+OK = 0
+NO_SOLUTION = 1
+SINGULAR = 2
+
+# --------------------------------------------------------------------------- #
+# small linear algebra
+
+
+@kernel
+def inv3(A):
+    """Inverse and determinant of a 3x3 matrix by its adjugate."""
+    a, b, c = A[0, 0], A[0, 1], A[0, 2]
+    d, e, f = A[1, 0], A[1, 1], A[1, 2]
+    g, h, i = A[2, 0], A[2, 1], A[2, 2]
+    c00 = e * i - f * h
+    c01 = f * g - d * i
+    c02 = d * h - e * g
+    det = a * c00 + b * c01 + c * c02
+    out = np.empty((3, 3))
+    if det == 0.0 or not np.isfinite(det):
+        out[:, :] = np.nan
+        return out, det
+    r = 1.0 / det
+    out[0, 0] = c00 * r
+    out[0, 1] = (c * h - b * i) * r
+    out[0, 2] = (b * f - c * e) * r
+    out[1, 0] = c01 * r
+    out[1, 1] = (a * i - c * g) * r
+    out[1, 2] = (c * d - a * f) * r
+    out[2, 0] = c02 * r
+    out[2, 1] = (b * g - a * h) * r
+    out[2, 2] = (a * e - b * d) * r
+    return out, det
+
+
+@kernel
+def matvec3(A, x):
+    y = np.empty(3)
+    for i in range(3):
+        y[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    return y
+
+
+@kernel
+def tmatvec3(A, x):
+    """A^T x for a 3x3 A."""
+    y = np.empty(3)
+    for i in range(3):
+        y[i] = A[0, i] * x[0] + A[1, i] * x[1] + A[2, i] * x[2]
+    return y
+
+
+# --------------------------------------------------------------------------- #
+# kinematics
+
+
+@kernel
+def ik(rp, p):
+    """Inverse kinematics. Returns (q, status); q_i = z - sqrt(L^2 - |r_i|^2)."""
+    R = rp[0]
+    L = rp[1]
+    q = np.empty(3)
+    status = OK
+    for i in range(3):
+        rx = p[0] - R * rp[2 + 2 * i]
+        ry = p[1] - R * rp[3 + 2 * i]
+        s = L * L - rx * rx - ry * ry
+        if s <= 0.0 or not np.isfinite(s):
+            q[i] = np.nan
+            status = NO_SOLUTION
+        else:
+            q[i] = p[2] - np.sqrt(s)
+    return q, status
+
+
+@kernel
+def fk(rp, q):
+    """Forward kinematics: intersection of the three spheres |P - S_i| = L.
+
+    ``S_i = (R e_i, q_i)``. Of the two intersections the one with the larger z
+    is taken (platform farther from the base than the sliders). Returns
+    (p, status).
+    """
+    R = rp[0]
+    L = rp[1]
+    c1 = np.array([R * rp[2], R * rp[3], q[0]])
+    c2 = np.array([R * rp[4], R * rp[5], q[1]])
+    c3 = np.array([R * rp[6], R * rp[7], q[2]])
+    ex = c2 - c1
+    dd = np.sqrt(ex[0] * ex[0] + ex[1] * ex[1] + ex[2] * ex[2])
+    p = np.empty(3)
+    if not dd > 0.0:
+        p[:] = np.nan
+        return p, SINGULAR
+    ex = ex / dd
+    t = c3 - c1
+    i = ex[0] * t[0] + ex[1] * t[1] + ex[2] * t[2]
+    ey = t - i * ex
+    j = np.sqrt(ey[0] * ey[0] + ey[1] * ey[1] + ey[2] * ey[2])
+    if not j > 0.0:
+        p[:] = np.nan
+        return p, SINGULAR
+    ey = ey / j
+    ez = np.array([ex[1] * ey[2] - ex[2] * ey[1],
+                   ex[2] * ey[0] - ex[0] * ey[2],
+                   ex[0] * ey[1] - ex[1] * ey[0]])
+    x = 0.5 * dd
+    y = (i * i + j * j - 2.0 * i * x) / (2.0 * j)
+    z2 = L * L - x * x - y * y
+    if not z2 >= 0.0:
+        p[:] = np.nan
+        return p, NO_SOLUTION
+    z = np.sqrt(z2)
+    if ez[2] < 0.0:
+        z = -z
+    for k in range(3):
+        p[k] = c1[k] + x * ex[k] + y * ey[k] + z * ez[k]
+    return p, OK
+
+
+@kernel
+def jac(rp, p, q):
+    """Jacobian J (qd = J pd), rows l_i^T / (l_i . u). Returns (J, status)."""
+    R = rp[0]
+    J = np.empty((3, 3))
+    status = OK
+    for i in range(3):
+        lx = p[0] - R * rp[2 + 2 * i]
+        ly = p[1] - R * rp[3 + 2 * i]
+        lz = p[2] - q[i]
+        if not lz > 0.0:
+            status = SINGULAR
+        J[i, 0] = lx / lz
+        J[i, 1] = ly / lz
+        J[i, 2] = 1.0
+    return J, status
+
+
+@kernel
+def bias(p, q, pd, qd):
+    """Acceleration bias h (qdd = J pdd + h), h_i = |pd - qd_i u|^2 / (L l_i.u).
+
+    Uses ``L l_i . u = p_z - q_i`` and needs ``qd = J pd`` consistent with pd.
+    """
+    h = np.empty(3)
+    for i in range(3):
+        vx = pd[0]
+        vy = pd[1]
+        vz = pd[2] - qd[i]
+        h[i] = (vx * vx + vy * vy + vz * vz) / (p[2] - q[i])
+    return h
+
+
+# --------------------------------------------------------------------------- #
+# dynamics, both models through one coefficient vector
+#
+# coef = (alpha, beta, gamma, sigma, pi):
+#   M = alpha I + beta J^-T J^-1 + gamma (U J^-1 + J^-T U^T)
+#   c = -(beta J^-T + gamma U) J^-1 h
+#   G = -sigma U g - pi J^-T g
+# with U the 3x3 matrix whose rows are u_i^T = e_z^T (docs/derivations.md).
+
+
+@kernel
+def terms_at(rp, coef, p, q, qd):
+    """(M, c, G, pd, status) at a known platform position p."""
+    alpha, beta, gamma, sigma, pim = coef[0], coef[1], coef[2], coef[3], coef[4]
+    J, status = jac(rp, p, q)
+    Ji, det = inv3(J)
+    if status != OK or not np.isfinite(det):
+        status = SINGULAR
+    pd = matvec3(Ji, qd)
+    h = bias(p, q, pd, qd)
+    a = matvec3(Ji, h)  # J^-1 h
+    M = np.empty((3, 3))
+    for r in range(3):
+        for k in range(3):
+            s = 0.0
+            for m in range(3):
+                s += Ji[m, r] * Ji[m, k]
+            M[r, k] = beta * s + gamma * (Ji[2, k] + Ji[2, r])
+        M[r, r] += alpha
+    g = rp[14:17]
+    Jta = tmatvec3(Ji, a)
+    Jtg = tmatvec3(Ji, g)
+    c = np.empty(3)
+    G = np.empty(3)
+    for r in range(3):
+        c[r] = -(beta * Jta[r] + gamma * a[2])
+        G[r] = -sigma * g[2] - pim * Jtg[r]
+    return M, c, G, pd, status
+
+
+@kernel
+def terms(rp, coef, q, qd):
+    """(M, c, G, p, pd, status) at joint state (q, qd), p by forward kinematics."""
+    p, status = fk(rp, q)
+    if status != OK:
+        nan3 = np.full(3, np.nan)
+        return np.full((3, 3), np.nan), nan3, nan3.copy(), p, nan3.copy(), status
+    M, c, G, pd, status = terms_at(rp, coef, p, q, qd)
+    return M, c, G, p, pd, status
+
+
+@kernel
+def solve3(M, b):
+    Mi, det = inv3(M)
+    return matvec3(Mi, b)
+
+
+@kernel
+def forward_dyn(rp, coef, q, qd, f):
+    """qdd = M^-1 (f - c - G). Returns (qdd, status)."""
+    M, c, G, p, pd, status = terms(rp, coef, q, qd)
+    return solve3(M, f - c - G), status
+
+
+@kernel
+def energy(rp, coef_e, q, qd):
+    """Kinetic + potential energy of the rigid-rod robot (docs/derivations.md).
+
+    ``coef_e`` = (alpha, beta, gamma, sigma, pi) of the rigid-rod model; T =
+    qd^T M qd / 2 and V = -sigma g.(sum q_i u) - pi g.P (constants dropped).
+    """
+    M, c, G, p, pd, status = terms(rp, coef_e, q, qd)
+    T = 0.5 * (qd[0] * (M[0, 0] * qd[0] + M[0, 1] * qd[1] + M[0, 2] * qd[2])
+               + qd[1] * (M[1, 0] * qd[0] + M[1, 1] * qd[1] + M[1, 2] * qd[2])
+               + qd[2] * (M[2, 0] * qd[0] + M[2, 1] * qd[1] + M[2, 2] * qd[2]))
+    g = rp[14:17]
+    V = -coef_e[3] * g[2] * (q[0] + q[1] + q[2]) - coef_e[4] * (g[0] * p[0] + g[1] * p[1] + g[2] * p[2])
+    return T + V
+
+
+# --------------------------------------------------------------------------- #
+# plant integration (analytic plant)
+
+
+@kernel
+def plant_accel(rp, coef, q, qd, f, visc, coul, v_eps):
+    """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps)."""
+    ff = np.empty(3)
+    for i in range(3):
+        ff[i] = f[i] - visc[i] * qd[i]
+        if coul[i] != 0.0:
+            ff[i] -= coul[i] * np.tanh(qd[i] / v_eps)
+    return forward_dyn(rp, coef, q, qd, ff)
+
+
+@kernel
+def rk4_steps(rp, coef, q, qd, f, dt, n, visc, coul, v_eps):
+    """n classical RK4 steps of size dt under a constant force. Returns (q, qd, status)."""
+    q = q.copy()
+    qd = qd.copy()
+    status = OK
+    for _ in range(n):
+        a1, s1 = plant_accel(rp, coef, q, qd, f, visc, coul, v_eps)
+        q2 = q + 0.5 * dt * qd
+        v2 = qd + 0.5 * dt * a1
+        a2, s2 = plant_accel(rp, coef, q2, v2, f, visc, coul, v_eps)
+        q3 = q + 0.5 * dt * v2
+        v3 = qd + 0.5 * dt * a2
+        a3, s3 = plant_accel(rp, coef, q3, v3, f, visc, coul, v_eps)
+        q4 = q + dt * v3
+        v4 = qd + dt * a3
+        a4, s4 = plant_accel(rp, coef, q4, v4, f, visc, coul, v_eps)
+        q = q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
+        qd = qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        st = max(max(s1, s2), max(s3, s4))
+        if st != OK:
+            status = st
+            break
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            status = SINGULAR
+            break
+    return q, qd, status
+
+
+# --------------------------------------------------------------------------- #
+# trajectory
+
+
+@kernel
+def helix(hp, t):
+    """Helix of eq. (9): hp = (r0, a, b, z0, v, x_c, y_c). Returns (p, pd, pdd)."""
+    r0, wa, wb, z0, v = hp[0], hp[1], hp[2], hp[3], hp[4]
+    xc, yc = hp[5], hp[6]
+    sa, ca = np.sin(wa * t), np.cos(wa * t)
+    sb, cb = np.sin(wb * t), np.cos(wb * t)
+    p = np.array([xc + r0 * sa, yc + r0 * cb, z0 + v * t])
+    pd = np.array([r0 * wa * ca, -r0 * wb * sb, v])
+    pdd = np.array([-r0 * wa * wa * sa, -r0 * wb * wb * cb, 0.0])
+    return p, pd, pdd
+
+
+@kernel
+def joint_ref(rp, p, pd, pdd):
+    """(q, qd, qdd, status) from a task-space reference: q = IK(p), qd = J pd,
+    qdd = J pdd + h."""
+    q, status = ik(rp, p)
+    if status != OK:
+        nan3 = np.full(3, np.nan)
+        return q, nan3, nan3.copy(), status
+    J, status = jac(rp, p, q)
+    qd = matvec3(J, pd)
+    qdd = matvec3(J, pdd) + bias(p, q, pd, qd)
+    return q, qd, qdd, status
+
+
+# --------------------------------------------------------------------------- #
+# control laws
+
+
+@kernel
+def ctc_law(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr):
+    """Computed torque, eq. (8): f = M (qdd_d + Kv e' + Kp e) + c + G at the
+    measured state. Returns (f, status)."""
+    M, c, G, p, pd, status = terms(rp, coef, q, qd)
+    e = qr - q
+    ed = qdr - qd
+    a = qddr + matvec3(Kv, ed) + matvec3(Kp, e)
+    return matvec3(M, a) + c + G, status
+
+
+@kernel
+def pid_law(Kp, Ki, Kd, fmax, e, ed, integ, dt):
+    """Joint PID f = Kp e + Ki int(e) + Kd e' with conditional-integration
+    anti-windup against |f_i| <= fmax_i. Returns (f, new integral)."""
+    new = integ + e * dt
+    f = matvec3(Kp, e) + matvec3(Ki, new) + matvec3(Kd, ed)
+    for i in range(3):
+        if f[i] > fmax[i] or f[i] < -fmax[i]:
+            # do not integrate the component that drives further into saturation
+            if (f[i] > 0.0) == (e[i] > 0.0):
+                new[i] = integ[i]
+    f = matvec3(Kp, e) + matvec3(Ki, new) + matvec3(Kd, ed)
+    return f, new
+
+
+@kernel
+def saturate(f, fmax):
+    out = np.empty(3)
+    for i in range(3):
+        if f[i] != f[i]:  # keep NaN visible
+            out[i] = f[i]
+        else:
+            out[i] = min(max(f[i], -fmax[i]), fmax[i])
+    return out

@@ -1,0 +1,127 @@
+"""Safe output: atomic writes and output directories that never lose user files.
+
+* Every file is written to a temporary name in the same directory and then
+  renamed (``os.replace``), so a killed run leaves the old file or the new one,
+  never a half-written file under the final name.
+* An output directory is marked with ``.lindelta-output`` listing the files
+  lindelta wrote there. A directory that already holds results is refused
+  unless ``force=True``; even then only files lindelta wrote are replaced, and
+  nothing else is deleted.
+* A run writes ``RUNNING`` first and removes it when all outputs are complete,
+  so a directory with ``RUNNING`` (or ``"complete": false`` in results.json)
+  is visibly incomplete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError
+
+MARKER = ".lindelta-output"
+RUNNING = "RUNNING"
+
+
+def _tmp_path(path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    return Path(tmp)
+
+
+def atomic_write_bytes(path, data: bytes) -> Path:
+    path = Path(path)
+    tmp = _tmp_path(path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path, obj) -> Path:
+    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+def atomic_savefig(fig, path, **kwargs) -> Path:
+    """Save a matplotlib figure atomically (format from the final suffix)."""
+    path = Path(path)
+    tmp = _tmp_path(path)
+    try:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **kwargs)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+class OutputDir:
+    """An output directory that lindelta owns.
+
+    Parameters
+    ----------
+    path : str or Path
+    force : bool
+        Allow writing into a directory that already holds lindelta results
+        (only lindelta's own files are replaced).
+    """
+
+    def __init__(self, path, force: bool = False):
+        self.path = Path(path)
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"output path {str(p)!r} exists and is not a directory")
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create output directory {str(p)!r}: {exc.strerror}") from None
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise OutputError(f"output directory {str(p)!r} is not writable")
+        existing = [x.name for x in p.iterdir()]
+        marker = p / MARKER
+        self.written: list[str] = []
+        if marker.exists():
+            self.written = [ln for ln in marker.read_text().splitlines() if ln]
+            if not force:
+                raise OutputError(
+                    f"output directory {str(p)!r} already holds lindelta results; pass --force "
+                    f"(force=True) to overwrite them, or choose another directory")
+        elif existing and not force:
+            raise OutputError(
+                f"output directory {str(p)!r} is not empty ({len(existing)} entries, e.g. "
+                f"{sorted(existing)[0]!r}); choose an empty or new directory, or pass --force "
+                f"to write beside those files (lindelta never deletes files it did not write)")
+        try:
+            atomic_write_text(marker, "\n".join(self.written) + ("\n" if self.written else ""))
+        except OSError as exc:
+            raise OutputError(f"output directory {str(p)!r} is not writable: {exc.strerror}") from None
+
+    def file(self, name: str) -> Path:
+        """Path of output ``name``, recorded as lindelta's own."""
+        if name not in self.written:
+            self.written.append(name)
+            atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")
+        return self.path / name
+
+    def start(self) -> None:
+        """Mark the directory as holding an incomplete run."""
+        atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
+
+    def finish(self) -> None:
+        """Mark the run complete."""
+        (self.path / RUNNING).unlink(missing_ok=True)
+        if RUNNING in self.written:
+            self.written.remove(RUNNING)
+            atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")

@@ -1,0 +1,201 @@
+"""Robot parameters: one frozen, validated dataclass.
+
+Conventions (SPEC.md, stated once here and in ``docs/derivations.md``):
+
+* Base frame O-XYZ at the centre of the base triangle, Z normal to the base and
+  pointing towards the platform; platform positions have z > 0.
+* Linear delta: all rails are parallel to Z, ``u_i = (0, 0, 1)``.
+* Rail i stands at angle ``theta_i`` about Z, ``e_i = (cos theta_i, sin theta_i, 0)``;
+  default angles (210, 330, 90) degrees.
+* ``A_i = a e_i``; slider joint ``B_i = A_i + q_i u``; carriage joint
+  ``C_i = B_i - c e_i``; platform joint ``D_i = P + d e_i``; ``|D_i - C_i| = L``.
+* Each limb is a parallelogram of TWO rods; ``m_l`` is the mass of ONE rod.
+* Gravity is a vector; the paper's robot is wall-mounted, g = (0, -9.81, 0).
+
+SI units everywhere (m, kg, m/s^2, degrees only for the tower angles).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ParameterError
+
+#: Layout of the packed parameter vector that the compiled kernels read.
+#: ``R = a - c - d`` is the radius of the equivalent sphere centres.
+PACK_FIELDS = (
+    "R", "L", "e1x", "e1y", "e2x", "e2y", "e3x", "e3y",
+    "z_min", "z_max", "m_p", "m_s", "m_l", "m_load", "gx", "gy", "gz",
+)
+
+
+def _finite(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"RobotParams.{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"RobotParams.{name} must be finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Geometry, masses and gravity of a linear delta robot.
+
+    Parameters
+    ----------
+    a : float
+        Distance from the base centre O to each rail axis, m.
+    c : float
+        Carriage offset, from the rail axis inwards to the rod joints, m.
+    d : float
+        Platform radius, from P to the platform's rod joints, m.
+    L : float
+        Rod length (joint centre to joint centre), m.
+    tower_angles_deg : tuple of 3 float
+        Rail angles theta_1..3 about Z, degrees.
+    z_min, z_max : float
+        Platform height limits of the workspace, m.
+    m_p : float
+        Platform mass, kg.
+    m_s : float
+        Slider (carriage) mass, kg.
+    m_l : float
+        Mass of ONE rod (each limb has two), kg.
+    m_load : float
+        Payload carried by the platform, kg.
+    gravity : tuple of 3 float
+        Gravity acceleration vector in the base frame, m/s^2.
+    rod_radius : float
+        Rod radius, m (used by the multibody plant; the analytic models treat
+        the rods as slender).
+    parallelogram_width : float
+        Distance between the two rods of one limb, m (multibody plant only).
+    """
+
+    a: float = 0.280
+    c: float = 0.030
+    d: float = 0.05351
+    L: float = 0.365
+    tower_angles_deg: tuple = (210.0, 330.0, 90.0)
+    z_min: float = 0.3411
+    z_max: float = 0.8521
+    m_p: float = 0.180
+    m_s: float = 0.560
+    m_l: float = 0.080
+    m_load: float = 0.0
+    gravity: tuple = (0.0, -9.81, 0.0)
+    rod_radius: float = 0.005
+    parallelogram_width: float = 0.040
+    _packed: np.ndarray = field(init=False, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ #
+    def __post_init__(self):
+        scal = {}
+        for name in ("a", "c", "d", "L", "z_min", "z_max", "m_p", "m_s", "m_l",
+                     "m_load", "rod_radius", "parallelogram_width"):
+            scal[name] = _finite(name, getattr(self, name))
+            object.__setattr__(self, name, scal[name])
+        for name in ("tower_angles_deg", "gravity"):
+            raw = getattr(self, name)
+            try:
+                vals = tuple(raw)
+            except TypeError:
+                raise ParameterError(f"RobotParams.{name} must be a sequence of 3 numbers, got {raw!r}") from None
+            if len(vals) != 3:
+                raise ParameterError(f"RobotParams.{name} must have 3 values, got {len(vals)}")
+            vals = tuple(_finite(f"{name}[{k}]", v) for k, v in enumerate(vals))
+            object.__setattr__(self, name, vals)
+
+        for name in ("a", "L", "m_p", "m_s"):
+            if scal[name] <= 0:
+                raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}")
+        for name in ("c", "d", "m_l", "m_load", "rod_radius", "parallelogram_width"):
+            if scal[name] < 0:
+                raise ParameterError(f"RobotParams.{name} must be >= 0, got {scal[name]!r}")
+        R = self.a - self.c - self.d
+        if R <= 0:
+            raise ParameterError(
+                f"RobotParams: a - c - d must be > 0 (rail radius beyond carriage offset plus "
+                f"platform radius), got a={self.a}, c={self.c}, d={self.d} -> {R:.6g}")
+        if self.L <= R * 1.0001:
+            raise ParameterError(
+                f"RobotParams.L = {self.L} is too short to reach the platform: it must exceed "
+                f"a - c - d = {R:.6g} m (the horizontal distance from a carriage to the platform "
+                f"at the centre)")
+        if not 0 <= self.z_min < self.z_max:
+            raise ParameterError(
+                f"RobotParams: need 0 <= z_min < z_max, got z_min={self.z_min}, z_max={self.z_max}")
+        th = [math.radians(t) for t in self.tower_angles_deg]
+        for i in range(3):
+            for j in range(i + 1, 3):
+                sep = abs(math.remainder(th[i] - th[j], 2 * math.pi))
+                if sep < math.radians(1.0):
+                    raise ParameterError(
+                        f"RobotParams.tower_angles_deg: towers {i + 1} and {j + 1} coincide "
+                        f"({self.tower_angles_deg[i]} and {self.tower_angles_deg[j]} deg); "
+                        f"they must be at least 1 deg apart")
+        if self.rod_radius >= 0.25 * self.L:
+            raise ParameterError(
+                f"RobotParams.rod_radius = {self.rod_radius} m is not slender: it must be < L/4")
+        e = [(math.cos(t), math.sin(t)) for t in th]
+        packed = np.array(
+            [R, self.L, e[0][0], e[0][1], e[1][0], e[1][1], e[2][0], e[2][1],
+             self.z_min, self.z_max, self.m_p, self.m_s, self.m_l, self.m_load,
+             *self.gravity], dtype=np.float64)
+        packed.setflags(write=False)
+        object.__setattr__(self, "_packed", packed)
+
+    # ------------------------------------------------------------------ #
+    @classmethod
+    def paper(cls) -> "RobotParams":
+        """Table I of the paper, with gravity (0, -9.81, 0) (SPEC.md)."""
+        return cls()
+
+    def replace(self, **changes) -> "RobotParams":
+        """A copy with some fields changed (validated again)."""
+        names = {f.name for f in dataclasses.fields(self) if f.init}
+        bad = sorted(set(changes) - names)
+        if bad:
+            raise ParameterError(f"RobotParams has no field {bad[0]!r}; fields are {sorted(names)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain dict of the init fields (JSON/TOML friendly)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            if f.init:
+                v = getattr(self, f.name)
+                out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def field_names(cls) -> tuple:
+        return tuple(f.name for f in dataclasses.fields(cls) if f.init)
+
+    # ------------------------------------------------------------------ #
+    @property
+    def R(self) -> float:
+        """a - c - d, m."""
+        return self.a - self.c - self.d
+
+    @property
+    def e(self) -> np.ndarray:
+        """Rail directions e_i in the XY plane, shape (3, 3) (rows)."""
+        th = np.radians(self.tower_angles_deg)
+        return np.stack([np.cos(th), np.sin(th), np.zeros(3)], axis=1)
+
+    @property
+    def g(self) -> np.ndarray:
+        """Gravity vector, shape (3,), m/s^2."""
+        return np.array(self.gravity, dtype=float)
+
+    @property
+    def packed(self) -> np.ndarray:
+        """Read-only float64 vector in the layout ``PACK_FIELDS`` for the kernels."""
+        return self._packed
