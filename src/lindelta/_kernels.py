@@ -366,3 +366,92 @@ def saturate(f, fmax):
         else:
             out[i] = min(max(f[i], -fmax[i]), fmax[i])
     return out
+
+
+@kernel
+def ctc_command(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr):
+    """:func:`ctc_law` then :func:`saturate`, in one call; NaN where the
+    measured state has no kinematics (so the loop stops visibly)."""
+    f, st = ctc_law(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr)
+    if st != OK:
+        f[:] = np.nan
+    return saturate(f, fmax)
+
+
+@kernel
+def pid_command(Kp, Ki, Kd, fmax, q, qd, qr, qdr, integ, dt):
+    """:func:`pid_law` on e = qr - q, e' = qdr - qd, then :func:`saturate`.
+    Returns (f, new integral)."""
+    f, new = pid_law(Kp, Ki, Kd, fmax, qr - q, qdr - qd, integ, dt)
+    return saturate(f, fmax), new
+
+
+# --------------------------------------------------------------------------- #
+# batches along a trajectory
+
+@kernel
+def helix_batch(hp, t):
+    n = t.shape[0]
+    P = np.empty((n, 3))
+    PD = np.empty((n, 3))
+    PDD = np.empty((n, 3))
+    for k in range(n):
+        P[k], PD[k], PDD[k] = helix(hp, t[k])
+    return P, PD, PDD
+
+
+@kernel
+def joint_ref_batch(rp, P, PD, PDD):
+    """:func:`joint_ref` along a path. Returns (Q, QD, QDD, k_bad) with k_bad
+    the first sample without kinematics (-1 if none)."""
+    n = P.shape[0]
+    Q = np.empty((n, 3))
+    QD = np.empty((n, 3))
+    QDD = np.empty((n, 3))
+    for k in range(n):
+        Q[k], QD[k], QDD[k], st = joint_ref(rp, P[k], PD[k], PDD[k])
+        if st != OK:
+            return Q, QD, QDD, k
+    return Q, QD, QDD, -1
+
+
+# check_path codes
+PATH_OK = 0
+PATH_NONFINITE = 1
+PATH_Z_LIMITS = 2
+PATH_UNREACHABLE = 3
+PATH_SINGULAR = 4
+
+
+@kernel
+def cond_jac(J):
+    """2-norm condition number of J from the eigenvalues of J^T J."""
+    A = J.T @ J
+    ev = np.linalg.eigvalsh(A)
+    if not ev[0] > 0.0:
+        return np.inf
+    return np.sqrt(ev[2] / ev[0])
+
+
+@kernel
+def check_path(rp, P, cond_max, tol):
+    """First failing sample of a path: returns (k, code, cond), k = -1 if all
+    pass. Codes: PATH_NONFINITE, PATH_Z_LIMITS (outside [z_min - tol,
+    z_max + tol]), PATH_UNREACHABLE, PATH_SINGULAR (cond(J) > cond_max)."""
+    n = P.shape[0]
+    for k in range(n):
+        p = P[k]
+        if not (np.isfinite(p[0]) and np.isfinite(p[1]) and np.isfinite(p[2])):
+            return k, PATH_NONFINITE, np.nan
+        if p[2] < rp[8] - tol or p[2] > rp[9] + tol:
+            return k, PATH_Z_LIMITS, np.nan
+        q, st = ik(rp, p)
+        if st != OK:
+            return k, PATH_UNREACHABLE, np.inf
+        J, st = jac(rp, p, q)
+        if st != OK:
+            return k, PATH_SINGULAR, np.inf
+        cj = cond_jac(J)
+        if not cj <= cond_max:
+            return k, PATH_SINGULAR, cj
+    return -1, PATH_OK, 0.0

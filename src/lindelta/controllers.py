@@ -24,6 +24,13 @@ from .dynamics import DynamicModel
 from .errors import ParameterError
 
 
+def _f64(x):
+    # cheap pass-through for float64 arrays (the hot path), conversion otherwise
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return x
+    return np.asarray(x, dtype=np.float64)
+
+
 class JointReference(NamedTuple):
     """Joint reference at one instant: q (3,) m, qd (3,) m/s, qdd (3,) m/s^2."""
 
@@ -111,12 +118,8 @@ class ComputedTorque:
         self._coef = np.ascontiguousarray(model.coef)
 
     def __call__(self, t, q, qd, ref):
-        f, st = K.ctc_law(self._rp, self._coef, self.kp, self.kv,
-                          np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
-                          ref[0], ref[1], ref[2])
-        if st != K.OK:
-            f[:] = np.nan
-        return K.saturate(f, self.force_limit)
+        return K.ctc_command(self._rp, self._coef, self.kp, self.kv, self.force_limit,
+                             _f64(q), _f64(qd), _f64(ref[0]), _f64(ref[1]), _f64(ref[2]))
 
     def reset(self):
         pass
@@ -151,11 +154,10 @@ class PID:
     def __call__(self, t, q, qd, ref):
         dt = 0.0 if self._t_prev is None else float(t) - self._t_prev
         self._t_prev = float(t)
-        e = ref[0] - np.asarray(q, dtype=float)
-        ed = ref[1] - np.asarray(qd, dtype=float)
-        f, self.integral = K.pid_law(self.kp, self.ki, self.kd, self.force_limit, e, ed,
-                                     self.integral, dt)
-        return K.saturate(f, self.force_limit)
+        f, self.integral = K.pid_command(self.kp, self.ki, self.kd, self.force_limit,
+                                         _f64(q), _f64(qd), _f64(ref[0]), _f64(ref[1]),
+                                         self.integral, dt)
+        return f
 
     def __repr__(self):
         return (f"PID(kp={np.diag(self.kp).tolist()}, ki={np.diag(self.ki).tolist()}, "

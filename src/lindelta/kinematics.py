@@ -164,7 +164,7 @@ def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceC
             False, f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m",
             float("inf"))
     J, st = K.jac(robot.packed, p, q)
-    cond = float(np.linalg.cond(J)) if st == K.OK else float("inf")
+    cond = float(K.cond_jac(J)) if st == K.OK else float("inf")
     if not cond <= cond_max:
         return WorkspaceCheck(
             False, f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "

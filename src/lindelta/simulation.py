@@ -31,7 +31,7 @@ from ._jit import kernel
 from .controllers import PID, ComputedTorque, JointReference, as_force_limit
 from .errors import ParameterError, SimulationError, WorkspaceError
 from .kinematics import inverse
-from .trajectories import check_trajectory, joint_reference
+from .trajectories import check_points, joint_reference_points
 
 
 # --------------------------------------------------------------------------- #
@@ -244,10 +244,10 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
 
     n = n_ticks + 1
     t = np.arange(n) * period
+    p_ref, pd_ref, pdd_ref = trajectory.evaluate(t)
     if check_workspace:
-        check_trajectory(robot, trajectory, n_ticks * period, period)
-    q_ref, qd_ref, qdd_ref = joint_reference(robot, trajectory, t)
-    p_ref, _, _ = trajectory.evaluate(t)
+        check_points(robot, t, p_ref)
+    q_ref, qd_ref, qdd_ref = joint_reference_points(robot, t, p_ref, pd_ref, pdd_ref)
     q0, qd0 = start_state(robot, start, q_ref[0], qd_ref[0])
     noise, drop = sensor.streams(n)
 
@@ -383,17 +383,13 @@ def closed_loop(rp_pl, coef_pl, visc, coul, veps, dt, n_sub,
             return k, 2
         qm, qdm = sense(q_log, qd_log, k, delay, drop, noise, quant, prev)
         if kind == 0:
-            f, cst = K.ctc_law(rp_c, coef_c, g1, g2, qm, qdm, q_ref[k], qd_ref[k], qdd_ref[k])
-            if cst != K.OK:
-                f[:] = np.nan
+            f = K.ctc_command(rp_c, coef_c, g1, g2, fmax_c, qm, qdm, q_ref[k], qd_ref[k],
+                              qdd_ref[k])
         else:
             dtc = 0.0 if k == 0 else t[k] - t_prev
-            e = q_ref[k] - qm
-            ed = qd_ref[k] - qdm
-            f, new = K.pid_law(g1, g2, g3, fmax_c, e, ed, integ, dtc)
+            f, new = K.pid_command(g1, g2, g3, fmax_c, qm, qdm, q_ref[k], qd_ref[k], integ, dtc)
             integ[:] = new
         t_prev = t[k]
-        f = K.saturate(f, fmax_c)
         if not np.all(np.isfinite(f)):
             f_log[k] = f
             return k + 1, 1

@@ -71,14 +71,8 @@ class Helix:
 
     def evaluate(self, t):
         """(p, pd, pdd), each (N, 3), at times t (N,) s."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        hp = self.packed
-        p = np.empty((t.size, 3))
-        pd = np.empty_like(p)
-        pdd = np.empty_like(p)
-        for k in range(t.size):
-            p[k], pd[k], pdd[k] = K.helix(hp, t[k])
-        return p, pd, pdd
+        t = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+        return K.helix_batch(self.packed, t)
 
 
 @dataclass(frozen=True)
@@ -106,17 +100,17 @@ def joint_reference(robot: RobotParams, trajectory, t):
     kinematics.
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    p, pd, pdd = trajectory.evaluate(t)
-    rp = robot.packed
-    q = np.empty_like(p)
-    qd = np.empty_like(p)
-    qdd = np.empty_like(p)
-    for k in range(t.size):
-        q[k], qd[k], qdd[k], st = K.joint_ref(rp, p[k], pd[k], pdd[k])
-        if st != K.OK:
-            raise WorkspaceError(
-                f"trajectory leaves the workspace at t = {t[k]:.6g} s, p = "
-                f"{np.round(p[k], 6).tolist()} m: no inverse kinematics (or singular)")
+    return joint_reference_points(robot, t, *trajectory.evaluate(t))
+
+
+def joint_reference_points(robot: RobotParams, t, p, pd, pdd):
+    """:func:`joint_reference` for already evaluated task-space samples (N, 3)."""
+    p, pd, pdd = (np.ascontiguousarray(x, dtype=float) for x in (p, pd, pdd))
+    q, qd, qdd, k = K.joint_ref_batch(robot.packed, p, pd, pdd)
+    if k >= 0:
+        raise WorkspaceError(
+            f"trajectory leaves the workspace at t = {t[k]:.6g} s, p = "
+            f"{np.round(p[k], 6).tolist()} m: no inverse kinematics (or singular)")
     return q, qd, qdd
 
 
@@ -130,9 +124,15 @@ def check_trajectory(robot: RobotParams, trajectory, duration: float, dt: float 
     n = int(round(duration / dt))
     t = np.linspace(0.0, n * dt, n + 1)
     p, _, _ = trajectory.evaluate(t)
-    for k in range(t.size):
+    check_points(robot, t, p, cond_max)
+
+
+def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
+    """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
+    k, _, _ = K.check_path(robot.packed, np.ascontiguousarray(p, dtype=float), float(cond_max),
+                           1e-12)
+    if k >= 0:
         chk = check_point(robot, p[k], cond_max)
-        if not chk.ok:
-            raise WorkspaceError(
-                f"trajectory fails at t = {t[k]:.6g} s, p = {np.round(p[k], 6).tolist()} m: "
-                f"{chk.reason}")
+        raise WorkspaceError(
+            f"trajectory fails at t = {t[k]:.6g} s, p = {np.round(p[k], 6).tolist()} m: "
+            f"{chk.reason}")
