@@ -1,0 +1,914 @@
+"""Experiment configuration: TOML files validated against an explicit schema.
+
+An experiment file has these tables (every one optional except
+``[controller]``; ``docs/configuration.md`` lists every key, its unit, default
+and allowed values)::
+
+    [robot]                 any RobotParams field; omitted = Table I
+    [trajectory]            type = "helix" (Helix fields) | "hold" (point)
+    [controller]            type = "ctc" (model, w, kp, kv) | "pid" (kp, ki, kd);
+                            force_limit
+    [controller.model_robot]  RobotParams overrides for the controller's own
+                            model only (e.g. a payload it does not know)
+    [plant]                 type = "mujoco" | "rigid-rod"; physics_dt, viscous,
+                            coulomb and the plant's other options
+    [simulation]            duration, control_rate, start, force_limit, engine
+    [sensor]                SensorModel fields
+
+Values are checked as they are read. Every problem raises
+:class:`~lindelta.errors.ConfigError` with a one-line message that names the
+file, the table and the key, says what is allowed and, for an unknown key,
+suggests the nearest known one. Cross-checks (robot geometry, positive
+definite gains, a physics step that divides the control period, a trajectory
+that stays in the workspace and away from singularities) also run at load
+time, before anything is simulated.
+
+Public API
+----------
+load_experiment(path) -> Experiment
+Experiment.from_dict(d, source="<dict>") -> Experiment
+Experiment.with_overrides({"controller.kp": 2000, ...}) -> Experiment
+build(experiment) -> (plant, controller, trajectory, simulate_kwargs)
+run_experiment(experiment) -> SimResult
+paper_experiment(controller="ctc" | "pid", plant="mujoco") -> Experiment
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import functools
+import inspect
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
+from .params import RobotParams
+
+__all__ = ["Experiment", "load_experiment", "build", "run_experiment", "paper_experiment",
+           "SCHEMA"]
+
+_REQUIRED = object()  # sentinel: a key without a default
+
+
+# --------------------------------------------------------------------------- #
+# Value checks. Each returns the normalised value or raises _Bad(what is wrong).
+class _Bad(Exception):
+    pass
+
+
+def _show(v) -> str:
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    s = repr(v)
+    return s if len(s) <= 80 else s[:77] + "..."
+
+
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite_real(v, what="a number") -> float:
+    if not _is_real(v):
+        raise _Bad(f"must be {what}, got {type(v).__name__} {_show(v)}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise _Bad(f"must be a finite number, got {_show(v)}")
+    return x
+
+
+def real(positive=False, nonneg=False, lo=None, hi=None, hi_open=False):
+    """A finite real number (TOML integer or float), optionally bounded."""
+    def check(v):
+        x = _finite_real(v)
+        if positive and x <= 0:
+            raise _Bad(f"must be > 0, got {_show(v)}")
+        if nonneg and x < 0:
+            raise _Bad(f"must be >= 0, got {_show(v)}")
+        if lo is not None and x < lo or hi is not None and (x >= hi if hi_open else x > hi):
+            raise _Bad(f"must be in [{lo}, {hi}{')' if hi_open else ']'}, got {_show(v)}")
+        return x
+    check.kind = ("number > 0" if positive else "number >= 0" if nonneg else
+                  f"number in [{lo}, {hi}{')' if hi_open else ']'}" if lo is not None else "number")
+    return check
+
+
+def integer(nonneg=True):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, int):
+            if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+                v = int(v)
+            else:
+                raise _Bad(f"must be an integer, got {type(v).__name__} {_show(v)}")
+        if nonneg and v < 0:
+            raise _Bad(f"must be an integer >= 0, got {v}")
+        return int(v)
+    check.kind = "integer >= 0" if nonneg else "integer"
+    return check
+
+
+def choice(*options):
+    def check(v):
+        if not isinstance(v, str):
+            raise _Bad(f"must be one of {', '.join(map(repr, options))}, got "
+                       f"{type(v).__name__} {_show(v)}")
+        if v not in options:
+            near = difflib.get_close_matches(v, options, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise _Bad(f"must be one of {', '.join(map(repr, options))}, got {v!r}{hint}")
+        return v
+    check.kind = " | ".join(map(repr, options))
+    return check
+
+
+def text():
+    def check(v):
+        if not isinstance(v, str):
+            raise _Bad(f"must be a string, got {type(v).__name__} {_show(v)}")
+        return v
+    check.kind = "string"
+    return check
+
+
+def vec3(positive=False, nonneg=False):
+    def check(v):
+        if not isinstance(v, (list, tuple)) or len(v) != 3:
+            raise _Bad(f"must be a list of 3 numbers, got {_show(v)}")
+        out = []
+        for k, x in enumerate(v):
+            try:
+                out.append(real(positive=positive, nonneg=nonneg)(x))
+            except _Bad as exc:
+                raise _Bad(f"element {k} {exc}") from None
+        return out
+    check.kind = "list of 3 numbers" + (" > 0" if positive else " >= 0" if nonneg else "")
+    return check
+
+
+def scalar_or_vec3(positive=False, nonneg=False):
+    """One number (the same for the three actuators) or a list of 3."""
+    one, three = real(positive=positive, nonneg=nonneg), vec3(positive=positive, nonneg=nonneg)
+
+    def check(v):
+        if isinstance(v, (list, tuple)):
+            return three(v)
+        if not _is_real(v):
+            raise _Bad(f"must be a number or a list of 3 numbers, got {type(v).__name__} "
+                       f"{_show(v)}")
+        return one(v)
+    check.kind = "number or list of 3 numbers" + (" > 0" if positive else
+                                                   " >= 0" if nonneg else "")
+    return check
+
+
+def gain(allow_zero=False):
+    """A gain: a number, a list of 3 (diagonal) or a 3x3 list, symmetric
+    positive definite (semi-definite with ``allow_zero``)."""
+    from .controllers import as_gain
+
+    def check(v):
+        if isinstance(v, (list, tuple)) and v and all(isinstance(r, (list, tuple)) for r in v):
+            if len(v) != 3 or any(len(r) != 3 for r in v):
+                raise _Bad(f"a matrix gain must be 3x3, got {_show(v)}")
+            val = []
+            for i, r in enumerate(v):
+                row = []
+                for j, x in enumerate(r):
+                    try:
+                        row.append(_finite_real(x))
+                    except _Bad as exc:
+                        raise _Bad(f"element [{i}][{j}] {exc}") from None
+                val.append(row)
+        elif isinstance(v, (list, tuple)):
+            if len(v) != 3:
+                raise _Bad(f"must be a number, a list of 3 numbers or a 3x3 list, got {_show(v)}")
+            val = vec3()(v)
+        elif _is_real(v):
+            val = _finite_real(v)
+        else:
+            raise _Bad(f"must be a number, a list of 3 numbers or a 3x3 list, got "
+                       f"{type(v).__name__} {_show(v)}")
+        G = np.diag(val) if isinstance(val, list) and not isinstance(val[0], list) else \
+            np.eye(3) * val if isinstance(val, float) else np.array(val)
+        if not np.allclose(G, G.T, rtol=1e-12, atol=1e-12):
+            raise _Bad(f"must be symmetric, got {_show(v)}")
+        eig = np.linalg.eigvalsh(G)
+        if allow_zero and eig.min() < 0:
+            raise _Bad(f"must be positive semi-definite (eigenvalues >= 0), got {_show(v)}"
+                       + ("" if _is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
+        if not allow_zero and eig.min() <= 0:
+            raise _Bad(f"must be positive definite (eigenvalues > 0), got {_show(v)}"
+                       + ("" if _is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
+        as_gain(val, "gain", allow_zero=allow_zero)  # the controller's own check agrees
+        return val
+    check.kind = ("number, list of 3 or 3x3 list, positive " +
+                  ("semi-definite" if allow_zero else "definite"))
+    return check
+
+
+def optional(check_fn):
+    """None (TOML: key omitted) or a value that passes ``check_fn``."""
+    def check(v):
+        return None if v is None else check_fn(v)
+    check.kind = check_fn.kind + " (omit for none)"
+    return check
+
+
+def start_value():
+    mode = choice("paper", "reference")
+    point = vec3()
+
+    def check(v):
+        if isinstance(v, str):
+            return mode(v)
+        if isinstance(v, (list, tuple)):
+            return point(v)
+        raise _Bad(f"must be 'paper', 'reference' or a point [x, y, z] in m, got "
+                   f"{type(v).__name__} {_show(v)}")
+    check.kind = "'paper' | 'reference' | [x, y, z]"
+    return check
+
+
+def any_value():
+    """A value passed through to a plant option that this module does not know."""
+    def check(v):
+        def walk(x):
+            if isinstance(x, float) and not math.isfinite(x):
+                raise _Bad(f"must be finite, got {_show(v)}")
+            if isinstance(x, (list, tuple)):
+                for y in x:
+                    walk(y)
+            elif isinstance(x, dict):
+                raise _Bad(f"must be a number, string, boolean or list, got a table {_show(v)}")
+        walk(v)
+        return copy.deepcopy(v)
+    check.kind = "passed to the plant"
+    return check
+
+
+# --------------------------------------------------------------------------- #
+@dataclass(frozen=True)
+class Key:
+    """One key of the schema: its check, default, unit and meaning."""
+
+    check: Callable
+    default: Any = _REQUIRED
+    unit: str = ""
+    doc: str = ""
+
+    @property
+    def required(self) -> bool:
+        return self.default is _REQUIRED
+
+
+def _robot_keys() -> dict:
+    d = RobotParams.paper()
+    docs = {
+        "a": ("m", "distance from the base centre to each rail axis"),
+        "c": ("m", "carriage offset, from the rail axis inwards to the rod joints"),
+        "d": ("m", "platform radius, from P to the platform's rod joints"),
+        "L": ("m", "rod length, joint centre to joint centre"),
+        "tower_angles_deg": ("deg", "rail angles theta_1..3 about Z"),
+        "z_min": ("m", "lowest platform height of the workspace"),
+        "z_max": ("m", "highest platform height of the workspace"),
+        "m_p": ("kg", "platform mass"),
+        "m_s": ("kg", "slider (carriage) mass"),
+        "m_l": ("kg", "mass of ONE rod (each limb has two)"),
+        "m_load": ("kg", "payload carried by the platform"),
+        "gravity": ("m/s^2", "gravity vector in the base frame"),
+        "rod_radius": ("m", "rod radius (multibody plant)"),
+        "parallelogram_width": ("m", "distance between the two rods of a limb (multibody plant)"),
+    }
+    keys = {}
+    for name in RobotParams.field_names():
+        unit, doc = docs.get(name, ("", ""))
+        default = getattr(d, name)
+        chk = vec3() if isinstance(default, tuple) else real()
+        keys[name] = Key(chk, list(default) if isinstance(default, tuple) else default, unit, doc)
+    return keys
+
+
+def _sensor_keys() -> dict:
+    return {
+        "position_noise": Key(real(nonneg=True), 0.0, "m", "std of white Gaussian noise on q"),
+        "velocity_noise": Key(real(nonneg=True), 0.0, "m/s", "std of white Gaussian noise on qd"),
+        "quantization": Key(real(nonneg=True), 0.0, "m",
+                            "encoder resolution; q is rounded to it (0: none)"),
+        "delay": Key(integer(), 0, "control periods", "measurement delay"),
+        "dropout": Key(real(lo=0.0, hi=1.0, hi_open=True), 0.0, "",
+                       "probability that a sample is lost (the last one is held)"),
+        "seed": Key(integer(), 0, "", "seed of the noise and dropout streams"),
+    }
+
+
+#: The schema: table -> {"common": keys, "by_type": {type: keys}}.
+SCHEMA: dict = {
+    "robot": {"common": _robot_keys()},
+    "trajectory": {
+        "common": {"type": Key(choice("helix", "hold"), "helix", "", "kind of reference path")},
+        "by_type": {
+            "helix": {
+                "r0": Key(real(nonneg=True), 0.025, "m", "helix radius"),
+                "a": Key(real(), 2.0, "rad/s", "frequency of x = x_c + r0 sin(a t)"),
+                "b": Key(real(), 2.0, "rad/s", "frequency of y = y_c + r0 cos(b t)"),
+                "z0": Key(real(), 0.3411, "m", "height at t = 0"),
+                "v": Key(real(), 0.02, "m/s", "climb speed along Z"),
+                "x_c": Key(real(), 0.0, "m", "centre of the helix in X"),
+                "y_c": Key(real(), 0.0, "m", "centre of the helix in Y"),
+            },
+            "hold": {"point": Key(vec3(), _REQUIRED, "m", "platform position to hold")},
+        },
+    },
+    "controller": {
+        "common": {
+            "type": Key(choice("ctc", "pid"), _REQUIRED, "",
+                        "computed torque (eq. 8) or joint-space PID"),
+            "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
+                               "clip the controller's command to +-limit (PID: with "
+                               "anti-windup)"),
+        },
+        "by_type": {
+            "ctc": {
+                "model": Key(choice("mass-split", "rigid-rod"), "mass-split", "",
+                             "the controller's own dynamic model"),
+                "w": Key(real(lo=0.0, hi=1.0), 0.5, "",
+                         "mass proportion ratio of the mass-split model"),
+                "kp": Key(gain(), _REQUIRED, "1/s^2", "proportional gain Kp"),
+                "kv": Key(gain(), _REQUIRED, "1/s", "derivative gain Kv"),
+            },
+            "pid": {
+                "kp": Key(gain(), _REQUIRED, "N/m", "proportional gain"),
+                "ki": Key(gain(allow_zero=True), _REQUIRED, "N/(m s)", "integral gain"),
+                "kd": Key(gain(allow_zero=True), _REQUIRED, "N s/m", "derivative gain"),
+            },
+        },
+        "subtables": {"model_robot": "robot"},
+    },
+    "plant": {
+        "common": {
+            "type": Key(choice("mujoco", "rigid-rod"), "mujoco", "", "the simulated robot"),
+            "physics_dt": Key(real(positive=True), 1e-3, "s",
+                              "physics step; must divide the control period"),
+            "viscous": Key(scalar_or_vec3(nonneg=True), 0.0, "N s/m",
+                           "viscous friction on each rail"),
+            "coulomb": Key(scalar_or_vec3(nonneg=True), 0.0, "N",
+                           "Coulomb friction on each rail"),
+        },
+        "by_type": {
+            "rigid-rod": {
+                "coulomb_velocity": Key(real(positive=True), 1e-3, "m/s",
+                                        "smoothing velocity of the Coulomb friction"),
+            },
+            "mujoco": {
+                "residual_limit": Key(real(positive=True), None, "m",
+                                      "largest allowed rod-end gap before the run stops"),
+                "tilt_limit": Key(real(positive=True), None, "rad",
+                                  "largest allowed platform tilt before the run stops"),
+            },
+        },
+    },
+    "simulation": {
+        "common": {
+            "duration": Key(real(positive=True), 10.0, "s",
+                            "length of the run; a whole number of control periods"),
+            "control_rate": Key(real(positive=True), 1000.0, "Hz", "controller sample rate"),
+            "start": Key(start_value(), "paper", "m",
+                         "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
+                         "[x, y, z]: at rest there"),
+            "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
+                               "actuator saturation of the applied force"),
+            "engine": Key(choice("auto", "python", "compiled"), "auto", "",
+                          "simulation loop: compiled when plant and controller allow"),
+        },
+    },
+    "sensor": {"common": _sensor_keys()},
+}
+
+_TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
+_TABLES = tuple(SCHEMA)
+
+
+# --------------------------------------------------------------------------- #
+def _suggest(name: str, allowed) -> str:
+    near = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
+    if not near:
+        near = [a for a in allowed if str(a).lower() == str(name).lower()]
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
+def _unknown(ctx, table: str, key: str, allowed) -> ConfigError:
+    hint = _suggest(key, allowed)
+    return ctx.error(table, key, f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}")
+
+
+class _Ctx:
+    """Where a value comes from, for messages: the source and the table."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def error(self, table: str | None, key: str | None, msg: str) -> ConfigError:
+        where = ""
+        if table:
+            where += f"[{table}]"
+        if key:
+            where += (" " if where else "") + key
+        return ConfigError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
+
+
+def _plant_signature_keys(plant_type: str) -> dict:
+    """Keyword options of the plant class (name -> default), or {} if unavailable."""
+    try:
+        if plant_type == "rigid-rod":
+            from .plants.rigid_rod import RigidRodPlant as cls
+        else:
+            from .plants.mujoco import MujocoPlant as cls
+    except ImportError:
+        return {}
+    out = {}
+    for name, par in list(inspect.signature(cls.__init__).parameters.items())[1:]:
+        if name == "robot" or par.kind in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
+            continue
+        out[name] = par.default
+    return out
+
+
+def _json_default(v):
+    """A plant signature default as a plain value, or the sentinel if not representable."""
+    if v is None or isinstance(v, (bool, int, str)):
+        return v
+    if isinstance(v, float):
+        return v if math.isfinite(v) else _REQUIRED
+    if isinstance(v, (tuple, list)) and all(_is_real(x) for x in v):
+        return list(v)
+    return _REQUIRED
+
+
+def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
+                subtables: dict | None = None, extra_keys: Callable | None = None):
+    """Validate one table; return (resolved dict, raw subtables)."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ctx.error(None, None, f"[{name}] must be a table, got {type(raw).__name__} "
+                                    f"{_show(raw)}")
+    out: dict = {}
+    keys = dict(keys_common)
+    tname = None
+    if keys_by_type is not None:
+        tkey = keys_common["type"]
+        if "type" in raw:
+            try:
+                tname = tkey.check(raw["type"])
+            except _Bad as exc:
+                raise ctx.error(name, "type", str(exc)) from None
+        elif tkey.required:
+            raise ctx.error(name, "type", f"missing required key; allowed: {tkey.check.kind}"
+                            + _required_hint(name, keys_by_type))
+        else:
+            tname = tkey.default
+        keys.update(keys_by_type[tname])
+    extra = extra_keys(tname) if extra_keys else {}
+    subtables = subtables or {}
+    allowed = list(keys) + [k for k in extra if k not in keys] + list(subtables)
+    sub_raw = {}
+    for k in raw:
+        if k in subtables:
+            sub_raw[k] = raw[k]
+            continue
+        if k in keys or k in extra:
+            continue
+        other = [t for t, kt in (keys_by_type or {}).items() if k in kt and t != tname]
+        if other:
+            raise ctx.error(name, k, f"is not a key of type = {tname!r} (it belongs to type = "
+                                     f"{other[0]!r}); allowed keys: {', '.join(allowed)}")
+        raise _unknown(ctx, name, k, allowed)
+    for k, spec in keys.items():
+        if k in raw:
+            try:
+                out[k] = spec.check(raw[k])
+            except _Bad as exc:
+                raise ctx.error(name, k, str(exc)) from None
+        elif spec.required:
+            missing = [m for m, s in keys.items() if s.required and m not in raw]
+            raise ctx.error(name, k, f"missing required key ({spec.check.kind}, {spec.unit or '-'})"
+                            f"; [{name}]" + (f" type = {tname!r}" if tname else "")
+                            + f" requires: {', '.join(m for m, s in keys.items() if s.required)}"
+                            + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
+        elif spec.default is None and k not in ("force_limit",):
+            continue  # an optional key without a default of ours: the plant's own default
+        else:
+            out[k] = copy.deepcopy(spec.default)
+    for k, dflt in extra.items():
+        if k in keys:
+            continue
+        if k in raw:
+            try:
+                out[k] = any_value()(raw[k])
+            except _Bad as exc:
+                raise ctx.error(name, k, str(exc)) from None
+        else:
+            v = _json_default(dflt)
+            if v is not _REQUIRED:
+                out[k] = v
+    return out, sub_raw
+
+
+def _required_hint(name, keys_by_type) -> str:
+    parts = []
+    for t, keys in keys_by_type.items():
+        req = [k for k, s in keys.items() if s.required]
+        parts.append(f"type = {t!r} needs {', '.join(req) if req else 'nothing else'}")
+    return " (" + "; ".join(parts) + ")"
+
+
+_PARAM_FIELD = re.compile(r"RobotParams\.(\w+)")
+
+
+def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
+    try:
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+        return RobotParams(**kw)
+    except ParameterError as exc:
+        msg = str(exc)
+        m = _PARAM_FIELD.search(msg)
+        key = m.group(1) if m and m.group(1) in values else None
+        if key is None:
+            for cand in ("tower_angles_deg", "z_min", "rod_radius"):
+                if cand in msg:
+                    key = cand
+                    break
+        raise ctx.error(table, key, f"robot parameters cannot be built: {msg}") from None
+
+
+# --------------------------------------------------------------------------- #
+@functools.lru_cache(maxsize=256)
+def _cached_trajectory_check(geometry: tuple, traj, duration: float, dt: float):
+    """check_trajectory depends only on the geometry: cache it (a sweep over
+    gains or payloads checks the same path once)."""
+    from .trajectories import check_trajectory
+
+    robot = RobotParams(**dict(geometry))
+    try:
+        check_trajectory(robot, traj, duration, dt)
+    except WorkspaceError as exc:
+        return str(exc)
+    return None
+
+
+def _geometry_key(robot: RobotParams) -> tuple:
+    names = ("a", "c", "d", "L", "tower_angles_deg", "z_min", "z_max", "rod_radius")
+    return tuple((n, getattr(robot, n)) for n in names)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One validated experiment.
+
+    Attributes
+    ----------
+    source : str
+        Where it came from (a file path, ``"<dict>"``, ...), used in messages.
+    robot : RobotParams
+        The simulated robot.
+    model_robot : RobotParams or None
+        The robot the computed-torque controller's model believes in (``robot``
+        with the ``[controller.model_robot]`` overrides); None for PID.
+    trajectory : Helix or Hold
+    sensor : SensorModel
+    resolved : dict (property, a copy)
+        The whole configuration with every default filled in, JSON-ready; it
+        loads again to the same experiment.
+    config : dict (property, a copy)
+        The configuration exactly as given (what :meth:`with_overrides` edits).
+    """
+
+    source: str
+    robot: RobotParams
+    model_robot: RobotParams | None
+    trajectory: Any
+    sensor: Any
+    _resolved: dict = field(repr=False)
+    _config: dict = field(repr=False, compare=False)
+
+    @property
+    def resolved(self) -> dict:
+        return copy.deepcopy(self._resolved)
+
+    @property
+    def config(self) -> dict:
+        return copy.deepcopy(self._config)
+
+    @property
+    def plant_type(self) -> str:
+        return self._resolved["plant"]["type"]
+
+    @property
+    def controller_type(self) -> str:
+        return self._resolved["controller"]["type"]
+
+    # ------------------------------------------------------------------ #
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "<dict>") -> "Experiment":
+        """Validate a configuration given as nested dicts (the parsed TOML).
+
+        ``None`` stands for an omitted optional value (``force_limit``).
+        Raises ConfigError naming ``source``, the table and the key.
+        """
+        from .simulation import SensorModel, substeps
+        from .trajectories import Helix, Hold
+        from .kinematics import check_point
+
+        ctx = _Ctx(str(source))
+        if not isinstance(d, dict):
+            raise ctx.error(None, None, f"a configuration must be a table of tables, got "
+                                        f"{type(d).__name__}")
+        allowed_top = list(_TABLES) + list(_TOP_KEYS)
+        for k, v in d.items():
+            if k in _TOP_KEYS:
+                continue
+            if k not in SCHEMA:
+                near = difflib.get_close_matches(str(k), allowed_top, n=1, cutoff=0.6)
+                what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
+                hint = f"; did you mean [{near[0]}]?" if near and near[0] in SCHEMA else \
+                    f"; did you mean {near[0]!r}?" if near else ""
+                raise ctx.error(None, None, f"unknown {what}{hint} allowed: "
+                                + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
+        res: dict = {}
+        for k, spec in _TOP_KEYS.items():
+            if k in d:
+                try:
+                    res[k] = spec.check(d[k])
+                except _Bad as exc:
+                    raise ctx.error(None, k, str(exc)) from None
+        if "controller" not in d:
+            raise ctx.error("controller", None,
+                            "missing required table; it needs type = 'ctc' (with kp, kv) or "
+                            "type = 'pid' (with kp, ki, kd)")
+
+        # [robot]
+        rob, _ = _read_table(ctx, "robot", d.get("robot"), SCHEMA["robot"]["common"], None)
+        robot = _robot_from(ctx, "robot", rob)
+        res["robot"] = robot.to_dict()
+
+        # [trajectory]
+        tr, _ = _read_table(ctx, "trajectory", d.get("trajectory"),
+                            SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
+        try:
+            if tr["type"] == "helix":
+                traj = Helix(**{k: v for k, v in tr.items() if k != "type"})
+            else:
+                traj = Hold(point=tuple(tr["point"]))
+        except ParameterError as exc:
+            raise ctx.error("trajectory", None, str(exc)) from None
+        res["trajectory"] = tr
+
+        # [controller] and [controller.model_robot]
+        cs = SCHEMA["controller"]
+        ctl, subs = _read_table(ctx, "controller", d.get("controller"), cs["common"],
+                                cs["by_type"], subtables=cs["subtables"])
+        model_robot = None
+        if ctl["type"] == "ctc":
+            if ctl["model"] == "rigid-rod" and "w" in (d.get("controller") or {}):
+                raise ctx.error("controller", "w", "applies only to model = 'mass-split' "
+                                                   "(the rigid-rod model has no mass split)")
+            if ctl["model"] == "rigid-rod":
+                ctl.pop("w")
+            mr_raw = subs.get("model_robot")
+            if mr_raw is None:
+                mr_raw = {}
+            if not isinstance(mr_raw, dict):
+                raise ctx.error("controller", "model_robot",
+                                f"must be a table of RobotParams overrides, got {_show(mr_raw)}")
+            mr_keys = SCHEMA["robot"]["common"]
+            for k in mr_raw:
+                if k not in mr_keys:
+                    raise _unknown(ctx, "controller.model_robot", k, list(mr_keys))
+            over = {}
+            for k, v in mr_raw.items():
+                try:
+                    over[k] = mr_keys[k].check(v)
+                except _Bad as exc:
+                    raise ctx.error("controller.model_robot", k, str(exc)) from None
+            model_robot = _robot_from(ctx, "controller.model_robot", {**res["robot"], **over})
+            ctl["model_robot"] = over
+        elif "model_robot" in subs:
+            raise ctx.error("controller", "model_robot",
+                            "applies only to type = 'ctc' (a PID controller has no model)")
+        res["controller"] = ctl
+
+        # [plant]
+        ps = SCHEMA["plant"]
+        pl_raw = d.get("plant")
+        ptype = (pl_raw or {}).get("type", ps["common"]["type"].default) \
+            if isinstance(pl_raw, dict) else None
+        sig = {}
+        if ptype in ("mujoco", "rigid-rod"):
+            sig = _plant_signature_keys(ptype)
+
+        def extra(tname, sig=sig):
+            return {k: v for k, v in sig.items()}
+
+        pl, _ = _read_table(ctx, "plant", pl_raw, ps["common"], ps["by_type"], extra_keys=extra)
+        for k in ("residual_limit", "tilt_limit"):
+            if k not in pl and k in sig:
+                v = _json_default(sig[k])
+                if v is not _REQUIRED:
+                    pl[k] = v
+        res["plant"] = pl
+
+        # [simulation]
+        sim, _ = _read_table(ctx, "simulation", d.get("simulation"),
+                             SCHEMA["simulation"]["common"], None)
+        try:
+            substeps(sim["control_rate"], pl["physics_dt"])
+        except ParameterError as exc:
+            raise ctx.error("simulation", "control_rate",
+                            f"{exc} (control_rate = {sim['control_rate']:g} Hz, "
+                            f"[plant] physics_dt = {pl['physics_dt']:g} s)") from None
+        period = 1.0 / sim["control_rate"]
+        n_ticks = int(round(sim["duration"] / period))
+        if n_ticks < 1 or abs(n_ticks * period - sim["duration"]) > 1e-9 * max(1.0, sim["duration"]):
+            raise ctx.error("simulation", "duration",
+                            f"must be a whole number of control periods ({period:.9g} s at "
+                            f"{sim['control_rate']:g} Hz), got {sim['duration']:g}")
+        if isinstance(sim["start"], list):
+            chk = check_point(robot, np.array(sim["start"]))
+            if not chk.ok:
+                raise ctx.error("simulation", "start",
+                                f"start point {sim['start']} m is not usable: {chk.reason}")
+        res["simulation"] = sim
+
+        # [sensor]
+        sen, _ = _read_table(ctx, "sensor", d.get("sensor"), SCHEMA["sensor"]["common"], None)
+        try:
+            sensor = SensorModel(**sen)
+        except ParameterError as exc:
+            raise ctx.error("sensor", None, str(exc)) from None
+        res["sensor"] = sen
+
+        # the trajectory must stay in the workspace for the whole run: checked
+        # now, on the control grid, before anything is simulated
+        msg = _cached_trajectory_check(_geometry_key(robot), traj, n_ticks * period, period)
+        if msg:
+            raise ctx.error("trajectory", None, f"{msg} (type = {tr['type']!r}; checked over "
+                                                f"[0, {n_ticks * period:g}] s before simulating)")
+        return cls(source=str(source), robot=robot, model_robot=model_robot, trajectory=traj,
+                   sensor=sensor, _resolved=res, _config=copy.deepcopy(d))
+
+    # ------------------------------------------------------------------ #
+    def with_overrides(self, overrides: dict, source: str | None = None) -> "Experiment":
+        """A new experiment with dotted keys replaced, validated like a file.
+
+        Parameters
+        ----------
+        overrides : dict
+            ``{"controller.kp": 2000, "robot.m_load": 0.3,
+            "controller.model_robot.m_load": 0.0, ...}``. Overrides apply to the
+            configuration as given (:attr:`config`), so ``robot.m_load`` also
+            changes what a CTC model believes unless ``controller.model_robot``
+            overrides it.
+        source : str, optional
+            Name for messages; default ``"<source> with overrides k=v, ..."``.
+        """
+        ctx = _Ctx(self.source)
+        if not isinstance(overrides, dict):
+            raise ctx.error(None, None, f"overrides must be a dict of dotted keys, got "
+                                        f"{type(overrides).__name__}")
+        cfg = copy.deepcopy(self._config)
+        for dotted, value in overrides.items():
+            if not isinstance(dotted, str) or not dotted or "." not in dotted:
+                raise ctx.error(None, None, f"override key {dotted!r} must be dotted, "
+                                            f"'table.key' (e.g. 'controller.kp')")
+            parts = dotted.split(".")
+            node = cfg
+            for depth, part in enumerate(parts[:-1]):
+                if depth == 0 and part not in SCHEMA:
+                    raise ctx.error(None, None, f"override {dotted!r}: unknown table [{part}]"
+                                    f"{_suggest(part, _TABLES) or ';'} allowed: "
+                                    + ", ".join(_TABLES))
+                nxt = node.get(part)
+                if nxt is None:
+                    nxt = node[part] = {}
+                if not isinstance(nxt, dict):
+                    raise ctx.error(None, None, f"override {dotted!r}: "
+                                                f"{'.'.join(parts[:depth + 1])} is not a table")
+                node = nxt
+            node[parts[-1]] = copy.deepcopy(value)
+        if source is None:
+            shown = ", ".join(f"{k}={_show(v)}" for k, v in overrides.items())
+            source = f"{self.source} with overrides {shown}"
+        return Experiment.from_dict(cfg, source=source)
+
+
+# --------------------------------------------------------------------------- #
+def load_experiment(path) -> Experiment:
+    """Read and validate an experiment TOML file.
+
+    Raises ConfigError (file missing or unreadable, not TOML with line and
+    column, or any bad value, naming the file and key).
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: config file does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a config file") from None
+    except PermissionError:
+        raise ConfigError(f"{p}: config file is not readable (permission denied)") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read config file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a TOML file: not valid UTF-8 text ({exc.reason} at byte "
+                          f"{exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
+    return Experiment.from_dict(data, source=str(p))
+
+
+def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experiment:
+    """The paper's runs (Tables I-II, SPEC start, the paper's gains).
+
+    Parameters
+    ----------
+    controller : "ctc" (Kp = 1500, Kv = 200, mass-split model w = 0.5) or
+        "pid" (Kp = 2500, Ki = 200, Kd = 350)
+    plant : "mujoco" or "rigid-rod"
+    """
+    if controller == "ctc":
+        ctl = {"type": "ctc", "model": "mass-split", "w": 0.5, "kp": 1500.0, "kv": 200.0}
+    elif controller == "pid":
+        ctl = {"type": "pid", "kp": 2500.0, "ki": 200.0, "kd": 350.0}
+    else:
+        raise ConfigError(f"paper_experiment: controller must be 'ctc' or 'pid', got "
+                          f"{controller!r}")
+    d = {"description": f"the paper's {controller.upper()} run (Tables I-II, SPEC start)",
+         "robot": {}, "trajectory": {"type": "helix"}, "controller": ctl,
+         "plant": {"type": plant},
+         "simulation": {"duration": 10.0, "control_rate": 1000.0, "start": "paper"}}
+    return Experiment.from_dict(d, source=f"paper_experiment({controller!r}, plant={plant!r})")
+
+
+# --------------------------------------------------------------------------- #
+def build(experiment: Experiment):
+    """Objects of an experiment: (plant, controller, trajectory, simulate_kwargs).
+
+    ``simulate(plant, controller, trajectory, **simulate_kwargs)`` runs it.
+    The trajectory was already checked when the experiment was loaded, so
+    ``simulate_kwargs`` has ``check_workspace=False``.
+    """
+    from .controllers import PID, ComputedTorque
+    from .dynamics import make_model
+    from .plants import make_plant
+
+    r = experiment._resolved
+    ctx = _Ctx(experiment.source)
+    pl = dict(r["plant"])
+    ptype = pl.pop("type")
+    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in pl.items()}
+    try:
+        plant = make_plant(ptype, experiment.robot, **opts)
+    except ModuleNotFoundError as exc:
+        raise ctx.error("plant", "type", f"plant {ptype!r} is not available in this "
+                                         f"installation ({exc}); use type = 'rigid-rod'") from None
+    except ParameterError as exc:
+        raise ctx.error("plant", None, f"plant {ptype!r} cannot be built: {exc}") from None
+    except TypeError as exc:
+        raise ctx.error("plant", None, f"plant {ptype!r} rejected its options: {exc}") from None
+    c = r["controller"]
+    try:
+        if c["type"] == "ctc":
+            model = make_model(c["model"], experiment.model_robot, c.get("w", 0.5))
+            controller = ComputedTorque(model, c["kp"], c["kv"], force_limit=c["force_limit"])
+        else:
+            controller = PID(c["kp"], c["ki"], c["kd"], force_limit=c["force_limit"])
+    except ParameterError as exc:
+        raise ctx.error("controller", None, str(exc)) from None
+    s = r["simulation"]
+    kwargs = {"duration": s["duration"], "control_rate": s["control_rate"],
+              "start": s["start"] if isinstance(s["start"], str) else np.array(s["start"]),
+              "sensor": experiment.sensor, "force_limit": s["force_limit"],
+              "engine": s["engine"], "check_workspace": False}
+    return plant, controller, experiment.trajectory, kwargs
+
+
+def run_experiment(experiment: Experiment, on_failure: str = "raise"):
+    """Build and simulate; returns the SimResult.
+
+    A run that stops early raises SimulationError carrying the partial result
+    (``on_failure="raise"``) or returns it marked incomplete (``"return"``).
+    """
+    from .simulation import simulate
+
+    plant, controller, trajectory, kwargs = build(experiment)
+    return simulate(plant, controller, trajectory, on_failure=on_failure, **kwargs)
