@@ -1,0 +1,363 @@
+"""lindelta's benchmark suite (issue 4): one command, results in BENCHMARKS.md.
+
+    python benchmarks/run.py            # all targets, writes BENCHMARKS.md
+    python benchmarks/run.py --only control,run10s --out /tmp/B.md
+
+Every number is a median over repeated measurements taken in this process;
+every ratio compares two things measured side by side, interleaved, in the
+same run (the machines are shared and noisy). Nothing here is a unit test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+import lindelta as ld  # noqa: E402
+from numpy_baseline import NumpyCTC, NumpyPID  # noqa: E402
+
+
+# --------------------------------------------------------------------------- #
+def machine() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+
+    try:
+        import mujoco
+
+        mj = mujoco.__version__
+    except ImportError:  # pragma: no cover
+        mj = "not installed"
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "numba": numba.__version__, "mujoco": mj,
+            "lindelta": ld.__version__, "os": platform.platform()}
+
+
+def pct(xs, q):
+    return float(np.percentile(np.asarray(xs), q))
+
+
+def row(target, goal, measured, spread, baseline="", ratio="", met=None, note=""):
+    return {"target": target, "goal": goal, "measured": measured, "spread": spread,
+            "baseline": baseline, "ratio": ratio,
+            "met": "yes" if met else ("no" if met is not None else "n/a"), "note": note}
+
+
+# --------------------------------------------------------------------------- #
+def bench_control(rounds=7, calls=20000):
+    """Target 1: one control update from Python, compiled vs plain numpy."""
+    robot = ld.RobotParams.paper()
+    rng = np.random.default_rng(1)
+    p = np.array([0.01, 0.02, 0.45])
+    q = ld.kinematics.inverse(robot, p)
+    qd = rng.normal(0, 0.05, 3)
+    ref = ld.JointReference(q + 1e-3, qd + 1e-3, rng.normal(0, 0.5, 3))
+    out = []
+    pairs = {
+        "CTC": (ld.ComputedTorque(ld.MassSplitModel(robot, 0.5), 1500, 200),
+                NumpyCTC(robot, 0.5, 1500, 200)),
+        "PID": (ld.PID(2500, 200, 350), NumpyPID(2500, 200, 350)),
+    }
+    for name, (fast, slow) in pairs.items():
+        f1 = fast(0.0, q, qd, ref)
+        f2 = slow(0.0, q, qd, ref)
+        if name == "CTC" and not np.allclose(f1, f2, rtol=1e-10, atol=1e-10):
+            raise AssertionError(f"numpy baseline disagrees with lindelta: {f1} vs {f2}")
+        fast_all, slow_all, fast_med, slow_med = [], [], [], []
+        for r in range(rounds):
+            for ctrl, sink, meds, n in ((fast, fast_all, fast_med, calls),
+                                        (slow, slow_all, slow_med, calls // 10)):
+                ctrl.reset() if hasattr(ctrl, "reset") else None
+                ts = np.empty(n)
+                pc = time.perf_counter_ns
+                for k in range(n):
+                    t0 = pc()
+                    ctrl(k * 1e-3, q, qd, ref)
+                    ts[k] = pc() - t0
+                ts /= 1e3
+                sink.append(ts)
+                meds.append(float(np.median(ts)))
+        fa = np.concatenate(fast_all)
+        sa = np.concatenate(slow_all)
+        med_f = statistics.median(fast_med)
+        med_s = statistics.median(slow_med)
+        p99 = pct(fa, 99)
+        out.append(row(f"1. {name} control update (Python call)", "median <= 5 us, p99 <= 20 us",
+                       f"median {med_f:.2f} us, p99 {p99:.2f} us",
+                       f"round medians {min(fast_med):.2f}-{max(fast_med):.2f} us",
+                       f"numpy {med_s:.1f} us (p99 {pct(sa, 99):.1f})", f"{med_s / med_f:.1f}x",
+                       med_f <= 5 and p99 <= 20))
+    return out
+
+
+def bench_run10s(repeats=7):
+    """Target 2: the paper's 10-s experiment on the rigid-rod plant."""
+    robot = ld.RobotParams.paper()
+    traj = ld.Helix.paper()
+    out = []
+    for name, make in (("CTC", lambda: ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200)),
+                       ("PID", lambda: ld.PID(2500, 200, 350))):
+        plant = ld.RigidRodPlant(robot)
+        ctrl = make()
+        ld.simulate(plant, ctrl, traj, 1.0)  # warm-up (compile / cache load)
+        ld.simulate(plant, ctrl, traj, 1.0, engine="python")
+        comp, py = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ld.simulate(plant, ctrl, traj, 10.0, engine="compiled")
+            comp.append(time.perf_counter() - t0)
+            if len(py) < 3:
+                t0 = time.perf_counter()
+                ld.simulate(plant, ctrl, traj, 10.0, engine="python")
+                py.append(time.perf_counter() - t0)
+        m = statistics.median(comp)
+        out.append(row(f"2. 10-s paper run, rigid-rod plant, {name}", "<= 0.2 s per run",
+                       f"{m * 1e3:.0f} ms", f"{min(comp) * 1e3:.0f}-{max(comp) * 1e3:.0f} ms",
+                       f"Python loop {statistics.median(py) * 1e3:.0f} ms",
+                       f"{statistics.median(py) / m:.1f}x", m <= 0.2,
+                       "10,000 control ticks, 40,000 RK4 stages"))
+    return out
+
+
+def bench_mujoco(rounds=5, sim_seconds=2.0):
+    """Target 3: closed loop on the MuJoCo plant vs a bare mj_step loop."""
+    import mujoco
+
+    from lindelta.plants.mujoco import MujocoPlant
+
+    robot = ld.RobotParams.paper()
+    traj = ld.Helix.paper()
+    plant = MujocoPlant(robot)
+    m, d = plant.model, plant.data
+    n = int(round(sim_seconds / plant.physics_dt))
+    ctrl = ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200)
+    ld.simulate(plant, ctrl, traj, 0.2)  # warm-up
+    bare, loop = [], []
+    for _ in range(rounds):
+        plant.reset(ld.kinematics.inverse(robot, [0.0, 0.0, robot.z_min]), np.zeros(3))
+        d.ctrl[:] = plant_model_gravity(robot)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        bare.append(n / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        ld.simulate(plant, ctrl, traj, sim_seconds)
+        loop.append(n / (time.perf_counter() - t0))
+    b = statistics.median(bare)
+    c = statistics.median(loop)
+    ratios = [x / y for x, y in zip(loop, bare)]
+    return [row("3. MuJoCo closed loop (CTC, 1 kHz, RK4 1 ms) vs bare mj_step",
+                ">= 80 % of bare steps/s", f"{c:,.0f} steps/s",
+                f"ratio per round {min(ratios):.0%}-{max(ratios):.0%}",
+                f"bare mj_step {b:,.0f} steps/s", f"{c / b:.0%}", c / b >= 0.8,
+                "whole simulate() call incl. reference, logging, diagnostics")]
+
+
+def plant_model_gravity(robot):
+    q = ld.kinematics.inverse(robot, [0.0, 0.0, robot.z_min])
+    return ld.RigidRodModel(robot).gravity(q)
+
+
+def _lindelta_cmd():
+    exe = Path(sys.executable).with_name("lindelta")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "lindelta"]
+
+
+def bench_reproduce(repeats=3):
+    """Target 4: `lindelta reproduce` end to end, warm caches; cold compile separately."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = _lindelta_cmd() + ["reproduce", "--out", f"{tmp}/r", "--force"]
+        env = dict(os.environ)
+        cold_env = dict(env, NUMBA_CACHE_DIR=f"{tmp}/numba-cold")
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, env=cold_env)
+        cold = time.perf_counter() - t0
+        subprocess.run(cmd, check=True, capture_output=True, env=env)  # warm the real cache
+        warm = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
+            warm.append(time.perf_counter() - t0)
+        res = json.loads(Path(f"{tmp}/r/results.json").read_text())
+    m = statistics.median(warm)
+    out.append(row(f"4. `lindelta reproduce` end to end (plant {res.get('plant')}), warm",
+                   "<= 10 s wall", f"{m:.2f} s", f"{min(warm):.2f}-{max(warm):.2f} s",
+                   f"cold (empty numba cache) {cold:.1f} s",
+                   f"compile adds {cold - m:.1f} s", m <= 10,
+                   "both runs, 4 figures, CSVs, JSON; process start and imports included"))
+    return out
+
+
+def _sweep_subprocess(spec_path, out_dir, workers):
+    code = (
+        "import json, resource, time, sys\n"
+        "from lindelta.sweep import run_sweep\n"
+        "t0 = time.perf_counter()\n"
+        f"run_sweep({str(spec_path)!r}, {str(out_dir)!r}, workers={workers}, force=True, "
+        "progress=False)\n"
+        "wall = time.perf_counter() - t0\n"
+        "print(json.dumps({'wall': wall, 'maxrss_kb': "
+        "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))\n")
+    r = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _sized_sweep(tmp, n_kp, n_kv):
+    """A copy of examples/sweep_gains.toml with an n_kp x n_kv grid."""
+    import tomllib
+
+    src = ROOT / "examples" / "sweep_gains.toml"
+    spec = tomllib.loads(src.read_text())
+    grid = spec["sweep"]["grid"]
+    keys = list(grid)
+    lo = [min(grid[k]) for k in keys]
+    hi = [max(grid[k]) for k in keys]
+    lines = src.read_text()
+    text = []
+    skip = False
+    for line in lines.splitlines():
+        s = line.strip()
+        if s.startswith("[sweep.grid]"):
+            skip = True
+            continue
+        if skip and s.startswith("["):
+            skip = False
+        if not skip:
+            text.append(line)
+    text.append("[sweep.grid]")
+    for k, a, b, n in zip(keys, lo, hi, (n_kp, n_kv)):
+        vals = ", ".join(f"{v:.6g}" for v in np.linspace(a, b, n))
+        text.append(f'"{k}" = [{vals}]')
+    path = Path(tmp) / f"sweep_{n_kp}x{n_kv}.toml"
+    base = spec.get("base")
+    if isinstance(base, str):
+        shutil.copy(src.parent / base, Path(tmp) / base)
+    path.write_text("\n".join(text) + "\n")
+    return path
+
+
+def bench_sweep(workers=2):
+    """Targets 5 and 6b: 1,000-run sweep on 2 workers; parent memory 100 vs 1,000 runs."""
+    with tempfile.TemporaryDirectory() as tmp:
+        small = _sized_sweep(tmp, 10, 10)
+        big = _sized_sweep(tmp, 40, 25)
+        _sweep_subprocess(small, f"{tmp}/warm", workers)  # warm caches
+        s = _sweep_subprocess(small, f"{tmp}/s100", workers)
+        b = _sweep_subprocess(big, f"{tmp}/s1000", workers)
+        lines = sum(1 for _ in open(f"{tmp}/s1000/runs.jsonl"))
+    return [
+        row("5. sweep of 1,000 rigid-rod paper runs (Kp x Kv grid)", "<= 60 s on 2 cores",
+            f"{b['wall']:.1f} s", f"{lines} runs written", f"{workers} local workers",
+            f"{b['wall'] / lines * 1e3:.0f} ms per run", b["wall"] <= 60 and lines == 1000),
+        row("6b. sweep parent peak RSS, 100 vs 1,000 runs", "does not grow with runs",
+            f"{s['maxrss_kb'] / 1024:.0f} MB vs {b['maxrss_kb'] / 1024:.0f} MB", "",
+            "100 runs", f"{b['maxrss_kb'] / s['maxrss_kb']:.2f}x",
+            b["maxrss_kb"] <= 1.15 * s["maxrss_kb"], "results stream to runs.jsonl"),
+    ]
+
+
+def bench_memory():
+    """Target 6a: peak memory a 10-s, 1 kHz logged run adds."""
+    robot = ld.RobotParams.paper()
+    traj = ld.Helix.paper()
+    out = []
+    for pname in ("rigid-rod", "mujoco"):
+        try:
+            plant = ld.plants.make_plant(pname, robot)
+        except ImportError:
+            continue
+        ctrl = ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200)
+        ld.simulate(plant, ctrl, traj, 0.5)
+        peaks = []
+        for _ in range(3):
+            tracemalloc.start()
+            ld.simulate(plant, ctrl, traj, 10.0)
+            peaks.append(tracemalloc.get_traced_memory()[1] / 2 ** 20)
+            tracemalloc.stop()
+        mpk = statistics.median(peaks)
+        out.append(row(f"6a. peak memory of one 10-s run logged at 1 kHz ({pname})",
+                       "<= 50 MB added", f"{mpk:.1f} MB", f"{min(peaks):.1f}-{max(peaks):.1f} MB",
+                       "", "", mpk <= 50, "tracemalloc peak during simulate()"))
+    return out
+
+
+BENCHES = {"control": bench_control, "run10s": bench_run10s, "mujoco": bench_mujoco,
+           "reproduce": bench_reproduce, "sweep": bench_sweep, "memory": bench_memory}
+
+
+def write_md(rows, info, path, elapsed):
+    now = _dt.datetime.now().astimezone()
+    lines = [
+        "# lindelta benchmarks",
+        "",
+        f"Written by `python benchmarks/run.py` (or `make bench`) on {now:%Y-%m-%d %H:%M %Z}, "
+        f"in {elapsed:.0f} s.",
+        "",
+        "Machine: " + ", ".join(f"{k} {v}" for k, v in info.items()) + ".",
+        "",
+        "Medians over repeated runs; every ratio compares two measurements taken side by side "
+        "in the same run. The machine is shared, so absolute numbers move by 10-30 % between "
+        "runs; the ratios move less.",
+        "",
+        "| target | goal | measured (median) | spread | baseline | ratio | met | note |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append("| " + " | ".join(str(r[k]) for k in
+                                        ("target", "goal", "measured", "spread", "baseline",
+                                         "ratio", "met", "note")) + " |")
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--only", default=",".join(BENCHES), help="comma-separated: " + ",".join(BENCHES))
+    ap.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
+    args = ap.parse_args(argv)
+    names = [n.strip() for n in args.only.split(",") if n.strip()]
+    bad = [n for n in names if n not in BENCHES]
+    if bad:
+        ap.error(f"unknown benchmark {bad[0]!r}; choose from {', '.join(BENCHES)}")
+    rows = []
+    t0 = time.perf_counter()
+    for n in names:
+        print(f"[bench] {n} ...", file=sys.stderr, flush=True)
+        t1 = time.perf_counter()
+        got = BENCHES[n]()
+        for r in got:
+            print(f"  {r['target']}: {r['measured']} (baseline {r['baseline']}, ratio {r['ratio']}, "
+                  f"met {r['met']})", file=sys.stderr)
+        print(f"  ({time.perf_counter() - t1:.0f} s)", file=sys.stderr)
+        rows += got
+    write_md(rows, machine(), args.out, time.perf_counter() - t0)
+    print(f"wrote {args.out}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
