@@ -1,0 +1,15 @@
+"""Experiments: the paper's runs, their metrics, figures and result files.
+
+* :mod:`.metrics`: :func:`run_metrics` (Table III's RMSE and more), ``PAPER_TABLE3``;
+* :mod:`.outputs`: :func:`provenance`, time series CSV writer and reader;
+* :mod:`.plots`: the paper's Figures 4-7;
+* :mod:`.reproduce`: :func:`reproduce` (``lindelta reproduce``) and :func:`format_table`.
+"""
+
+from .metrics import PAPER_TABLE3, run_metrics
+from .outputs import provenance, read_timeseries_csv, write_timeseries_csv
+from .reproduce import format_table, markdown_table, paper_config, reproduce
+
+__all__ = ["PAPER_TABLE3", "run_metrics", "provenance", "read_timeseries_csv",
+           "write_timeseries_csv", "reproduce", "format_table", "markdown_table",
+           "paper_config"]
