@@ -392,6 +392,9 @@ SCHEMA: dict = {
     "sensor": {"common": _sensor_keys()},
 }
 
+#: Largest physics step each plant accepts, s.
+_PHYSICS_DT_MAX = {"mujoco": 0.01, "rigid-rod": 0.1}
+
 _TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
 _TABLES = tuple(SCHEMA)
 
@@ -424,21 +427,24 @@ class _Ctx:
         return ConfigError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
 
 
-def _plant_signature_keys(plant_type: str) -> dict:
-    """Keyword options of the plant class (name -> default), or {} if unavailable."""
+def _plant_signature_keys(plant_type: str) -> tuple[dict, bool]:
+    """Keyword options of the plant class (name -> default) and whether it
+    takes further ``**options``; ({}, False) if the plant is not installed."""
     try:
         if plant_type == "rigid-rod":
             from .plants.rigid_rod import RigidRodPlant as cls
         else:
             from .plants.mujoco import MujocoPlant as cls
     except ImportError:
-        return {}
-    out = {}
+        return {}, False
+    out, var_kw = {}, False
     for name, par in list(inspect.signature(cls.__init__).parameters.items())[1:]:
+        if par.kind == par.VAR_KEYWORD:
+            var_kw = True
         if name == "robot" or par.kind in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
             continue
         out[name] = par.default
-    return out
+    return out, var_kw
 
 
 def _json_default(v):
@@ -453,8 +459,13 @@ def _json_default(v):
 
 
 def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
-                subtables: dict | None = None, extra_keys: Callable | None = None):
-    """Validate one table; return (resolved dict, raw subtables)."""
+                subtables: dict | None = None, extra_keys: Callable | None = None,
+                passthrough: bool = False):
+    """Validate one table; return (resolved dict, raw subtables).
+
+    ``extra_keys(type)`` gives further allowed keys (name -> default) whose
+    values are passed on unchecked; with ``passthrough`` any other key is
+    passed on too (the receiver, a plant taking ``**options``, checks it)."""
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
@@ -484,7 +495,7 @@ def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict
         if k in subtables:
             sub_raw[k] = raw[k]
             continue
-        if k in keys or k in extra:
+        if k in keys or k in extra or passthrough:
             continue
         other = [t for t, kt in (keys_by_type or {}).items() if k in kt and t != tname]
         if other:
@@ -519,6 +530,13 @@ def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict
             v = _json_default(dflt)
             if v is not _REQUIRED:
                 out[k] = v
+    if passthrough:
+        for k in raw:
+            if k not in out and k not in sub_raw:
+                try:
+                    out[k] = any_value()(raw[k])
+                except _Bad as exc:
+                    raise ctx.error(name, k, str(exc)) from None
     return out, sub_raw
 
 
@@ -710,19 +728,29 @@ class Experiment:
         pl_raw = d.get("plant")
         ptype = (pl_raw or {}).get("type", ps["common"]["type"].default) \
             if isinstance(pl_raw, dict) else None
-        sig = {}
+        sig, var_kw = {}, False
         if ptype in ("mujoco", "rigid-rod"):
-            sig = _plant_signature_keys(ptype)
+            sig, var_kw = _plant_signature_keys(ptype)
 
         def extra(tname, sig=sig):
-            return {k: v for k, v in sig.items()}
+            return dict(sig)
 
-        pl, _ = _read_table(ctx, "plant", pl_raw, ps["common"], ps["by_type"], extra_keys=extra)
+        pl, _ = _read_table(ctx, "plant", pl_raw, ps["common"], ps["by_type"], extra_keys=extra,
+                            passthrough=var_kw)
         for k in ("residual_limit", "tilt_limit"):
             if k not in pl and k in sig:
                 v = _json_default(sig[k])
                 if v is not _REQUIRED:
                     pl[k] = v
+        dt_max = _PHYSICS_DT_MAX.get(pl["type"])
+        if dt_max is not None and pl["physics_dt"] > dt_max:
+            raise ctx.error("plant", "physics_dt", f"must be in (0, {dt_max:g}] s for type = "
+                                                   f"{pl['type']!r}, got {pl['physics_dt']:g}")
+        known = set(ps["common"]) | set(ps["by_type"][pl["type"]])
+        if any(k not in known for k in (pl_raw or {})):
+            # options this module does not check itself: let the plant check
+            # them now (costs one plant construction, only when such keys are used)
+            _make_plant(ctx, pl, robot)
         res["plant"] = pl
 
         # [simulation]
@@ -860,6 +888,32 @@ def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experime
 
 
 # --------------------------------------------------------------------------- #
+def _make_plant(ctx: _Ctx, plant_table: dict, robot: RobotParams):
+    from .plants import make_plant
+
+    pl = dict(plant_table)
+    ptype = pl.pop("type")
+    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in pl.items()}
+    try:
+        return make_plant(ptype, robot, **opts)
+    except ModuleNotFoundError as exc:
+        raise ctx.error("plant", "type", f"plant {ptype!r} is not available in this "
+                                         f"installation ({exc}); use type = 'rigid-rod'") from None
+    except ParameterError as exc:
+        msg = str(exc)
+        m = re.search(r"no option '(\w+)'", msg)
+        if m:
+            key = m.group(1)
+            opts_m = re.search(r"options are (.*)$", msg)
+            if opts_m:
+                msg += _suggest(key, [o.strip() for o in opts_m.group(1).split(",")])
+        else:
+            key = next((k for k in opts if re.search(rf"\b{re.escape(k)}\b", msg)), None)
+        raise ctx.error("plant", key, f"plant {ptype!r} cannot be built: {msg}") from None
+    except TypeError as exc:
+        raise ctx.error("plant", None, f"plant {ptype!r} rejected its options: {exc}") from None
+
+
 def build(experiment: Experiment):
     """Objects of an experiment: (plant, controller, trajectory, simulate_kwargs).
 
@@ -869,22 +923,10 @@ def build(experiment: Experiment):
     """
     from .controllers import PID, ComputedTorque
     from .dynamics import make_model
-    from .plants import make_plant
 
     r = experiment._resolved
     ctx = _Ctx(experiment.source)
-    pl = dict(r["plant"])
-    ptype = pl.pop("type")
-    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in pl.items()}
-    try:
-        plant = make_plant(ptype, experiment.robot, **opts)
-    except ModuleNotFoundError as exc:
-        raise ctx.error("plant", "type", f"plant {ptype!r} is not available in this "
-                                         f"installation ({exc}); use type = 'rigid-rod'") from None
-    except ParameterError as exc:
-        raise ctx.error("plant", None, f"plant {ptype!r} cannot be built: {exc}") from None
-    except TypeError as exc:
-        raise ctx.error("plant", None, f"plant {ptype!r} rejected its options: {exc}") from None
+    plant = _make_plant(ctx, r["plant"], experiment.robot)
     c = r["controller"]
     try:
         if c["type"] == "ctc":

@@ -1,0 +1,327 @@
+"""The ``lindelta`` command line.
+
+Subcommands::
+
+    lindelta reproduce --out DIR [--plant mujoco|rigid-rod] [--force]
+    lindelta simulate CONFIG.toml --out DIR [--set KEY=VALUE ...] [--force]
+    lindelta export-mjcf --out robot.xml [--config CONFIG.toml] [--force]
+    lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
+    lindelta view DIR
+    lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta --version
+
+Exit status: 0 success; 1 a simulation stopped early (partial results saved,
+marked incomplete); 2 bad input (one line ``lindelta: error: ...`` on stderr,
+never a traceback); 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tomllib
+from pathlib import Path
+
+from . import __version__
+from .errors import ConfigError, LindeltaError, OutputError, SimulationError
+
+EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _UserPathError(Exception):
+    """An OSError on a path the user gave, already worded for the terminal."""
+
+
+def _err(msg: str) -> None:
+    line = " ".join(str(msg).split())  # always one line
+    print(f"lindelta: error: {line}", file=sys.stderr, flush=True)
+
+
+def _os_message(exc: OSError) -> str:
+    name = exc.filename if exc.filename is not None else ""
+    why = exc.strerror or str(exc)
+    return f"{name}: {why}" if name else why
+
+
+def _jsonable(x):
+    """Plain JSON types from numpy scalars/arrays and tuples; NaN stays NaN."""
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, (str, int, float, bool)) or x is None:
+        return x
+    return repr(x)
+
+
+# --------------------------------------------------------------------------- #
+def _parse_set(items) -> dict:
+    """``--set table.key=VALUE`` pairs; VALUE is read as a TOML value
+    (number, string in quotes, list, true/false), or as a bare string."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. --set controller.kp=2000")
+        key, _, text = item.partition("=")
+        key, text = key.strip(), text.strip()
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        out[key] = value
+    return out
+
+
+def _cmd_reproduce(args) -> int:
+    from .experiments.reproduce import format_table, reproduce
+
+    results = reproduce(args.out, plant=args.plant, force=args.force)
+    print(format_table(results))
+    return EXIT_OK
+
+
+def _cmd_simulate(args) -> int:
+    from .config import load_experiment, run_experiment
+    from .experiments.metrics import run_metrics
+    from .experiments.outputs import provenance, write_timeseries_csv
+    from .io import OutputDir, atomic_write_json
+
+    exp = load_experiment(args.config)
+    if args.set:
+        exp = exp.with_overrides(_parse_set(args.set))
+    out = OutputDir(args.out, force=args.force)  # after validation: bad input writes nothing
+    out.start()
+    failure = None
+    try:
+        result = run_experiment(exp)
+    except SimulationError as exc:
+        if exc.result is None:
+            raise
+        failure, result = str(exc), exc.result
+    res = exp.resolved
+    doc = {
+        "lindelta_version": __version__,
+        "plant": res["plant"]["type"],
+        "complete": bool(result.complete),
+        "message": result.message,
+        "run": run_metrics(result),
+        "config": res,
+        "simulation": result.meta,
+        "provenance": provenance(),
+        "seeds": {"sensor": res["sensor"]["seed"]},
+        "source": exp.source,
+    }
+    write_timeseries_csv(out.file("timeseries.csv"), result, run=res["controller"]["type"],
+                         plant=res["plant"]["type"])
+    atomic_write_json(out.file("results.json"), _jsonable(doc))
+    out.finish()
+    if failure:
+        _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
+             f"(\"complete\": false in results.json)")
+        return EXIT_FAILED_RUN
+    m = doc["run"].get("rmse_m", {})
+    if isinstance(m, dict) and m:
+        shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()
+                          if isinstance(v, (int, float)) and math.isfinite(v))
+        print(f"{exp.source}: {res['controller']['type']} on {res['plant']['type']}, "
+              f"task-space RMSE {shown}; results in {args.out}")
+    else:
+        print(f"results in {args.out}")
+    return EXIT_OK
+
+
+def _refuse_existing_file(path: Path, force: bool, what: str = "output file") -> None:
+    if path.exists() and not force:
+        raise OutputError(f"{what} {str(path)!r} already exists; pass --force to overwrite it")
+    if path.exists() and path.is_dir():
+        raise OutputError(f"{what} {str(path)!r} is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {str(path)!r}: directory {str(parent)!r} is not writable")
+
+
+def _cmd_export_mjcf(args) -> int:
+    from .params import RobotParams
+
+    out = Path(args.out)
+    robot = RobotParams.paper()
+    if args.config:
+        from .config import load_experiment
+
+        robot = load_experiment(args.config).robot
+    _refuse_existing_file(out, args.force)
+    from .plants.mujoco import export_mjcf
+
+    export_mjcf(robot, out)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _result_dir(path: str) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise OutputError(f"result directory {path!r} does not exist")
+    if not p.is_dir():
+        raise OutputError(f"{path!r} is not a directory (expected a lindelta result directory)")
+    if not (p / "results.json").is_file():
+        raise OutputError(f"{path!r} holds no results.json: it is not a lindelta result "
+                          f"directory (make one with 'lindelta reproduce' or 'lindelta simulate')")
+    return p
+
+
+def _cmd_animate(args) -> int:
+    rd = _result_dir(args.dir)
+    out = Path(args.out)
+    _refuse_existing_file(out, args.force)
+    from .viz.animate import animate
+
+    kwargs = {}
+    if args.run is not None:
+        kwargs["run"] = args.run
+    if args.fps is not None:
+        kwargs["fps"] = args.fps
+    animate(rd, out, **kwargs)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _cmd_view(args) -> int:
+    rd = _result_dir(args.dir)
+    from .plants.mujoco import view
+
+    view(rd)
+    return EXIT_OK
+
+
+def _cmd_sweep(args) -> int:
+    try:
+        from .sweep import run_sweep
+    except ModuleNotFoundError as exc:
+        if exc.name in ("lindelta.sweep",):
+            raise LindeltaError("'lindelta sweep' is not available in this version of lindelta "
+                                "(the module lindelta.sweep is not installed)") from None
+        raise
+    p = Path(args.sweep)
+    if not p.is_file():
+        raise ConfigError(f"{args.sweep}: sweep file does not exist" if not p.exists()
+                          else f"{args.sweep}: is not a file")
+    run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler, force=args.force)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- #
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="lindelta",
+        description="Model, simulate and control prismatic-input (linear) delta robots.",
+        epilog="Exit status: 0 ok, 1 a run stopped early (partial results saved), "
+               "2 bad input, 130 interrupted.")
+    ap.add_argument("--version", action="version", version=f"lindelta {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("reproduce", help="run the paper's CTC and PID experiments, write "
+                                         "Table III, Figures 4-7 and the time series")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--plant", choices=("mujoco", "rigid-rod"), default="mujoco",
+                   help="simulated plant (default: mujoco)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite lindelta's own results in DIR (never other files)")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("simulate", help="run one experiment described in a TOML file")
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override one config value, e.g. --set plant.type=rigid-rod "
+                        "--set simulation.duration=2 (repeatable; VALUE is a TOML value)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite lindelta's own results in DIR (never other files)")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("export-mjcf", help="write the generated MuJoCo model (MJCF XML)")
+    p.add_argument("--out", required=True, metavar="robot.xml")
+    p.add_argument("--config", metavar="CONFIG.toml",
+                   help="take the robot from this experiment's [robot] table (default Table I)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=_cmd_export_mjcf)
+
+    p = sub.add_parser("animate", help="draw a result as an animated GIF")
+    p.add_argument("dir", metavar="DIR", help="a result directory")
+    p.add_argument("--out", required=True, metavar="anim.gif")
+    p.add_argument("--run", choices=("ctc", "pid"), default=None,
+                   help="which run of a 'reproduce' directory")
+    p.add_argument("--fps", type=_positive_int, default=None, help="frames per second")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=_cmd_animate)
+
+    p = sub.add_parser("view", help="replay a result in MuJoCo's interactive viewer")
+    p.add_argument("dir", metavar="DIR", help="a result directory")
+    p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("sweep", help="run many experiments: a base config and the values "
+                                     "to vary")
+    p.add_argument("sweep", metavar="SWEEP.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask cluster at this scheduler address")
+    p.add_argument("--force", action="store_true",
+                   help="write into a directory that holds another sweep's results")
+    p.set_defaults(func=_cmd_sweep)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``lindelta`` console script; returns the exit status.
+
+    argparse usage errors exit with status 2 (SystemExit)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("lindelta: interrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except SimulationError as exc:
+        _err(exc)
+        return EXIT_FAILED_RUN
+    except LindeltaError as exc:
+        _err(exc)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        # a path the user gave cannot be read or written (permissions, missing
+        # directories, full disk): say which and why, without a traceback
+        _err(_os_message(exc))
+        return EXIT_BAD_INPUT
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.startswith("lindelta."):
+            _err(f"this part of lindelta is not installed: module {exc.name} is missing")
+            return EXIT_BAD_INPUT
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
