@@ -512,7 +512,7 @@ def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict
             missing = [m for m, s in keys.items() if s.required and m not in raw]
             raise ctx.error(name, k, f"missing required key ({spec.check.kind}, {spec.unit or '-'})"
                             f"; [{name}]" + (f" type = {tname!r}" if tname else "")
-                            + f" requires: {', '.join(m for m, s in keys.items() if s.required)}"
+                            + f" requires: {', '.join(m for m, s in keys.items() if s.required and m != 'type')}"
                             + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
         elif spec.default is None and k not in ("force_limit",):
             continue  # an optional key without a default of ours: the plant's own default
