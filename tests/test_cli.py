@@ -1,0 +1,295 @@
+"""The command line: bad input gives one line on stderr and exit status 2,
+never a traceback; results are never lost and user files never deleted."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lindelta import __version__
+from lindelta.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+FAST = ["--set", "plant.type=rigid-rod", "--set", "simulation.duration=0.2"]
+
+BASE = """
+[controller]
+type = "ctc"
+kp = 1500.0
+kv = 200.0
+
+[plant]
+type = "rigid-rod"
+
+[simulation]
+duration = 0.2
+"""
+
+
+def run(capsys, argv):
+    """main(argv) -> (exit status, stdout, stderr); argparse exits are caught."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code, err, *words):
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("lindelta: error: "), err
+    for w in words:
+        assert w in lines[0], f"{w!r} not in {lines[0]!r}"
+
+
+# --------------------------------------------------------------------------- #
+BAD_CONFIGS = {
+    "unknown key": (BASE + "\n[robot]\nm_lod = 1\n", ["[robot] m_lod", "m_load"]),
+    "wrong type": (BASE.replace("duration = 0.2", "duration = 'x'"), ["[simulation] duration"]),
+    "missing required": (BASE.replace("kv = 200.0\n", ""), ["[controller] kv", "missing"]),
+    "NaN": (BASE.replace("kp = 1500.0", "kp = nan"), ["[controller] kp", "finite"]),
+    "infinite": (BASE + "\n[robot]\nm_p = inf\n", ["[robot] m_p", "finite"]),
+    "not TOML": ("[controller\n", ["not a valid TOML file", "line 1"]),
+    "robot cannot be built": (BASE + "\n[robot]\nL = 0.1\n", ["[robot] L", "too short"]),
+    "coinciding towers": (BASE + "\n[robot]\ntower_angles_deg = [0, 0.5, 120]\n",
+                          ["[robot] tower_angles_deg", "coincide"]),
+    "w outside [0, 1]": (BASE.replace("kv = 200.0", "kv = 200.0\nw = 2"), ["[controller] w"]),
+    "gain not positive definite": (BASE.replace("kp = 1500.0", "kp = -1"),
+                                   ["[controller] kp", "positive definite"]),
+    "control rate not divided": (BASE.replace("duration = 0.2", "duration = 0.2\n"
+                                              "control_rate = 700"),
+                                 ["[simulation] control_rate"]),
+    "non-positive duration": (BASE.replace("duration = 0.2", "duration = 0"),
+                              ["[simulation] duration", "> 0"]),
+    "trajectory leaves the workspace": (BASE + "\n[trajectory]\nz0 = 0.2\n",
+                                        ["[trajectory]", "t = 0 s", "z limits"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
+def test_simulate_bad_config(tmp_path, capsys, case):
+    text, words = BAD_CONFIGS[case]
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    code, _, err = run(capsys, ["simulate", str(cfg), "--out", str(out)])
+    assert_one_line_error(code, err, str(cfg), *words)
+    assert not out.exists()  # bad input writes nothing
+
+
+def test_simulate_missing_file(tmp_path, capsys):
+    code, _, err = run(capsys, ["simulate", str(tmp_path / "nope.toml"), "--out",
+                                str(tmp_path / "o")])
+    assert_one_line_error(code, err, "nope.toml", "does not exist")
+
+
+def test_simulate_bad_override(tmp_path, capsys):
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out",
+                                str(tmp_path / "o"), "--set", "controller.kvv=3"])
+    assert_one_line_error(code, err, "[controller] kvv", "did you mean 'kv'")
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out",
+                                str(tmp_path / "o"), "--set", "controller.kv"])
+    assert_one_line_error(code, err, "KEY=VALUE")
+
+
+def test_simulate_writes_results(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"),
+                                     "--out", str(out), *FAST])
+    assert code == 0, err
+    assert "RMSE" in stdout
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["complete"] is True and doc["plant"] == "rigid-rod"
+    assert doc["lindelta_version"] == __version__
+    assert doc["config"]["simulation"]["duration"] == 0.2
+    assert doc["config"]["controller"]["kp"] == 1500.0
+    assert doc["seeds"] == {"sensor": 0}
+    assert doc["provenance"]["numpy"]
+    rmse = doc["run"]["rmse_m"]
+    assert set(rmse) == {"x", "y", "z"} and 0 < rmse["y"] < 0.025
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    rows = [ln for ln in lines if not ln.startswith("#")]
+    assert rows[0].startswith("t_s,") and len(rows) == 1 + 201
+    assert not (out / "RUNNING").exists()
+
+
+def test_output_dir_with_results_is_refused_and_user_files_kept(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["simulate", str(EXAMPLES / "paper_pid.toml"), "--out", str(out), *FAST]
+    assert run(capsys, args)[0] == 0
+    mine = out / "notes.txt"
+    mine.write_text("my notes")
+    before = (out / "results.json").read_bytes()
+    code, _, err = run(capsys, args)
+    assert_one_line_error(code, err, "already holds lindelta results", "--force")
+    assert (out / "results.json").read_bytes() == before
+    code, _, err = run(capsys, args + ["--force"])
+    assert code == 0, err
+    assert mine.read_text() == "my notes"
+    assert json.loads((out / "results.json").read_text())["complete"] is True
+
+
+def test_non_empty_dir_of_user_files(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("do not delete")
+    args = ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out", str(out), *FAST]
+    code, _, err = run(capsys, args)
+    assert_one_line_error(code, err, "not empty", "--force")
+    assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
+    assert run(capsys, args + ["--force"])[0] == 0
+    assert (out / "thesis.tex").read_text() == "do not delete"
+
+
+def test_unwritable_output_dir(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user (root) for whom chmod does not remove write access")
+        for target in (locked, locked / "sub"):
+            code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"),
+                                        "--out", str(target), *FAST])
+            assert_one_line_error(code, err, str(locked))
+    finally:
+        locked.chmod(0o700)
+
+
+def test_output_dir_that_cannot_be_created(tmp_path, capsys):
+    """Also as root: /proc refuses new directories to everyone."""
+    target = Path("/proc/lindelta-test-output")
+    if not Path("/proc").is_dir() or os.access("/proc", os.W_OK) and target.exists():
+        pytest.skip("no /proc on this system")
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out",
+                                str(target), *FAST])
+    assert_one_line_error(code, err, "cannot create output directory", str(target))
+
+
+def test_output_path_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out",
+                                str(f), *FAST])
+    assert_one_line_error(code, err, "not a directory")
+    assert f.read_text() == "x"
+
+
+def test_failed_run_keeps_partial_results(tmp_path, capsys):
+    """A PID with almost no gain lets the robot fall under gravity: the plant
+    leaves the workspace, the run stops, and what was simulated is saved."""
+    out = tmp_path / "fall"
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_pid.toml"), "--out", str(out),
+                                "--set", "plant.type=rigid-rod", "--set", "controller.kp=1e-3",
+                                "--set", "controller.ki=0", "--set", "controller.kd=0",
+                                "--set", "simulation.duration=1"])
+    assert code == 1
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "plant diverged at t = " in err and "incomplete" in err
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["complete"] is False and "diverged" in doc["message"]
+    rows = [ln for ln in (out / "timeseries.csv").read_text().splitlines()
+            if not ln.startswith("#")]
+    assert 2 < len(rows) - 1 < 1001  # some samples, fewer than a full run
+
+
+def test_keyboard_interrupt(tmp_path, capsys, monkeypatch):
+    import lindelta.config
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(lindelta.config, "run_experiment", interrupted)
+    code, _, err = run(capsys, ["simulate", str(EXAMPLES / "paper_ctc.toml"), "--out",
+                                str(tmp_path / "o"), *FAST])
+    assert code == 130 and "interrupted" in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------------------- #
+def test_usage_errors_exit_2(capsys):
+    for argv in ([], ["frobnicate"], ["simulate"], ["simulate", "x.toml"],
+                 ["reproduce", "--out", "d", "--plant", "simscape"],
+                 ["animate", "d", "--out", "a.gif", "--fps", "0"]):
+        code, _, err = run(capsys, argv)
+        assert code == 2, argv
+        assert "Traceback" not in err and "usage:" in err
+
+
+def test_version(capsys):
+    code, out, _ = run(capsys, ["--version"])
+    assert code == 0 and out.strip() == f"lindelta {__version__}"
+
+
+def test_export_mjcf_refuses_to_overwrite(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    target = tmp_path / "robot.xml"
+    target.write_text("mine")
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(target)])
+    assert_one_line_error(code, err, "already exists", "--force")
+    assert target.read_text() == "mine"
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(tmp_path / "no" / "robot.xml")])
+    assert_one_line_error(code, err, "does not exist")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BASE + "\n[robot]\nm_s = -1\n")
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(tmp_path / "r.xml"),
+                                "--config", str(bad)])
+    assert_one_line_error(code, err, "[robot] m_s")
+
+
+def test_export_mjcf_writes_a_loadable_model(tmp_path, capsys):
+    mujoco = pytest.importorskip("mujoco")
+    pytest.importorskip("lindelta.plants.mujoco")
+    target = tmp_path / "robot.xml"
+    target.write_text("old")
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(target), "--force",
+                                "--config", str(EXAMPLES / "payload_unknown.toml")])
+    assert code == 0, err
+    model = mujoco.MjModel.from_xml_path(str(target))
+    assert model.nu == 3
+
+
+@pytest.mark.parametrize("cmd", [["animate", "{d}", "--out", "{t}/a.gif"], ["view", "{d}"]])
+def test_result_dir_commands_need_a_result_dir(tmp_path, capsys, cmd):
+    missing = tmp_path / "missing"
+    argv = [a.format(d=missing, t=tmp_path) for a in cmd]
+    code, _, err = run(capsys, argv)
+    assert_one_line_error(code, err, "does not exist")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    argv = [a.format(d=empty, t=tmp_path) for a in cmd]
+    code, _, err = run(capsys, argv)
+    assert_one_line_error(code, err, "no results.json")
+
+
+def test_sweep_bad_input(tmp_path, capsys):
+    code, _, err = run(capsys, ["sweep", str(tmp_path / "nope.toml"), "--out",
+                                str(tmp_path / "o")])
+    assert code == 2 and "Traceback" not in err
+    assert err.startswith("lindelta: error: ") and len(err.strip().splitlines()) == 1
+    assert "not available" in err or "nope.toml" in err
+
+
+def test_console_script_and_module_in_a_subprocess(tmp_path):
+    """The real entry points: no traceback, status 2, one line."""
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(BASE + "\n[controller.model_robot]\nm_load = nan\n")
+    for exe in ([sys.executable, "-m", "lindelta"],
+                [str(Path(sys.executable).with_name("lindelta"))]):
+        if not Path(exe[0]).exists():
+            continue
+        proc = subprocess.run(exe + ["simulate", str(cfg), "--out", str(tmp_path / "o")],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+        assert "[controller.model_robot] m_load" in proc.stderr and str(cfg) in proc.stderr
