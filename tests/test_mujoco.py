@@ -99,7 +99,11 @@ def test_bad_options_are_refused():
         MujocoPlant(ROBOT, physics_dt=0.0)
     with pytest.raises(ParameterError):
         MujocoPlant(ROBOT, residual_limit=-1)
+    with pytest.raises(ParameterError, match="parallelogram_width"):
+        MujocoPlant(ROBOT.replace(parallelogram_width=0.0))
     p = make_plant("mujoco", ROBOT, viscous=2.0)
+    with pytest.raises(LindeltaError, match="slider range"):
+        p.reset([0.9, 0.1, 0.1], np.zeros(3))
     assert p.name == "mujoco" and p.settings()["viscous_n_s_per_m"] == [2.0, 2.0, 2.0]
 
 

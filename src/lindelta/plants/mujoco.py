@@ -236,6 +236,10 @@ def build_mjcf(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     """
     if not isinstance(robot, RobotParams):
         raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
+    if not robot.parallelogram_width > 0:
+        raise ParameterError(
+            "RobotParams.parallelogram_width must be > 0 for the multibody plant: with the two "
+            "rods of a limb coincident nothing holds the platform's orientation")
     timestep = float(timestep)
     if not (math.isfinite(timestep) and 0 < timestep <= 0.01):
         raise ParameterError(f"timestep must be in (0, 0.01] s, got {timestep!r}")
@@ -497,6 +501,14 @@ class MujocoPlant:
         with the hinge rates that keep the rod ends on the platform."""
         q = np.array(q, dtype=float).reshape(3)
         qd = np.array(qd, dtype=float).reshape(3)
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            raise WorkspaceError(f"reset state must be finite, got q = {q.tolist()}, "
+                                 f"qd = {qd.tolist()}")
+        lo, hi = self.q_range
+        if q.min() < lo or q.max() > hi:
+            raise WorkspaceError(
+                f"q = {q.tolist()} leaves the model's slider range [{lo:.4g}, {hi:.4g}] m "
+                f"(the workspace z in [{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
         rp = self._rp
         p, st = K.fk(rp, q)
         if st != K.OK:
