@@ -213,14 +213,17 @@ def _perturbation(t):
                      0.6 * math.cos(2 * math.pi * 2.3 * t)])
 
 
-@pytest.mark.parametrize("radius,tol", [(SLENDER, 3e-6), (ROBOT.rod_radius, 4e-6)])
-def test_open_loop_second_matches_rigid_rod_plant(radius, tol):
-    """1 s under f = G(q) + a smooth perturbation (the robot moves ~2 cm).
-    Measured max platform difference: 1.06e-6 m (r = 0.1 mm), 1.42e-6 m (5 mm)."""
+@pytest.mark.parametrize("radius,viscous,tol,moved", [
+    (SLENDER, 0.0, 3e-6, 0.01), (ROBOT.rod_radius, 0.0, 4e-6, 0.01),
+    (SLENDER, (5.0, 3.0, 8.0), 5e-7, 0.004)])
+def test_open_loop_second_matches_rigid_rod_plant(radius, viscous, tol, moved):
+    """1 s under f = G(q) + a smooth perturbation (the robot moves ~2 cm, 6 mm
+    with rail damping). Measured max difference of q and p: 1.06e-6 m
+    (r = 0.1 mm), 1.42e-6 m (5 mm), 1.6e-7 m (r = 0.1 mm, viscous 5/3/8 N s/m)."""
     p0 = np.array([0.02, -0.01, 0.45])
     q0 = kin.inverse(ROBOT, p0)
-    a = MujocoPlant(ROBOT, rod_radius=radius)
-    b = RigidRodPlant(ROBOT)
+    a = MujocoPlant(ROBOT, rod_radius=radius, viscous=viscous)
+    b = RigidRodPlant(ROBOT, viscous=viscous)
     model = RigidRodModel(ROBOT)
     a.reset(q0, np.zeros(3))
     b.reset(q0, np.zeros(3))
@@ -234,7 +237,7 @@ def test_open_loop_second_matches_rigid_rod_plant(radius, tol):
         dist = _perturbation(k * 1e-3)
         assert a.step(model.gravity(qa) + dist, 1) is None
         assert b.step(model.gravity(qb) + dist, 1) is None
-    assert np.abs(pb - p0).max() > 0.01  # it really moved
+    assert np.abs(pb - p0).max() > moved  # it really moved
     assert worst < tol
 
 
