@@ -28,7 +28,8 @@ def test_mass_matrix_symmetric_positive_definite(robot, rng, make):
     for q in Q:
         M = model.mass_matrix(q)
         assert np.array_equal(M, M.T)
-        assert np.linalg.eigvalsh(M).min() > 0.5   # > m_s: the sliders alone weigh 0.56 kg
+        # T >= the sliders' own kinetic energy m_s |qd|^2 / 2, so M >= m_s I
+        assert np.linalg.eigvalsh(M).min() > robot.m_s * (1 - 1e-12)
 
 
 def test_mass_split_against_hand_computation_of_eq6():
