@@ -18,6 +18,7 @@ from lindelta.errors import ConfigError, LindeltaError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
+EXPERIMENT_EXAMPLES = ("paper_ctc.toml", "paper_pid.toml", "payload_unknown.toml", "faults.toml")
 
 BASE = """
 [controller]
@@ -265,7 +266,8 @@ def test_examples_match_the_paper():
 
 
 def test_every_example_loads_and_builds_on_the_rigid_rod_plant():
-    for path in sorted(EXAMPLES.glob("*.toml")):
+    for name in EXPERIMENT_EXAMPLES:
+        path = EXAMPLES / name
         ex = load_experiment(path).with_overrides({"plant.type": "rigid-rod"})
         plant, controller, traj, kw = build(ex)
         assert plant.name == "rigid-rod"

@@ -79,7 +79,10 @@ def _is_real(v) -> bool:
 def _finite_real(v, what="a number") -> float:
     if not _is_real(v):
         raise _Bad(f"must be {what}, got {type(v).__name__} {_show(v)}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise _Bad(f"must be a finite number, got an integer of {len(str(abs(v)))} digits") from None
     if not math.isfinite(x):
         raise _Bad(f"must be a finite number, got {_show(v)}")
     return x
@@ -392,6 +395,9 @@ SCHEMA: dict = {
     "sensor": {"common": _sensor_keys()},
 }
 
+#: Longest run, in control periods (each logged sample takes about 200 bytes).
+MAX_TICKS = 10_000_000
+
 #: Largest physics step each plant accepts, s.
 _PHYSICS_DT_MAX = {"mujoco": 0.01, "rigid-rod": 0.1}
 
@@ -658,7 +664,7 @@ class Experiment:
                 what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
                 hint = f"; did you mean [{near[0]}]?" if near and near[0] in SCHEMA else \
                     f"; did you mean {near[0]!r}?" if near else ""
-                raise ctx.error(None, None, f"unknown {what}{hint} allowed: "
+                raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
                                 + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
         res: dict = {}
         for k, spec in _TOP_KEYS.items():
@@ -763,6 +769,12 @@ class Experiment:
                             f"{exc} (control_rate = {sim['control_rate']:g} Hz, "
                             f"[plant] physics_dt = {pl['physics_dt']:g} s)") from None
         period = 1.0 / sim["control_rate"]
+        ticks = sim["duration"] * sim["control_rate"]
+        if not ticks <= MAX_TICKS:
+            raise ctx.error("simulation", "duration",
+                            f"a run is limited to {MAX_TICKS:.0e} control periods (its time "
+                            f"series is kept in memory), got duration x control_rate = "
+                            f"{ticks:.3g}")
         n_ticks = int(round(sim["duration"] / period))
         if n_ticks < 1 or abs(n_ticks * period - sim["duration"]) > 1e-9 * max(1.0, sim["duration"]):
             raise ctx.error("simulation", "duration",
@@ -781,6 +793,9 @@ class Experiment:
             sensor = SensorModel(**sen)
         except ParameterError as exc:
             raise ctx.error("sensor", None, str(exc)) from None
+        if sen["delay"] > n_ticks:
+            raise ctx.error("sensor", "delay", f"must be at most the run's {n_ticks} control "
+                                               f"periods, got {sen['delay']}")
         res["sensor"] = sen
 
         # the trajectory must stay in the workspace for the whole run: checked
