@@ -66,7 +66,7 @@ def test_plant_diagnostics_from_extra_and_summary():
     # the plant's own run maximum (over physics sub-steps) is larger and wins
     assert m["max_constraint_residual_m"] == 5e-8
     assert m["max_platform_tilt_rad"] == 4e-6
-    assert m["n_steps"] == 40.0
+    assert m["n_steps"] == 40 and isinstance(m["n_steps"], int)
     assert "note" not in m
 
 

@@ -92,12 +92,11 @@ def run_metrics(result) -> dict:
     for key, val in summary.items():
         if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
             continue
-        val = float(val)
-        name = key
-        if name in diag and math.isfinite(diag[name]) and math.isfinite(val):
-            diag[name] = max(diag[name], val)
+        val = int(val) if isinstance(val, (int, np.integer)) else float(val)
+        if key in diag and math.isfinite(diag[key]) and math.isfinite(val):
+            diag[key] = max(diag[key], float(val))
         else:
-            diag[name] = val
+            diag[key] = val
     for key, val in diag.items():
         if key not in CORE_KEYS:
             out[key] = val
