@@ -366,3 +366,22 @@ def test_run_experiment_matches_a_direct_simulation():
 
 def test_errors_are_lindelta_errors():
     assert issubclass(ConfigError, LindeltaError)
+
+
+def test_docs_list_every_key_with_its_default():
+    doc = (ROOT / "docs" / "configuration.md").read_text()
+    sections = {s.split("]", 1)[0]: s for s in doc.split("\n### [")[1:]}
+    for table, spec in SCHEMA.items():
+        assert table in sections, f"no section for [{table}]"
+        rows = [ln for ln in sections[table].splitlines() if ln.startswith("| `")]
+        groups = [spec["common"]] + list(spec.get("by_type", {}).values())
+        for keys in groups:
+            for k, key in keys.items():
+                row = [r for r in rows if r.startswith(f"| `{k}` |")]
+                assert row, f"[{table}] {k} is not documented"
+                if key.required:
+                    assert any("required" in r for r in row), f"[{table}] {k}"
+                elif key.default is not None:
+                    assert any(f"`{json.dumps(key.default)}`" in r for r in row), \
+                        f"default of [{table}] {k} not in {row}"
+    assert "## Errors and limits" in doc
