@@ -25,9 +25,21 @@ MARKER = ".lindelta-output"
 RUNNING = "RUNNING"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_MODE = 0o666 & ~_umask()
+
+
 def _tmp_path(path: Path) -> Path:
+    """A new temporary file beside ``path`` with the mode a plain open() would give
+    (mkstemp makes 0600 files)."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    os.chmod(tmp, _MODE)
     return Path(tmp)
 
 
