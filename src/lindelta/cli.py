@@ -216,7 +216,13 @@ def _cmd_sweep(args) -> int:
     if not p.is_file():
         raise ConfigError(f"{args.sweep}: sweep file does not exist" if not p.exists()
                           else f"{args.sweep}: is not a file")
-    run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler, force=args.force)
+    summary = run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler,
+                        force=args.force)
+    fields = ("n_runs", "n_resumed", "n_computed", "n_complete", "n_failed", "wall_s")
+    if all(hasattr(summary, f) for f in fields):
+        print(f"{summary.n_runs} runs ({summary.n_resumed} already done, {summary.n_computed} "
+              f"computed now): {summary.n_complete} complete, {summary.n_failed} stopped early "
+              f"or refused; {summary.wall_s:.1f} s; results in {args.out}")
     return EXIT_OK
 
 
