@@ -1183,8 +1183,7 @@ def _heatmap(spec: SweepSpec, y, tot, path) -> Path:
     for ax, arr, title in ((axes[0], y, "Y RMSE"), (axes[1], tot, "total task RMSE |p_ref - p|")):
         Z = (arr.reshape(shape) * 1e3).T  # rows: second key, columns: first key
         fin = Z[np.isfinite(Z)]
-        cmap = plt.get_cmap("viridis").copy()
-        cmap.set_bad("0.75")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="0.75")
         if fin.size and fin.min() > 0 and fin.max() / fin.min() > 10:
             norm = LogNorm(vmin=fin.min(), vmax=fin.max())
         elif fin.size:

@@ -1,0 +1,368 @@
+"""Sweeps: expansion, validation, streaming to disk, resume, local and Dask workers.
+
+Every sweep here is tiny (4-6 runs of 0.2 s on the rigid-rod plant) so the
+file runs in seconds; the 1,000-run timing lives in benchmarks/.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lindelta.config import run_experiment
+from lindelta.errors import ConfigError, OutputError
+from lindelta.experiments.metrics import run_metrics
+from lindelta.sweep import load_sweep, read_runs, run_id, run_sweep, sweep_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+BASE = """
+[base.controller]
+type = "ctc"
+kp = 1500.0
+kv = 200.0
+[base.plant]
+type = "rigid-rod"
+[base.simulation]
+duration = 0.2
+"""
+
+
+def write(tmp_path: Path, body: str, name: str = "sweep.toml", base: str = BASE) -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(body) + base)
+    return p
+
+
+GRID = """
+name = "tiny-grid"
+[sweep]
+mode = "grid"
+[sweep.grid]
+"controller.kp" = [800.0, 1500.0, 3000.0]
+"controller.kv" = [100.0, 250.0]
+"""
+
+RANDOM = """
+[sweep]
+mode = "random"
+samples = {n}
+seed = {seed}
+[sweep.set]
+"controller.model_robot.m_load" = 0.0
+[sweep.random]
+"robot.m_load" = {{low = 0.0, high = 1.0}}
+"controller.w" = {{values = [0.3, 0.5, 0.7]}}
+"""
+
+
+def lines(path: Path) -> list[dict]:
+    return [json.loads(ln) for ln in path.read_text().splitlines()]
+
+
+# --------------------------------------------------------------------------- #
+# expansion
+def test_grid_expansion_is_the_cartesian_product_in_a_stable_order(tmp_path):
+    spec = load_sweep(write(tmp_path, GRID))
+    runs = list(spec.runs())
+    assert spec.n_runs == 6 and spec.shape == (3, 2)
+    got = [(ov["controller.kp"], ov["controller.kv"]) for _, _, ov in runs]
+    assert got == [(kp, kv) for kp in (800.0, 1500.0, 3000.0) for kv in (100.0, 250.0)]
+    assert [i for i, _, _ in runs] == list(range(6))
+    # ids: unique, index-prefixed, and the same from a second load of the file
+    ids = [rid for _, rid, _ in runs]
+    assert len(set(ids)) == 6 and all(rid.startswith(f"r{i:06d}-") for i, rid, _ in runs)
+    assert ids == [rid for _, rid, _ in load_sweep(write(tmp_path, GRID, "again.toml")).runs()]
+    # nested-table spelling of the same keys is the same sweep
+    nested = GRID.replace('"controller.kp"', "controller.kp").replace('"controller.kv"',
+                                                                     "controller.kv")
+    assert load_sweep(write(tmp_path, nested, "nested.toml")).hash == spec.hash
+
+
+def test_grid_range_table_is_an_inclusive_linspace(tmp_path):
+    body = GRID.replace('[800.0, 1500.0, 3000.0]', '{low = 500.0, high = 2000.0, num = 4}')
+    spec = load_sweep(write(tmp_path, body))
+    kps = sorted({ov["controller.kp"] for _, _, ov in spec.runs()})
+    assert kps == [500.0, 1000.0, 1500.0, 2000.0]
+
+
+def test_random_expansion_is_deterministic_under_its_seed(tmp_path):
+    a = load_sweep(write(tmp_path, RANDOM.format(n=5, seed=7), "a.toml"))
+    b = load_sweep(write(tmp_path, RANDOM.format(n=5, seed=7), "b.toml"))
+    c = load_sweep(write(tmp_path, RANDOM.format(n=5, seed=8), "c.toml"))
+    short = load_sweep(write(tmp_path, RANDOM.format(n=3, seed=7), "d.toml"))
+    ra, rb, rc = list(a.runs()), list(b.runs()), list(c.runs())
+    assert ra == rb and a.hash == b.hash
+    assert [ov for *_, ov in ra] != [ov for *_, ov in rc] and a.hash != c.hash
+    assert list(short.runs()) == ra[:3]  # more samples only add runs
+    loads = [ov["robot.m_load"] for *_, ov in ra]
+    assert all(0.0 <= m <= 1.0 for m in loads) and len(set(loads)) == 5
+    assert {ov["controller.w"] for *_, ov in ra} <= {0.3, 0.5, 0.7}
+    # the controller's model keeps m_load = 0 while the plant carries the draw
+    exp = a.base.with_overrides(ra[0][2])
+    assert exp.robot.m_load == pytest.approx(loads[0]) and exp.model_robot.m_load == 0.0
+
+
+# --------------------------------------------------------------------------- #
+# running, streaming, summaries
+def test_sweep_streams_every_run_to_runs_jsonl_and_summarises(tmp_path):
+    path = write(tmp_path, GRID)
+    out = tmp_path / "out"
+    s = run_sweep(path, out, workers=2, progress=False)
+    assert (s.n_runs, s.n_computed, s.n_resumed, s.n_complete, s.n_failed) == (6, 6, 0, 6, 0)
+    recs = lines(out / "runs.jsonl")
+    spec = load_sweep(path)
+    assert sorted(r["id"] for r in recs) == sorted(rid for _, rid, _ in spec.runs())
+    assert all(r["complete"] and r["wall_s"] > 0 for r in recs)
+    # a record holds the metrics of exactly that experiment, run directly here
+    r = recs[-1]
+    direct = run_metrics(run_experiment(spec.base.with_overrides(r["overrides"])))
+    for ax in "xyz":
+        assert r["metrics"]["rmse_m"][ax] == pytest.approx(direct["rmse_m"][ax], rel=1e-12)
+    n = r["metrics"]["rmse_m"]
+    assert r["metrics"]["rmse_norm_m"] == pytest.approx(math.sqrt(sum(v * v for v in
+                                                                      n.values())), rel=1e-12)
+    # the gains matter: different runs, different errors
+    assert len({rr["metrics"]["rmse_m"]["y"] for rr in recs}) == 6
+    # summary.csv: a header and one row per run, in index order
+    rows = (out / "summary.csv").read_text().splitlines()
+    assert rows[0].split(",")[:4] == ["id", "index", "controller.kp", "controller.kv"]
+    assert [ln.split(",")[1] for ln in rows[1:]] == [str(i) for i in range(6)]
+    md = (out / "summary.md").read_text()
+    best = min(recs, key=lambda x: x["metrics"]["rmse_norm_m"])
+    assert "| 1 | `" + best["id"] + "`" in md and s.best[0]["id"] == best["id"]
+    from PIL import Image
+
+    with Image.open(out / "heatmap_rmse.png") as im:
+        assert im.size[0] > 800 and im.size[1] > 400
+    assert not (out / "RUNNING").exists()
+    sj = json.loads((out / "sweep.json").read_text())
+    assert sj["spec_hash"] == spec.hash and sj["n_runs"] == 6
+    assert sj["base"]["controller"]["kp"] == 1500.0
+
+
+def test_one_key_or_random_sweep_has_no_heatmap(tmp_path):
+    s = run_sweep(write(tmp_path, RANDOM.format(n=4, seed=1)), tmp_path / "o", workers=0,
+                  progress=False)
+    assert s.n_complete == 4 and "heatmap_rmse.png" not in s.files
+    assert not (tmp_path / "o" / "heatmap_rmse.png").exists()
+
+
+def test_a_run_that_stops_early_is_recorded_not_fatal(tmp_path):
+    # a force limit of 1 N cannot hold the robot against gravity: the platform
+    # falls out of the workspace and the run stops early
+    body = """
+    [sweep]
+    mode = "grid"
+    [sweep.grid]
+    "simulation.force_limit" = [1.0, 1000.0]
+    """
+    base = BASE.replace("duration = 0.2", "duration = 1.0")
+    s = run_sweep(write(tmp_path, body, base=base), tmp_path / "o", workers=0, progress=False)
+    recs = {r["overrides"]["simulation.force_limit"]: r for r in lines(tmp_path / "o" /
+                                                                       "runs.jsonl")}
+    assert (s.n_runs, s.n_complete, s.n_failed) == (2, 1, 1)
+    assert recs[1000.0]["complete"] and not recs[1.0]["complete"]
+    assert "plant diverged" in recs[1.0]["message"]
+    # the samples up to the failure are measured, and the run is not ranked
+    assert recs[1.0]["metrics"]["n_samples"] < 1001
+    assert s.best[0]["overrides"]["simulation.force_limit"] == 1000.0
+    md = (tmp_path / "o" / "summary.md").read_text()
+    assert "stopped early or were refused (1;" in md and recs[1.0]["id"] in md
+
+
+# --------------------------------------------------------------------------- #
+# interruption and resume
+def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
+    path = write(tmp_path, GRID)
+    out = tmp_path / "out"
+    run_sweep(path, out, workers=0, progress=False, batch_size=1)
+    rj = out / "runs.jsonl"
+    full = rj.read_bytes().splitlines(keepends=True)
+    assert len(full) == 6
+    k = 2
+    kept = b"".join(full[:k])
+    rj.write_bytes(kept + full[k][: len(full[k]) // 2])  # torn: a line cut mid-way
+    (out / "RUNNING").write_text("interrupted\n")
+    (out / "summary.csv").unlink()
+
+    s = run_sweep(path, out, workers=2, progress=False)
+    assert (s.n_resumed, s.n_computed) == (k, 6 - k)
+    after = rj.read_bytes()
+    assert after.startswith(kept)  # finished runs untouched
+    new = [json.loads(ln) for ln in after[len(kept):].splitlines()]
+    old_ids = {json.loads(ln)["id"] for ln in full[:k]}
+    all_ids = {json.loads(ln)["id"] for ln in full}
+    assert len(new) == 6 - k and {r["id"] for r in new} == all_ids - old_ids  # only the missing
+    assert len(lines(rj)) == 6  # the torn fragment is gone, every line parses
+    assert len((out / "summary.csv").read_text().splitlines()) == 1 + 6
+    assert not (out / "RUNNING").exists()
+    # the recomputed runs give the numbers of the first pass
+    first = {json.loads(ln)["id"]: json.loads(ln) for ln in full}
+    for r in new:
+        assert r["metrics"]["rmse_m"] == pytest.approx(first[r["id"]]["metrics"]["rmse_m"],
+                                                       rel=1e-12)
+    # running a finished sweep again computes nothing
+    again = run_sweep(path, out, workers=0, progress=False)
+    assert (again.n_resumed, again.n_computed) == (6, 0) and len(lines(rj)) == 6
+
+
+def test_results_are_on_disk_before_the_sweep_ends(tmp_path, monkeypatch):
+    import lindelta.sweep as S
+
+    real = S.run_batch
+    calls = []
+
+    def flaky(payload, items):
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the user presses Ctrl-C during the third batch
+        calls.append([i for i, _, _ in items])
+        return real(payload, items)
+
+    monkeypatch.setattr(S, "run_batch", flaky)
+    path = write(tmp_path, GRID)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(path, out, workers=0, progress=False, batch_size=2)
+    assert [r["index"] for r in lines(out / "runs.jsonl")] == [0, 1, 2, 3]
+    assert (out / "RUNNING").exists() and not (out / "summary.csv").exists()
+    monkeypatch.setattr(S, "run_batch", real)
+    seen = []
+    monkeypatch.setattr(S, "run_batch", lambda p, items: seen.extend(i for i, _, _ in items)
+                        or real(p, items))
+    s = run_sweep(path, out, workers=0, progress=False, batch_size=2)
+    assert seen == [4, 5] and (s.n_resumed, s.n_computed) == (4, 2)
+
+
+def test_a_changed_sweep_is_refused_for_resume_and_force_starts_over(tmp_path):
+    out = tmp_path / "out"
+    run_sweep(write(tmp_path, GRID), out, workers=0, progress=False)
+    (out / "notes.txt").write_text("mine")
+    changed = write(tmp_path, GRID.replace("3000.0", "2500.0"), "changed.toml")
+    with pytest.raises(OutputError, match="different sweep"):
+        run_sweep(changed, out, workers=0, progress=False)
+    base_changed = write(tmp_path, GRID, "b.toml", base=BASE.replace("0.2", "0.3"))
+    with pytest.raises(OutputError, match="different sweep"):
+        run_sweep(base_changed, out, workers=0, progress=False)
+    assert len(lines(out / "runs.jsonl")) == 6  # nothing was touched
+    # a cosmetic change (name, description) is the same sweep: resumed
+    cosmetic = write(tmp_path, GRID.replace('"tiny-grid"', '"renamed"\ndescription = "x"'),
+                     "c.toml")
+    assert run_sweep(cosmetic, out, workers=0, progress=False).n_computed == 0
+    s = run_sweep(changed, out, workers=0, progress=False, force=True)
+    assert (s.n_resumed, s.n_computed) == (0, 6)
+    recs = lines(out / "runs.jsonl")
+    assert len(recs) == 6 and {r["overrides"]["controller.kp"] for r in recs} == \
+        {800.0, 1500.0, 2500.0}
+    assert (out / "notes.txt").read_text() == "mine"  # never delete what lindelta did not write
+
+
+def test_a_directory_with_other_files_is_refused(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "data.csv").write_text("1,2\n")
+    with pytest.raises(OutputError, match="not empty"):
+        run_sweep(write(tmp_path, GRID), out, workers=0, progress=False)
+    assert (out / "data.csv").read_text() == "1,2\n"
+
+
+# --------------------------------------------------------------------------- #
+# Dask
+def test_dask_cluster_on_loopback_gives_the_local_results(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    path = write(tmp_path, RANDOM.format(n=5, seed=3))
+    local = run_sweep(path, tmp_path / "local", workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        dask = run_sweep(path, tmp_path / "dask", workers=None, progress=False,
+                         scheduler=cluster.scheduler_address)
+    assert dask.n_computed == local.n_computed == 5 and dask.n_complete == 5
+    a = {r["id"]: r for r in lines(tmp_path / "local" / "runs.jsonl")}
+    b = {r["id"]: r for r in lines(tmp_path / "dask" / "runs.jsonl")}
+    assert a.keys() == b.keys()
+    for rid in a:
+        ma, mb = a[rid]["metrics"], b[rid]["metrics"]
+        for ax in "xyz":
+            assert mb["rmse_m"][ax] == pytest.approx(ma["rmse_m"][ax], rel=1e-12, abs=0)
+        assert mb["max_abs_force_n"] == pytest.approx(ma["max_abs_force_n"], rel=1e-12)
+
+
+# --------------------------------------------------------------------------- #
+# bad sweep files
+BAD = [
+    ("bse = 'x.toml'\n" + GRID, "did you mean 'base'"),
+    (GRID.replace('mode = "grid"', 'mode = "gird"'), r"\[sweep\] mode.*did you mean 'grid'"),
+    (GRID.replace('mode = "grid"', 'mode = "grid"\nsample = 3'), "did you mean 'samples'"),
+    (GRID.replace("controller.kv", "controller.kvv"), r"controller\.kvv.*did you mean 'kv'"),
+    (GRID.replace("controller.kv", "contrller.kv"), r"contrller\.kv.*unknown table"),
+    (GRID.replace("[100.0, 250.0]", "[]"), r"controller\.kv.*non-empty list"),
+    (GRID.replace("[100.0, 250.0]", "[100.0, 100.0]"), r"controller\.kv.*given twice"),
+    (GRID.replace("[100.0, 250.0]", "[100.0, nan]"), r"controller\.kv.*finite"),
+    (GRID.replace("[100.0, 250.0]", "{low = 300.0, high = 100.0, num = 3}"),
+     r"controller\.kv.*low must be < high"),
+    (GRID.replace("[100.0, 250.0]", "{low = 100.0, high = 300.0, num = 1}"),
+     r"controller\.kv\.num.*integer >= 2"),
+    (GRID.replace("[100.0, 250.0]", "{low = 100.0, hihg = 300.0, num = 3}"),
+     r"controller\.kv\.hihg.*did you mean 'high'"),
+    (GRID.replace("[100.0, 250.0]", "[100.0, -5.0]"),
+     r"run 1 .*controller\.kv = -5\.0.*positive definite"),
+    (RANDOM.format(n=3, seed=1).replace("seed = 1\n", ""), r"\[sweep\] seed.*missing"),
+    (RANDOM.format(n=0, seed=1), r"\[sweep\] samples.*integer >= 1"),
+    (RANDOM.format(n=3, seed=1).replace("low = 0.0, high = 1.0", "low = 1.0, high = 1.0"),
+     r"robot\.m_load.*low must be < high"),
+    (RANDOM.format(n=6, seed=1).replace("{values = [0.3, 0.5, 0.7]}", "{low = 0.5, high = 1.5}"),
+     r"run \d+ .*controller\.w = 1\.\d+.*\[controller\] w: must be in \[0\.0, 1\.0\]"),
+    (GRID.replace("[sweep.grid]", "[sweep.random]"), r"\[sweep\] random: applies only to mode"),
+    (GRID.split("[sweep.grid]")[0], r"\[sweep\.grid\]: missing required table"),
+]
+
+
+@pytest.mark.parametrize("body, match", BAD)
+def test_bad_sweep_files_raise_config_error_naming_file_and_key(tmp_path, body, match):
+    path = write(tmp_path, body)
+    with pytest.raises(ConfigError, match=match) as info:
+        run_sweep(path, tmp_path / "out", workers=0, progress=False)
+    assert str(path) in str(info.value)
+    assert not (tmp_path / "out").exists()  # refused before anything ran or was written
+
+
+def test_missing_base_file_not_toml_and_missing_file(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('base = "nope.toml"\n' + GRID)
+    with pytest.raises(ConfigError, match=r"s\.toml: base = 'nope\.toml'.*does not exist"):
+        load_sweep(p)
+    p.write_text("[sweep\nmode = ")
+    with pytest.raises(ConfigError, match="not a valid TOML"):
+        load_sweep(p)
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_sweep(tmp_path / "missing.toml")
+
+
+def test_examples_load_and_validate():
+    gains = load_sweep(ROOT / "examples" / "sweep_gains.toml")
+    assert gains.n_runs == 1000 and gains.shape == (40, 25)
+    assert gains.base.plant_type == "rigid-rod" and gains.base.resolved["simulation"][
+        "duration"] == 10.0
+    kps = [a.values for a in gains.axes if a.key == "controller.kp"][0]
+    assert min(kps) <= 1500.0 <= max(kps)  # the paper's gains lie inside the grid
+    pay = load_sweep(ROOT / "examples" / "sweep_payload.toml")
+    exp = pay.base.with_overrides(pay.overrides_at(0))
+    assert exp.model_robot.m_load == 0.0 and 0.0 <= exp.robot.m_load <= 1.0
+
+
+def test_read_runs_ignores_lines_of_other_runs(tmp_path):
+    spec = load_sweep(write(tmp_path, GRID))
+    i, rid, ov = next(spec.runs())
+    rj = tmp_path / "runs.jsonl"
+    good = {"id": rid, "index": i, "overrides": ov, "metrics": None}
+    forged = {"id": run_id(1, {"controller.kp": 1.0}), "index": 1,
+              "overrides": {"controller.kp": 1.0}}
+    rj.write_text(json.dumps(good) + "\n" + json.dumps(forged) + "\nnot json\n")
+    offsets, torn = read_runs(rj, spec)
+    assert torn == 0 and offsets[0] == 0 and (offsets[1:] < 0).all()
+    assert np.count_nonzero(offsets >= 0) == 1
