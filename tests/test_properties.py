@@ -213,16 +213,6 @@ def test_forward_inverts_inverse_where_it_works(p):
     np.testing.assert_allclose(kinematics.forward(ROBOT, q), p, atol=1e-9)
 
 
-# kinematics.check_point reshapes with numpy and _as_points converts with
-# np.asarray(dtype=float) unguarded: wrong shapes / non-numbers raise ValueError
-# or TypeError instead of WorkspaceError (fix reported to the lead; remove the
-# xfail markers when kinematics.py is fixed; strict, so the fix shows up).
-KINEMATICS_BUG = pytest.mark.xfail(raises=(ValueError, TypeError), strict=True,
-                                   reason="kinematics.py raises numpy's errors for wrong "
-                                          "shapes / non-numeric input")
-
-
-@KINEMATICS_BUG
 @SETTINGS
 @given(arrays())
 def test_check_point_never_crashes(p):
@@ -242,7 +232,6 @@ def test_robot_params_work_or_raise_lindelta_errors(kw):
         pass
 
 
-@KINEMATICS_BUG
 @pytest.mark.parametrize("bad", ["abc", [1, "x", 3], {"a": 1}, object()])
 def test_kinematics_non_numeric_input(bad):
     for fn in (kinematics.inverse, kinematics.forward, kinematics.jacobian):

@@ -24,7 +24,11 @@ COND_MAX = 100.0
 
 
 def _as_points(x, name: str) -> tuple[np.ndarray, bool]:
-    arr = np.asarray(x, dtype=float)
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise WorkspaceError(f"{name} must be numbers of shape (3,) or (N, 3), got "
+                             f"{type(x).__name__} {x!r:.80}") from None
     if arr.ndim == 1 and arr.shape[0] == 3:
         return arr[None, :], True
     if arr.ndim == 2 and arr.shape[1] == 3:
@@ -150,7 +154,10 @@ def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceC
     A point fails if it is outside [z_min, z_max], out of reach of a rod, or
     near-singular: the condition number of J exceeds ``cond_max``.
     """
-    p = np.asarray(p, dtype=float).reshape(3)
+    pts, single = _as_points(p, "p")
+    if not single:
+        raise WorkspaceError(f"check_point takes one point of shape (3,), got {pts.shape}")
+    p = pts[0]
     if not np.isfinite(p).all():
         return WorkspaceCheck(False, f"p = {p.tolist()} is not finite", float("inf"))
     if p[2] < robot.z_min - 1e-12 or p[2] > robot.z_max + 1e-12:

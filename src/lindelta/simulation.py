@@ -261,18 +261,19 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
                 "sensor": sensor.__dict__.copy(),
                 "force_limit_n": None if force_limit is None else fmax_act.tolist()}
 
-    compiled_ok = (hasattr(plant, "_kernel_args") and type(controller) in (ComputedTorque, PID))
+    compiled_ok = (hasattr(plant, "_compiled_loop") and type(controller) in (ComputedTorque, PID))
     if engine == "compiled" and not compiled_ok:
-        raise ParameterError("engine='compiled' needs the rigid-rod plant and a built-in "
-                             "ComputedTorque or PID controller")
+        raise ParameterError("engine='compiled' needs a plant with a compiled loop (rigid-rod, "
+                             "mujoco) and a built-in ComputedTorque or PID controller")
     use_compiled = compiled_ok and engine != "python"
     res.meta["engine"] = "compiled" if use_compiled else "python"
 
     controller.reset()
     if use_compiled:
-        k_done, status = _run_compiled(plant, controller, res, q0, qd0, n_sub, sensor,
-                                       noise, drop, fmax_act)
-        message = _status_message(status, res, k_done)
+        ctx = LoopContext.build(controller, res, sensor, noise, drop, fmax_act)
+        plant.reset(q0, qd0)
+        k_done, message = plant._compiled_loop(ctx, n_sub)
+        ctx.write_back(controller, res, k_done)
     else:
         k_done, message = _run_python(plant, controller, res, q0, qd0, n_sub, sensor,
                                       noise, drop, fmax_act)
@@ -288,14 +289,14 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
 
 
 # status codes of the loops
-_ST_OK, _ST_NAN_FORCE, _ST_DIVERGED = 0, 1, 2
+ST_OK, ST_NAN_FORCE, ST_DIVERGED = 0, 1, 2
 
 
 def _status_message(status, res, k):
-    if status == _ST_OK:
+    if status == ST_OK:
         return ""
     tk = res.t[min(k, len(res.t) - 1)]
-    if status == _ST_NAN_FORCE:
+    if status == ST_NAN_FORCE:
         return (f"controller returned a non-finite force at t = {tk:.6g} s "
                 f"(f = {res.f[k].tolist() if k < len(res.f) else 'nan'}); run stopped")
     return (f"plant diverged at t = {tk:.6g} s: the state left the workspace (no forward "
@@ -317,13 +318,13 @@ def _run_python(plant, controller, res, q0, qd0, n_sub, sensor, noise, drop, fma
                 res.extra[key] = np.full(n, np.nan)
             res.extra[key][k] = val
         if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(p).all()):
-            return k, _status_message(_ST_DIVERGED, res, k)
+            return k, _status_message(ST_DIVERGED, res, k)
         qm, qdm = sense(res.q, res.qd, k, delay, drop, noise, quant, prev)
         ref = JointReference(res.q_ref[k], res.qd_ref[k], res.qdd_ref[k])
         f = np.asarray(controller(res.t[k], qm, qdm, ref), dtype=float)
         if f.shape != (3,) or not np.isfinite(f).all():
             res.f[k] = f if f.shape == (3,) else np.nan
-            return k + 1, _status_message(_ST_NAN_FORCE, res, k)
+            return k + 1, _status_message(ST_NAN_FORCE, res, k)
         f = K.saturate(f, fmax_act)
         res.f[k] = f
         if k == n - 1:
@@ -335,72 +336,87 @@ def _run_python(plant, controller, res, q0, qd0, n_sub, sensor, noise, drop, fma
     return n, ""
 
 
-def _run_compiled(plant, controller, res, q0, qd0, n_sub, sensor, noise, drop, fmax_act):
-    rp_pl, coef_pl, visc, coul, veps = plant._kernel_args()
-    if isinstance(controller, ComputedTorque):
-        kind = 0
-        rp_c, coef_c = controller._rp, controller._coef
-        g1, g2, g3 = controller.kp, controller.kv, np.zeros((3, 3))
-    else:
-        kind = 1
-        rp_c, coef_c = rp_pl, coef_pl  # unused by PID
-        g1, g2, g3 = controller.kp, controller.ki, controller.kd
-    integ = np.zeros(3)
-    k_done, status = closed_loop(
-        rp_pl, coef_pl, visc, coul, veps, plant.physics_dt, n_sub,
-        kind, rp_c, coef_c, g1, g2, g3, controller.force_limit, fmax_act,
-        res.t, res.q_ref, res.qd_ref, res.qdd_ref,
-        np.asarray(q0, dtype=float), np.asarray(qd0, dtype=float),
-        noise, drop, float(sensor.quantization), int(sensor.delay),
-        res.q, res.qd, res.p, res.f, integ)
-    if isinstance(controller, PID):
-        controller.integral = integ
-        controller._t_prev = float(res.t[max(k_done - 1, 0)])
-    plant.reset(res.q[max(k_done - 1, 0)], res.qd[max(k_done - 1, 0)])
-    return k_done, status
+class LoopContext:
+    """Everything the compiled loops need besides the plant, as plain arrays.
+
+    ``ctrl`` is (kind, rp, coef, g1, g2, g3, fmax_c): kind 0 is computed torque
+    with g1 = Kp, g2 = Kv; kind 1 is PID with g1, g2, g3 = Kp, Ki, Kd.
+    ``state`` (10,) holds the sensor's last measurement (0:6), the PID
+    integral (6:9) and the time of the previous control call (9).
+    """
+
+    def __init__(self, ctrl, refs, sensor, logs, fmax_act, state):
+        self.ctrl, self.refs, self.sensor, self.logs = ctrl, refs, sensor, logs
+        self.fmax_act, self.state = fmax_act, state
+
+    @classmethod
+    def build(cls, controller, res, sensor, noise, drop, fmax_act):
+        if isinstance(controller, ComputedTorque):
+            ctrl = (0, controller._rp, controller._coef, controller.kp, controller.kv,
+                    np.zeros((3, 3)), controller.force_limit)
+        else:
+            ctrl = (1, np.zeros(17), np.zeros(5), controller.kp, controller.ki, controller.kd,
+                    controller.force_limit)
+        refs = (res.t, res.q_ref, res.qd_ref, res.qdd_ref)
+        sens = (noise, drop, float(sensor.quantization), int(sensor.delay))
+        logs = (res.q, res.qd, res.p, res.f)
+        return cls(ctrl, refs, sens, logs, fmax_act, np.zeros(10))
+
+    def write_back(self, controller, res, k_done):
+        if isinstance(controller, PID):
+            controller.integral = self.state[6:9].copy()
+            controller._t_prev = float(res.t[max(k_done - 1, 0)])
 
 
 @kernel
-def closed_loop(rp_pl, coef_pl, visc, coul, veps, dt, n_sub,
-                kind, rp_c, coef_c, g1, g2, g3, fmax_c, fmax_act,
-                t, q_ref, qd_ref, qdd_ref, q0, qd0, noise, drop, quant, delay,
-                q_log, qd_log, p_log, f_log, integ):
-    """The loop of :func:`simulate`, compiled, for the analytic plant and the
-    built-in controllers (kind 0: computed torque with gains g1 = Kp, g2 = Kv;
-    kind 1: PID with g1, g2, g3 = Kp, Ki, Kd). Fills the logs in place and
-    returns (number of samples done, status)."""
-    n = t.shape[0]
+def control_tick(k, ctrl, refs, sens, logs, fmax_act, state):
+    """One control tick of the compiled loops, after the true state of tick k
+    has been logged: sensor model, control law, saturation, force log.
+    Returns (f, status)."""
+    kind, rp_c, coef_c, g1, g2, g3, fmax_c = ctrl
+    t, q_ref, qd_ref, qdd_ref = refs
+    noise, drop, quant, delay = sens
+    q_log, qd_log, p_log, f_log = logs
+    prev = state[0:6]
+    qm, qdm = sense(q_log, qd_log, k, delay, drop, noise, quant, prev)
+    if kind == 0:
+        f = K.ctc_command(rp_c, coef_c, g1, g2, fmax_c, qm, qdm, q_ref[k], qd_ref[k], qdd_ref[k])
+    else:
+        dtc = 0.0 if k == 0 else t[k] - state[9]
+        f, new = K.pid_command(g1, g2, g3, fmax_c, qm, qdm, q_ref[k], qd_ref[k], state[6:9], dtc)
+        state[6:9] = new
+    state[9] = t[k]
+    if not np.all(np.isfinite(f)):
+        f_log[k] = f
+        return f, ST_NAN_FORCE
+    f = K.saturate(f, fmax_act)
+    f_log[k] = f
+    return f, ST_OK
+
+
+@kernel
+def closed_loop_rigid(plant_args, dt, n_sub, q0, qd0, ctrl, refs, sens, logs, fmax_act, state):
+    """The loop of :func:`simulate`, compiled, on the analytic plant.
+    Returns (number of samples done, status, final q, final qd)."""
+    rp_pl, coef_pl, visc, coul, veps = plant_args
+    q_log, qd_log, p_log, f_log = logs
+    n = q_log.shape[0]
     q = q0.copy()
     qd = qd0.copy()
-    prev = np.zeros(6)
-    t_prev = 0.0
     for k in range(n):
         p, st = K.fk(rp_pl, q)
         q_log[k] = q
         qd_log[k] = qd
         p_log[k] = p
         if st != K.OK or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return k, 2
-        qm, qdm = sense(q_log, qd_log, k, delay, drop, noise, quant, prev)
-        if kind == 0:
-            f = K.ctc_command(rp_c, coef_c, g1, g2, fmax_c, qm, qdm, q_ref[k], qd_ref[k],
-                              qdd_ref[k])
-        else:
-            dtc = 0.0 if k == 0 else t[k] - t_prev
-            f, new = K.pid_command(g1, g2, g3, fmax_c, qm, qdm, q_ref[k], qd_ref[k], integ, dtc)
-            integ[:] = new
-        t_prev = t[k]
-        if not np.all(np.isfinite(f)):
-            f_log[k] = f
-            return k + 1, 1
-        f = K.saturate(f, fmax_act)
-        f_log[k] = f
+            return k, ST_DIVERGED, q, qd
+        f, st = control_tick(k, ctrl, refs, sens, logs, fmax_act, state)
+        if st != ST_OK:
+            return k + 1, st, q, qd
         if k == n - 1:
             break
-        q, qd, st = K.rk4_steps(rp_pl, coef_pl, q, qd, f, dt, n_sub, visc, coul, veps)
+        qn, qdn, st = K.rk4_steps(rp_pl, coef_pl, q, qd, f, dt, n_sub, visc, coul, veps)
         if st != K.OK:
-            q_log[k + 1] = q
-            qd_log[k + 1] = qd
-            p_log[k + 1] = np.nan
-            return k + 1, 2
-    return n, 0
+            return k + 1, ST_DIVERGED, q, qd
+        q, qd = qn, qdn
+    return n, ST_OK, q, qd

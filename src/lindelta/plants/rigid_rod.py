@@ -90,6 +90,21 @@ class RigidRodPlant:
                 "coulomb_velocity_m_s": self.coulomb_velocity,
                 "robot": self.robot.to_dict()}
 
-    # data for the compiled loop (lindelta.simulation)
-    def _kernel_args(self):
-        return (self._rp, self._coef, self.viscous, self.coulomb, self.coulomb_velocity)
+    def _compiled_loop(self, ctx, n_sub):
+        """Run :func:`lindelta.simulation.closed_loop_rigid` from the current state."""
+        from ..simulation import _status_message, closed_loop_rigid
+
+        k, st, q, qd = closed_loop_rigid(
+            (self._rp, self._coef, self.viscous, self.coulomb, self.coulomb_velocity),
+            self.physics_dt, n_sub, self.q, self.qd, ctx.ctrl, ctx.refs, ctx.sensor, ctx.logs,
+            ctx.fmax_act, ctx.state)
+        self.q, self.qd = q, qd
+        return k, _status_message(st, _TimeView(ctx), k)
+
+
+class _TimeView:
+    """The two fields of a SimResult that the status messages read."""
+
+    def __init__(self, ctx):
+        self.t = ctx.refs[0]
+        self.f = ctx.logs[3]
