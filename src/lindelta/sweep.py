@@ -760,8 +760,10 @@ def _prepare_dir(spec: SweepSpec, out_dir, force: bool):
     return OutputDir(p, force=force), False
 
 
-def _auto_batch(n_todo: int, workers: int) -> int:
-    return int(min(32, max(1, math.ceil(n_todo / (4 * max(1, workers))))))
+def _auto_batch(n_left: int, workers: int) -> int:
+    """Runs in the next task: about a quarter of each worker's share of what
+    is left, between 1 and 32."""
+    return int(min(32, max(1, math.ceil(n_left / (4 * max(1, workers))))))
 
 
 def run_sweep(path, out_dir, workers: int | None = None, scheduler: str | None = None,
@@ -826,19 +828,30 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
 
     todo = (r for r in spec.runs() if not done[r[0]])
     n_todo = n - n_resumed
+    n_dask = []
+
+    def n_dask_workers():
+        return n_dask[0] if n_dask else 2
+
     if scheduler:
         n_workers = None
     else:
         n_workers = (os.cpu_count() or 1) if workers is None else workers
-    bs = batch_size or spec.batch_size or _auto_batch(n_todo, n_workers or 2)
+    fixed_bs = batch_size or spec.batch_size
     payload = (spec.hash, spec.base)
 
     def batches():
+        """Batches of runs; without a fixed size, guided: large while much is
+        left (little per-task overhead), smaller towards the end (no idle
+        worker waiting for the last big batch)."""
         it = iter(todo)
+        left = n_todo
         while True:
-            b = list(itertools.islice(it, bs))
+            size = fixed_bs or _auto_batch(left, n_workers or n_dask_workers())
+            b = list(itertools.islice(it, size))
             if not b:
                 return
+            left -= len(b)
             yield b
 
     from tqdm import tqdm
@@ -858,7 +871,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
         try:
             if n_todo:
                 if scheduler:
-                    _run_dask(scheduler, payload, batches(), sink)
+                    _run_dask(scheduler, payload, batches(), sink, n_dask)
                 elif n_workers == 0:
                     _worker_init()
                     for b in batches():
@@ -896,7 +909,16 @@ def _run_local(n_workers, payload, batches, sink) -> None:
             while pending:
                 finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for f in finished:
-                    sink(f.result())
+                    try:
+                        records = f.result()
+                    except cf.process.BrokenProcessPool:
+                        raise LindeltaError(
+                            "a sweep worker process died (killed, out of memory, or the "
+                            "calling script starts the sweep at import time: worker "
+                            "processes are spawned and import the main module, so a script "
+                            "must call run_sweep under 'if __name__ == \"__main__\":'); "
+                            "finished runs are saved, run the sweep again to resume") from None
+                    sink(records)
                 for b in itertools.islice(batches, len(finished)):
                     pending.add(ex.submit(run_batch, payload, b))
         except BaseException:
@@ -906,7 +928,7 @@ def _run_local(n_workers, payload, batches, sink) -> None:
             raise
 
 
-def _run_dask(address, payload, batches, sink) -> None:
+def _run_dask(address, payload, batches, sink, n_threads_out) -> None:
     """Batches on a Dask distributed cluster, gathered as they complete."""
     try:
         from dask.distributed import Client, as_completed
@@ -919,6 +941,7 @@ def _run_dask(address, payload, batches, sink) -> None:
             from None
     try:
         n_threads = max(1, sum(client.nthreads().values()))
+        n_threads_out.append(n_threads)
         window = 2 * n_threads
         ac = as_completed()
         for b in itertools.islice(batches, window):
