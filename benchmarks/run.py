@@ -157,25 +157,38 @@ def bench_mujoco(rounds=5, sim_seconds=2.0):
     n = int(round(sim_seconds / plant.physics_dt))
     ctrl = ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200)
     ld.simulate(plant, ctrl, traj, 0.2)  # warm-up
-    bare, loop = [], []
-    for _ in range(rounds):
-        plant.reset(ld.kinematics.inverse(robot, [0.0, 0.0, robot.z_min]), np.zeros(3))
+    q0 = ld.kinematics.inverse(robot, [0.0, 0.0, robot.z_min])
+    bare, cloop, loop, pyloop = [], [], [], []
+    for r in range(rounds):
+        plant.reset(q0, np.zeros(3))
         d.ctrl[:] = plant_model_gravity(robot)
         t0 = time.perf_counter()
         for _ in range(n):
             mujoco.mj_step(m, d)
         bare.append(n / (time.perf_counter() - t0))
+        plant.reset(q0, np.zeros(3))
+        d.ctrl[:] = plant_model_gravity(robot)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, n)
+        cloop.append(n / (time.perf_counter() - t0))
         t0 = time.perf_counter()
         ld.simulate(plant, ctrl, traj, sim_seconds)
         loop.append(n / (time.perf_counter() - t0))
+        if r < 2:
+            t0 = time.perf_counter()
+            ld.simulate(plant, ctrl, traj, sim_seconds, engine="python")
+            pyloop.append(n / (time.perf_counter() - t0))
     b = statistics.median(bare)
+    bc = statistics.median(cloop)
     c = statistics.median(loop)
     ratios = [x / y for x, y in zip(loop, bare)]
     return [row("3. MuJoCo closed loop (CTC, 1 kHz, RK4 1 ms) vs bare mj_step",
                 ">= 80 % of bare steps/s", f"{c:,.0f} steps/s",
                 f"ratio per round {min(ratios):.0%}-{max(ratios):.0%}",
-                f"bare mj_step {b:,.0f} steps/s", f"{c / b:.0%}", c / b >= 0.8,
-                "whole simulate() call incl. reference, logging, diagnostics")]
+                f"Python loop of mj_step {b:,.0f} steps/s; mj_step(m, d, nstep) in C "
+                f"{bc:,.0f} steps/s", f"{c / b:.0%} (vs C loop {c / bc:.0%})", c / b >= 0.8,
+                "whole simulate() call incl. reference, checks, logging, diagnostics each tick; "
+                f"the Python engine of the same loop: {statistics.median(pyloop):,.0f} steps/s")]
 
 
 def plant_model_gravity(robot):

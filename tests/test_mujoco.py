@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from lindelta import (ComputedTorque, Helix, LindeltaError, MassSplitModel, ParameterError,
+from lindelta import (PID, ComputedTorque, Helix, LindeltaError, MassSplitModel, ParameterError,
                       RigidRodModel, RigidRodPlant, RobotParams, SimulationError, simulate)
 from lindelta import _kernels as K
 from lindelta import kinematics as kin
@@ -359,3 +359,45 @@ def test_view_says_plainly_without_a_display(tmp_path, monkeypatch):
     np.testing.assert_allclose(q, 0.1)
     with pytest.raises(LindeltaError, match="no display"):
         view(tmp_path)
+
+
+# --------------------------------------------------------------------------- #
+# the compiled closed loop on MuJoCo (mj_step through the C library) is the same
+# loop as the Python one: identical samples, diagnostics and failure handling
+
+@pytest.mark.parametrize("make", [
+    lambda r: ComputedTorque(MassSplitModel(r, 0.5), 1500, 200),
+    lambda r: PID(2500, 200, 350),
+], ids=["ctc", "pid"])
+def test_compiled_mujoco_loop_equals_python_loop(make):
+    import lindelta as ld_mod
+    from lindelta.plants.mujoco import MujocoPlant
+
+    robot = ld_mod.RobotParams.paper()
+    sensor = ld_mod.SensorModel(position_noise=1e-6, delay=1, dropout=0.05, seed=3)
+    a = ld_mod.simulate(MujocoPlant(robot), make(robot), ld_mod.Helix.paper(), 1.0,
+                        engine="compiled", sensor=sensor)
+    b = ld_mod.simulate(MujocoPlant(robot), make(robot), ld_mod.Helix.paper(), 1.0,
+                        engine="python", sensor=sensor)
+    assert a.meta["engine"] == "compiled" and b.meta["engine"] == "python"
+    for name in ("q", "qd", "p", "f"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12)
+    for key in ("constraint_residual_m", "platform_tilt_rad"):
+        np.testing.assert_allclose(a.extra[key], b.extra[key], rtol=0, atol=1e-15)
+    assert a.meta["plant_summary"] == b.meta["plant_summary"]
+
+
+def test_compiled_mujoco_loop_stops_on_residual_bound():
+    import lindelta as ld_mod
+    from lindelta.plants.mujoco import MujocoPlant
+
+    robot = ld_mod.RobotParams.paper()
+    # a bound below the measured residual (~8e-8 m) must stop the run at once
+    plant = MujocoPlant(robot, residual_limit=1e-9)
+    with pytest.raises(ld_mod.SimulationError) as err:
+        ld_mod.simulate(plant, ld_mod.ComputedTorque(ld_mod.MassSplitModel(robot), 1500, 200),
+                        ld_mod.Helix.paper(), 1.0, engine="compiled")
+    assert "constraint residual" in str(err.value) and "t = " in str(err.value)
+    part = err.value.result
+    assert not part.complete and 1 <= part.t.size < 1001
+    assert np.isfinite(part.extra["constraint_residual_m"]).all()

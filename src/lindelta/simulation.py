@@ -272,7 +272,8 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     if use_compiled:
         ctx = LoopContext.build(controller, res, sensor, noise, drop, fmax_act)
         plant.reset(q0, qd0)
-        k_done, message = plant._compiled_loop(ctx, n_sub)
+        k_done, message, extra = plant._compiled_loop(ctx, n_sub)
+        res.extra.update(extra)
         ctx.write_back(controller, res, k_done)
     else:
         k_done, message = _run_python(plant, controller, res, q0, qd0, n_sub, sensor,
@@ -336,6 +337,17 @@ def _run_python(plant, controller, res, q0, qd0, n_sub, sensor, noise, drop, fma
     return n, ""
 
 
+def _readonly_zeros(n):
+    z = np.zeros(n)
+    z.setflags(write=False)
+    return z
+
+
+# placeholders with the numba types of a model's packed robot and coefficients
+# (read-only arrays), so CTC and PID share one compiled loop
+_RO_ZEROS_17, _RO_ZEROS_5 = _readonly_zeros(17), _readonly_zeros(5)
+
+
 class LoopContext:
     """Everything the compiled loops need besides the plant, as plain arrays.
 
@@ -355,7 +367,7 @@ class LoopContext:
             ctrl = (0, controller._rp, controller._coef, controller.kp, controller.kv,
                     np.zeros((3, 3)), controller.force_limit)
         else:
-            ctrl = (1, np.zeros(17), np.zeros(5), controller.kp, controller.ki, controller.kd,
+            ctrl = (1, _RO_ZEROS_17, _RO_ZEROS_5, controller.kp, controller.ki, controller.kd,
                     controller.force_limit)
         refs = (res.t, res.q_ref, res.qd_ref, res.qdd_ref)
         sens = (noise, drop, float(sensor.quantization), int(sensor.delay))

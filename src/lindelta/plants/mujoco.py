@@ -42,6 +42,41 @@ try:  # MuJoCo is a hard dependency, but keep the import error readable
 except ImportError as exc:  # pragma: no cover
     raise LindeltaError(f"the MuJoCo plant needs the 'mujoco' package: {exc}") from exc
 
+from ..simulation import ST_OK, _status_message, control_tick
+
+
+def _c_functions():
+    """mj_step and mj_kinematics of the MuJoCo library that the Python bindings
+    themselves load, as ctypes functions, for the compiled closed loop; None if
+    the library cannot be found (the loop then runs in Python)."""
+    import ctypes
+    import glob
+
+    here = os.path.dirname(mujoco.__file__)
+    libs = sorted(glob.glob(os.path.join(here, f"libmujoco.so.{mujoco.__version__}"))
+                  + glob.glob(os.path.join(here, "libmujoco.so*"))
+                  + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        fns = []
+        for name in ("mj_step", "mj_kinematics"):
+            fn = getattr(lib, name)
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+            fn.restype = None
+            fns.append(fn)
+        return tuple(fns)
+    return None
+
+
+_C_FUNCS = _c_functions()
+#: status codes of the compiled loop beyond lindelta.simulation's
+ST_RESIDUAL, ST_TILT = 3, 4
+#: ticks between two looks at MuJoCo's warning counters
+_SEGMENT = 250
+
 __all__ = ["build_mjcf", "export_mjcf", "MujocoPlant", "view", "slider_ranges",
            "DEFAULT_SOLIMP", "DEFAULT_RESIDUAL_LIMIT", "DEFAULT_TILT_LIMIT"]
 
@@ -392,6 +427,48 @@ def _gap_tilt(site_xpos, s1, s2, qpos, pq):
     return np.sqrt(best), 2.0 * np.arccos(w)
 
 
+@kernel
+def closed_loop_mujoco(mj_step, mj_kin, mp, dp, k0, k1, n_sub, views, adr, limits, diag,
+                       ctrl, refs, sens, logs, fmax_act, state):
+    """The loop of :func:`lindelta.simulation.simulate`, compiled, on the MuJoCo
+    plant, for ticks k0..k1-1: the same control tick as the analytic plant's
+    loop, with ``mj_step`` called through the MuJoCo C library on the very
+    MjData the bindings own (``views`` are numpy views of its arrays).
+    Returns (next tick, status)."""
+    qpos, qvel, mjctrl, site_xpos = views
+    qa, va, pq, s1, s2 = adr
+    res_lim, tilt_lim = limits
+    res_log, tilt_log = diag
+    q_log, qd_log, p_log, f_log = logs
+    n = q_log.shape[0]
+    for k in range(k0, k1):
+        for i in range(3):
+            q_log[k, i] = qpos[qa[i]]
+            qd_log[k, i] = qvel[va[i]]
+            p_log[k, i] = qpos[pq + i]
+        mj_kin(mp, dp)
+        res, tilt = _gap_tilt(site_xpos, s1, s2, qpos, pq)
+        res_log[k] = res
+        tilt_log[k] = tilt
+        if not (np.isfinite(res) and np.isfinite(tilt) and np.all(np.isfinite(q_log[k]))
+                and np.all(np.isfinite(qd_log[k]))):
+            return k, 2
+        if k > 0 and res > res_lim:
+            return k, ST_RESIDUAL
+        if k > 0 and tilt > tilt_lim:
+            return k, ST_TILT
+        f, st = control_tick(k, ctrl, refs, sens, logs, fmax_act, state)
+        if st != 0:
+            return k + 1, st
+        if k == n - 1:
+            return n, 0
+        for i in range(3):
+            mjctrl[i] = f[i]
+        for _ in range(n_sub):
+            mj_step(mp, dp)
+    return k1, 0
+
+
 class MujocoPlant:
     """The robot as a MuJoCo multibody system, behind the plant interface
     (:mod:`lindelta.plants`).
@@ -614,6 +691,60 @@ class MujocoPlant:
                 "mjcf_options": {k: (list(v) if isinstance(v, tuple) else v)
                                  for k, v in self._mjcf_options.items()},
                 "robot": self.robot.to_dict()}
+
+    # compiled closed loop (lindelta.simulation.simulate, engine "compiled")
+    def _compiled_loop(self, ctx, n_sub):
+        if _C_FUNCS is None:  # pragma: no cover - library not found
+            raise ParameterError("the compiled MuJoCo loop cannot find libmujoco; use "
+                                 "engine='python'")
+        mj_step, mj_kin = _C_FUNCS
+        m, d = self.model, self.data
+        n = ctx.logs[0].shape[0]
+        res_log = np.full(n, np.nan)
+        tilt_log = np.full(n, np.nan)
+        views = (self._qpos, self._qvel, self._ctrl, self._sx)
+        adr = (self._qa.astype(np.int64), self._va.astype(np.int64), self._pq, self._s1, self._s2)
+        limits = (self.residual_limit, self.tilt_limit)
+        k, st, message = 0, ST_OK, ""
+        while k < n:
+            bad0, badc = self._bad_qacc.number, self._bad_ctrl.number
+            k_end = min(n, k + _SEGMENT)
+            k_next, st = closed_loop_mujoco(mj_step, mj_kin, m._address, d._address, k, k_end,
+                                            n_sub, views, adr, limits, (res_log, tilt_log),
+                                            ctx.ctrl, ctx.refs, ctx.sensor, ctx.logs,
+                                            ctx.fmax_act, ctx.state)
+            steps = max(0, min(k_next, n - 1) - k) * n_sub
+            self._n_steps += steps
+            if self._bad_qacc.number != bad0 or self._bad_ctrl.number != badc:
+                # MuJoCo reset its state somewhere in this segment: keep what came before
+                t0, t1 = ctx.refs[0][k], ctx.refs[0][k_end - 1]
+                message = (f"plant failed between t = {t0:.6g} s and t = {t1:.6g} s: MuJoCo found "
+                           f"a non-finite or huge acceleration or force (the simulation became "
+                           f"unstable) and reset its state; run stopped")
+                k_next = k
+                break
+            k = k_next
+            if st != ST_OK:
+                break
+        done = k_next
+        valid = res_log[:done]
+        if done:
+            self._max_res = max(self._max_res, float(np.nanmax(valid)))
+            self._max_tilt = max(self._max_tilt, float(np.nanmax(tilt_log[:done])))
+        if not message and st != ST_OK:
+            tk = ctx.refs[0][min(done, n - 1)]
+            if st == ST_RESIDUAL:
+                message = (f"plant failed at t = {tk:.6g} s: constraint residual (rod-end gap) "
+                           f"{res_log[done]:.3g} m exceeds the bound {self.residual_limit:.3g} m: "
+                           f"the multibody model is no longer a closed mechanism; run stopped")
+            elif st == ST_TILT:
+                message = (f"plant failed at t = {tk:.6g} s: platform tilt {tilt_log[done]:.3g} rad "
+                           f"exceeds the bound {self.tilt_limit:.3g} rad; run stopped")
+            else:
+                from ..plants.rigid_rod import _TimeView
+
+                message = _status_message(st, _TimeView(ctx), done)
+        return done, message, {"constraint_residual_m": res_log, "platform_tilt_rad": tilt_log}
 
     # helpers used by tests and the viewer ----------------------------------
     def slider_accel(self, f):

@@ -99,7 +99,7 @@ class RigidRodPlant:
             self.physics_dt, n_sub, self.q, self.qd, ctx.ctrl, ctx.refs, ctx.sensor, ctx.logs,
             ctx.fmax_act, ctx.state)
         self.q, self.qd = q, qd
-        return k, _status_message(st, _TimeView(ctx), k)
+        return k, _status_message(st, _TimeView(ctx), k), {}
 
 
 class _TimeView:
