@@ -89,6 +89,11 @@ def test_grid_range_table_is_an_inclusive_linspace(tmp_path):
     spec = load_sweep(write(tmp_path, body))
     kps = sorted({ov["controller.kp"] for _, _, ov in spec.runs()})
     assert kps == [500.0, 1000.0, 1500.0, 2000.0]
+    body = GRID.replace('[800.0, 1500.0, 3000.0]',
+                        '{low = 100.0, high = 10000.0, num = 3, scale = "log"}')
+    spec = load_sweep(write(tmp_path, body, "log.toml"))
+    kps = sorted({ov["controller.kp"] for _, _, ov in spec.runs()})
+    assert kps[0] == 100.0 and kps[2] == 10000.0 and kps[1] == pytest.approx(1000.0, rel=1e-12)
 
 
 def test_random_expansion_is_deterministic_under_its_seed(tmp_path):
@@ -311,6 +316,10 @@ BAD = [
      r"controller\.kv\.hihg.*did you mean 'high'"),
     (GRID.replace("[100.0, 250.0]", "[100.0, -5.0]"),
      r"run 1 .*controller\.kv = -5\.0.*positive definite"),
+    (GRID.replace("[100.0, 250.0]", '{low = 0.0, high = 300.0, num = 3, scale = "log"}'),
+     r"controller\.kv\.low.*> 0 for scale = 'log'"),
+    (GRID.replace("[100.0, 250.0]", '{low = 1.0, high = 300.0, num = 3, scale = "lg"}'),
+     r"controller\.kv\.scale.*'linear' or 'log'"),
     (RANDOM.format(n=3, seed=1).replace("seed = 1\n", ""), r"\[sweep\] seed.*missing"),
     (RANDOM.format(n=0, seed=1), r"\[sweep\] samples.*integer >= 1"),
     (RANDOM.format(n=3, seed=1).replace("low = 0.0, high = 1.0", "low = 1.0, high = 1.0"),

@@ -81,7 +81,7 @@ MAX_RUNS = 1_000_000
 
 _TOP = ("name", "description", "base", "sweep")
 _SWEEP = ("mode", "set", "grid", "random", "samples", "seed", "batch_size")
-_GRID_LEAF = ("low", "high", "num")
+_GRID_LEAF = ("low", "high", "num", "scale")
 _RANDOM_LEAF = ("low", "high", "values")
 _OUTPUTS = ("sweep.json", "runs.jsonl", "summary.csv", "summary.md", "heatmap_rmse.png")
 
@@ -315,11 +315,11 @@ def _grid_axis(source, key, leaf) -> Axis:
         if k not in _GRID_LEAF:
             raise _err(source, f"{where}.{k}", f"unknown key{_suggest(k, _GRID_LEAF)} "
                                                f"allowed keys: {', '.join(_GRID_LEAF)}")
-    for k in _GRID_LEAF:
+    for k in ("low", "high", "num"):
         if k not in leaf:
             raise _err(source, f"{where}.{k}", "missing required key (a grid range needs low, "
                                                "high and num: num values from low to high "
-                                               "inclusive)")
+                                               "inclusive; scale = 'linear' or 'log')")
     lo = _finite(source, f"{where}.low", leaf["low"], "low")
     hi = _finite(source, f"{where}.high", leaf["high"], "high")
     num = leaf["num"]
@@ -327,7 +327,17 @@ def _grid_axis(source, key, leaf) -> Axis:
         raise _err(source, f"{where}.num", f"must be an integer >= 2, got {_show(num)}")
     if not lo < hi:
         raise _err(source, where, f"low must be < high, got low = {lo:g}, high = {hi:g}")
-    return Axis(key, "list", tuple(float(x) for x in np.linspace(lo, hi, num)))
+    scale = leaf.get("scale", "linear")
+    if scale not in ("linear", "log"):
+        raise _err(source, f"{where}.scale", f"must be 'linear' or 'log', got {_show(scale)}")
+    if scale == "log":
+        if lo <= 0:
+            raise _err(source, f"{where}.low", f"must be > 0 for scale = 'log', got {lo:g}")
+        vals = np.geomspace(lo, hi, num)
+        vals[0], vals[-1] = lo, hi
+    else:
+        vals = np.linspace(lo, hi, num)
+    return Axis(key, "list", tuple(float(x) for x in vals))
 
 
 def _random_axis(source, key, leaf) -> Axis:
@@ -1151,6 +1161,14 @@ def _summary_md(spec, best, y, tot, wall, n_complete, n_failed, n_missing, failu
             + [_mm(_get(m, ("rmse_m", ax))) for ax in "xyz"] + [_mm(m.get("rmse_norm_m")),
                                                                 "-" if f is None else f"{f:.4g}"])
             + " |")
+    if best and spec.mode == "grid":
+        pos = spec.grid_index(best[0]["index"])
+        edge = [f"{a.key} = {_fmt_v(a.values[i])} is the {'lowest' if i == 0 else 'highest'} "
+                f"value swept" for a, i in zip(spec.axes, pos)
+                if len(a.values) > 2 and i in (0, len(a.values) - 1)]
+        if edge:
+            L += ["", "The best run lies on the edge of the grid (" + "; ".join(edge)
+                  + "): the optimum may lie outside the range swept."]
     L += ["", "## Spread over the complete runs", "",
           "| metric | min | 10 % | median | 90 % | max |", "|---|---|---|---|---|---|"]
     for name, arr in (("Y RMSE (mm)", y), ("total RMSE (mm)", tot)):
@@ -1197,37 +1215,50 @@ def _heatmap(spec: SweepSpec, y, tot, path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.ticker import FuncFormatter
 
     a0, a1 = spec.axes
     x, xe, xlog, xt = _axis_geometry(a0.values)
     yy, ye, ylog, yt = _axis_geometry(a1.values)
     shape = spec.shape
     fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.2), constrained_layout=True)
-    for ax, arr, title in ((axes[0], y, "Y RMSE"), (axes[1], tot, "total task RMSE |p_ref - p|")):
+    both = np.concatenate([y, tot]) * 1e3
+    fin_all = both[np.isfinite(both)]
+    log_c = bool(fin_all.size and fin_all.min() > 0 and fin_all.max() / fin_all.min() > 5)
+    for ax, arr, title, long in ((axes[0], y, "Y RMSE", "Y RMSE"),
+                                 (axes[1], tot, "total task RMSE",
+                                  "total task RMSE (RMS of |p_ref - p|)")):
         Z = (arr.reshape(shape) * 1e3).T  # rows: second key, columns: first key
         fin = Z[np.isfinite(Z)]
         cmap = plt.get_cmap("viridis").with_extremes(bad="0.75")
-        if fin.size and fin.min() > 0 and fin.max() / fin.min() > 10:
-            norm = LogNorm(vmin=fin.min(), vmax=fin.max())
-        elif fin.size:
-            norm = Normalize(vmin=fin.min(), vmax=fin.max())
-        else:
+        if not fin_all.size:
             norm = Normalize(0, 1)
+        elif log_c:  # one colour scale for both panels
+            norm = LogNorm(vmin=fin_all.min(), vmax=fin_all.max())
+        else:
+            norm = Normalize(vmin=fin_all.min(), vmax=fin_all.max())
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap=cmap, norm=norm,
                              shading="flat")
         cb = fig.colorbar(mesh, ax=ax)
-        cb.set_label(f"{title} (mm)")
+        cb.set_label(f"{title} (mm)" + (", log scale" if log_c else ""))
+        if log_c:
+            cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            cb.ax.yaxis.set_minor_formatter(FuncFormatter(
+                lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
+        plain = FuncFormatter(lambda v, _: f"{v:g}")
         if xlog:
             ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(plain)
         if ylog:
             ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(plain)
         if xt is not None:
             ax.set_xticks(x, xt, rotation=45, ha="right")
         if yt is not None:
             ax.set_yticks(yy, yt)
         ax.set_xlabel(_label(spec, a0.key))
         ax.set_ylabel(_label(spec, a1.key))
-        sub = title
+        sub = long
         if fin.size:
             j, i = np.unravel_index(np.nanargmin(Z), Z.shape)
             ax.plot(x[i], yy[j], marker="*", ms=14, mfc="white", mec="black")
