@@ -82,10 +82,10 @@ def _parse_set(items) -> dict:
 
 
 def _cmd_reproduce(args) -> int:
-    from .experiments.reproduce import format_table, reproduce
+    from .experiments.reproduce import table_results, format_table, reproduce
 
     results = reproduce(args.out, plant=args.plant, force=args.force)
-    print(format_table(results))
+    print(format_table(table_results(results)))
     return EXIT_OK
 
 

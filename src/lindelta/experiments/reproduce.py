@@ -24,6 +24,8 @@ import dataclasses
 import math
 import sys
 import time
+
+import numpy as np
 from pathlib import Path
 
 from ..controllers import PID, ComputedTorque
@@ -166,6 +168,12 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
             break
         _say(progress, f"  done in {wall:.2f} s")
 
+    if failure is None and plant != "rigid-rod":
+        # the analytic exact model beside the multibody one: how much of the
+        # result is the plant (rod spin inertia, constraint compliance,
+        # discretisation) and how much the controller
+        results["reference_plant"] = _reference_plant_runs(robot, trajectory, sims, progress)
+
     if sims:
         _say(progress, "lindelta reproduce: figures...")
         for fname, func in plots.FIGURES.items():
@@ -175,7 +183,7 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
         results["runs"].get(n, {}).get("complete", False) for n in RUNS)
     results["status"] = "complete" if results["complete"] else f"incomplete: {failure}"
     results["wall_time_s"] = time.perf_counter() - t_start
-    atomic_write_text(out.file("table3_rmse.md"), markdown_table(results))
+    atomic_write_text(out.file("table3_rmse.md"), markdown_table(table_results(results)))
     atomic_write_json(out.file("results.json"), results)
     if failure is not None:
         # RUNNING stays: the directory is visibly incomplete
@@ -183,6 +191,30 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
     out.finish()
     _say(progress, f"lindelta reproduce: wrote {len(OUTPUT_FILES)} files to {out.path} "
                    f"in {results['wall_time_s']:.1f} s")
+    return results
+
+
+def _reference_plant_runs(robot, trajectory, sims, progress) -> dict:
+    """The paper's two runs on the rigid-rod plant, with the largest difference
+    of the platform path from the main plant's run."""
+    ref = {"plant": "rigid-rod", "runs": {}}
+    ctrls = _controllers(robot)
+    _say(progress, "lindelta reproduce: the same runs on the rigid-rod plant, for comparison...")
+    for name in RUNS:
+        res = simulate(make_plant("rigid-rod", robot), ctrls[name], trajectory, DURATION_S,
+                       control_rate=CONTROL_RATE_HZ, start=START)
+        m = run_metrics(res)
+        m["max_platform_difference_m"] = float(np.abs(res.p - sims[name].p).max())
+        ref["runs"][name] = m
+    return ref
+
+
+def table_results(results):
+    """The results to tabulate: the main plant, then the reference plant if run."""
+    if "reference_plant" in results:
+        ref = dict(results["reference_plant"], lindelta_version=results["lindelta_version"],
+                   paper=results["paper"])
+        return [results, ref]
     return results
 
 
@@ -219,7 +251,8 @@ def _notes(results_list):
             if not m.get("complete", True):
                 notes.append(f"{run.upper()} on the {r.get('plant')} plant is INCOMPLETE: "
                              f"{m.get('message', '')}")
-            for key in ("max_constraint_residual_m", "max_platform_tilt_rad"):
+            for key in ("max_constraint_residual_m", "max_platform_tilt_rad",
+                        "max_platform_difference_m"):
                 if key in m:
                     notes.append(f"{run.upper()} on the {r.get('plant')} plant: {key} = "
                                  f"{m[key]:.3g}")
