@@ -375,3 +375,24 @@ def test_read_runs_ignores_lines_of_other_runs(tmp_path):
     offsets, torn = read_runs(rj, spec)
     assert torn == 0 and offsets[0] == 0 and (offsets[1:] < 0).all()
     assert np.count_nonzero(offsets >= 0) == 1
+
+
+def test_sweep_finds_the_ise_optimal_damping_of_the_error_dynamics(tmp_path):
+    """Physics through the whole pipeline: CTC makes the joint error obey
+    e'' + Kv e' + Kp e = 0. For an initial position error e0 at rest (Y starts
+    25 mm off with zero velocity error) the integral of e^2 is
+    e0^2 (1 + 4 zeta^2) / (4 zeta omega_n), least at zeta = 1/2, i.e.
+    Kv = sqrt(Kp). The sweep over Kv must rank that run best in Y."""
+    body = """
+    [sweep]
+    mode = "grid"
+    [sweep.grid]
+    "controller.kv" = [40.0, 70.0, 100.0, 140.0, 250.0]
+    """
+    base = BASE.replace("kp = 1500.0", "kp = 10000.0").replace("0.2", "0.3")
+    run_sweep(write(tmp_path, body, base=base), tmp_path / "o", workers=0, progress=False)
+    recs = lines(tmp_path / "o" / "runs.jsonl")
+    y = {r["overrides"]["controller.kv"]: r["metrics"]["rmse_m"]["y"] for r in recs}
+    assert min(y, key=y.get) == 100.0
+    # and the ranking follows (1 + 4 zeta^2) / zeta on both sides of the optimum
+    assert y[70.0] > y[100.0] < y[140.0] and y[40.0] > y[70.0] and y[250.0] > y[140.0]
