@@ -148,6 +148,7 @@ def test_sweep_streams_every_run_to_runs_jsonl_and_summarises(tmp_path):
     assert not (out / "RUNNING").exists()
     sj = json.loads((out / "sweep.json").read_text())
     assert sj["spec_hash"] == spec.hash and sj["n_runs"] == 6
+    assert sj["provenance"]["numpy"] == np.__version__
     assert sj["base"]["controller"]["kp"] == 1500.0
 
 
@@ -196,7 +197,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     (out / "RUNNING").write_text("interrupted\n")
     (out / "summary.csv").unlink()
 
-    s = run_sweep(path, out, workers=2, progress=False)
+    s = run_sweep(path, out, workers=0, progress=False)
     assert (s.n_resumed, s.n_computed) == (k, 6 - k)
     after = rj.read_bytes()
     assert after.startswith(kept)  # finished runs untouched

@@ -831,9 +831,12 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
         runs_path.unlink(missing_ok=True)
         done = np.zeros(n, dtype=bool)
     n_resumed = int(done.sum())
+    from .experiments.outputs import provenance
+
     atomic_write_json(out.file("sweep.json"), {**_json_safe(spec.to_json()),
                                                "created_utc": _iso_now(),
-                                               "lindelta_version": _version()})
+                                               "lindelta_version": _version(),
+                                               "provenance": provenance()})
     out.start()
 
     todo = (r for r in spec.runs() if not done[r[0]])
