@@ -213,9 +213,11 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     for r in new:
         assert r["metrics"]["rmse_m"] == pytest.approx(first[r["id"]]["metrics"]["rmse_m"],
                                                        rel=1e-12)
-    # running a finished sweep again computes nothing
+    # running a finished sweep again computes nothing; force recomputes it all
     again = run_sweep(path, out, workers=0, progress=False)
     assert (again.n_resumed, again.n_computed) == (6, 0) and len(lines(rj)) == 6
+    forced = run_sweep(path, out, workers=0, progress=False, force=True)
+    assert (forced.n_resumed, forced.n_computed) == (0, 6) and len(lines(rj)) == 6
 
 
 def test_results_are_on_disk_before_the_sweep_ends(tmp_path, monkeypatch):

@@ -42,9 +42,9 @@ Output directory (:func:`run_sweep`)::
 Resume rule: a directory holding the ``sweep.json`` of the same sweep (same
 hash: same resolved base experiment and same axes) is resumed: finished runs
 (complete lines of ``runs.jsonl``; a torn last line is dropped) are kept and
-only the others are run. A directory holding a different sweep is refused
-unless ``force=True``, which starts the sweep over (only files lindelta wrote
-are replaced or removed).
+only the others are run. A directory holding a different sweep is refused.
+``force=True`` always starts the sweep over (only files lindelta wrote are
+replaced or removed).
 """
 
 from __future__ import annotations
@@ -753,7 +753,7 @@ def _prepare_dir(spec: SweepSpec, out_dir, force: bool):
             old = json.loads(sj.read_text())
         except (OSError, ValueError):
             old = {}
-        if old.get("spec_hash") == spec.hash:
+        if old.get("spec_hash") == spec.hash and not force:
             return OutputDir(p, force=True), True
         if not force:
             raise OutputError(
@@ -798,7 +798,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
     out_dir : path
         New or empty directory, or the directory of an interrupted run of the
         same sweep (resumed). A different sweep's directory is refused unless
-        ``force``, which starts over.
+        ``force``.
     workers : int, optional
         Local worker processes (default ``os.cpu_count()``); 0 runs in this
         process. Ignored when ``scheduler`` is given.
@@ -806,6 +806,9 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
         Address of a Dask distributed scheduler (``"tcp://host:8786"``); the
         batches run on its workers, which must have lindelta installed.
     force : bool
+        Start over: discard the runs.jsonl and summaries that lindelta wrote
+        in ``out_dir`` (of this or another sweep) instead of resuming; write
+        beside files lindelta did not write (never deleting them).
     progress : bool
         tqdm progress bar on stderr.
     batch_size : int, optional
