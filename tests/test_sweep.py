@@ -17,7 +17,7 @@ import pytest
 from lindelta.config import run_experiment
 from lindelta.errors import ConfigError, OutputError
 from lindelta.experiments.metrics import run_metrics
-from lindelta.sweep import load_sweep, read_runs, run_id, run_sweep, sweep_from_dict
+from lindelta.sweep import load_sweep, read_runs, run_id, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -311,6 +311,9 @@ BAD = [
     (GRID.replace("[100.0, 250.0]", "[]"), r"controller\.kv.*non-empty list"),
     (GRID.replace("[100.0, 250.0]", "[100.0, 100.0]"), r"controller\.kv.*given twice"),
     (GRID.replace("[100.0, 250.0]", "[100.0, nan]"), r"controller\.kv.*finite"),
+    (GRID.replace("[100.0, 250.0]", "[100.0, 1979-05-27]"), r"controller\.kv.*element 1 \(date"),
+    (GRID.replace("[sweep.grid]", '[sweep.set]\n"controller.w" = inf\n[sweep.grid]'),
+     r"\[sweep\.set\] controller\.w.*finite"),
     (GRID.replace("[100.0, 250.0]", "{low = 300.0, high = 100.0, num = 3}"),
      r"controller\.kv.*low must be < high"),
     (GRID.replace("[100.0, 250.0]", "{low = 100.0, high = 300.0, num = 1}"),

@@ -69,9 +69,8 @@ from typing import Iterator
 
 import numpy as np
 
-from .errors import ConfigError, LindeltaError, OutputError, SimulationError
-from .io import MARKER, RUNNING, OutputDir, atomic_savefig, atomic_write_json, \
-    atomic_write_text
+from .errors import ConfigError, LindeltaError, OutputError, ParameterError, SimulationError
+from .io import MARKER, OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
 
 __all__ = ["Axis", "SweepSpec", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep",
            "run_sweep_spec", "read_runs", "FORMAT"]
@@ -285,16 +284,28 @@ def _finite(source, where, v, what) -> float:
     return x
 
 
+def _plain_ok(v) -> bool:
+    if isinstance(v, (bool, int, float, str)):
+        return True
+    return isinstance(v, list) and all(_plain_ok(x) for x in v)
+
+
+def _finite_all(v) -> bool:
+    if isinstance(v, float):
+        return math.isfinite(v)
+    return all(_finite_all(x) for x in v) if isinstance(v, list) else True
+
+
 def _check_values(source, where, values) -> tuple:
     if not isinstance(values, list) or not values:
         raise _err(source, where, f"must be a non-empty list of values, got {_show(values)}")
     seen = set()
     out = []
     for i, v in enumerate(values):
-        if isinstance(v, dict):
-            raise _err(source, where, f"element {i} is a table; values must be numbers, "
-                                      f"strings, booleans or lists")
-        if isinstance(v, float) and not math.isfinite(v):
+        if not _plain_ok(v):
+            raise _err(source, where, f"element {i} ({type(v).__name__} {_show(v)}): values "
+                                      f"must be numbers, strings, booleans or lists of them")
+        if not _finite_all(v):
             raise _err(source, where, f"element {i} must be finite, got {_show(v)}")
         c = _canon(v)
         if c in seen:
@@ -452,7 +463,10 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
     if "set" in sw:
         fixed = {k: _plain(v) for k, v in _flatten(source, "sweep.set", sw["set"], ()).items()}
         for k, v in fixed.items():
-            if isinstance(v, float) and not math.isfinite(v):
+            if not _plain_ok(v):
+                raise _err(source, f"[sweep.set] {k}", f"must be a number, string, boolean or "
+                                                       f"list, got {type(v).__name__} {_show(v)}")
+            if not _finite_all(v):
                 raise _err(source, f"[sweep.set] {k}", f"must be finite, got {_show(v)}")
         if fixed:
             try:
@@ -672,13 +686,6 @@ class SweepSummary:
     files: dict
 
 
-def _rss_mb() -> float:
-    import resource
-
-    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
-
-
 def _iso_now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
@@ -822,7 +829,10 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
     t_start = time.perf_counter()
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
-        raise ConfigError(f"workers must be an integer >= 0, got {workers!r}")
+        raise ParameterError(f"workers must be an integer >= 0, got {workers!r}")
+    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)
+                                   or batch_size < 1):
+        raise ParameterError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     out, resumable = _prepare_dir(spec, out_dir, force)
     runs_path = out.file("runs.jsonl")
     n = spec.n_runs
