@@ -16,6 +16,7 @@ import pytest
 
 from lindelta.config import run_experiment
 from lindelta.errors import ConfigError, OutputError
+from lindelta.io import OutputDir
 from lindelta.experiments.metrics import run_metrics
 from lindelta.sweep import load_sweep, read_runs, run_id, run_sweep
 
@@ -194,7 +195,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     k = 2
     kept = b"".join(full[:k])
     rj.write_bytes(kept + full[k][: len(full[k]) // 2])  # torn: a line cut mid-way
-    (out / "RUNNING").write_text("interrupted\n")
+    OutputDir(out, force=True).start()  # as a killed sweep leaves it: marked running
     (out / "summary.csv").unlink()
 
     s = run_sweep(path, out, workers=0, progress=False)
