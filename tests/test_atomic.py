@@ -43,20 +43,30 @@ def _check_dir(d: Path):
     return "complete"
 
 
+def _wait_for(path: Path, proc, timeout=60.0):
+    t0 = time.monotonic()
+    while not path.exists() and proc.poll() is None and time.monotonic() - t0 < timeout:
+        time.sleep(0.01)
+
+
 def test_killed_runs_leave_complete_or_visibly_incomplete_results(tmp_path):
-    # a long rigid-rod run so that kills land in simulation and in writing
+    # a long rigid-rod run (100,000 ticks, a 100,000-row CSV) so that kills land
+    # in start-up, in simulation and in writing; kills are timed from the moment
+    # the RUNNING marker appears, not from launch, so the test does not depend on
+    # the machine's speed
     seen = set()
-    kill_after = [0.8, 1.6, 2.4, 3.2, None]
-    for k, delay in enumerate(kill_after):
+    plan = [None, 0.0, 0.4, 0.9, 1.5, 2.2]
+    for k, after_running in enumerate(plan):
         out = tmp_path / f"run{k}"
         cmd = [sys.executable, "-m", "lindelta", "simulate", str(EXAMPLE), "--out", str(out),
                "--set", "plant.type=rigid-rod", "--set", "simulation.duration=25",
                "--set", "simulation.control_rate=4000", "--set", "plant.physics_dt=0.00025"]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        if delay is None:
+        if after_running is None:
             assert proc.wait(timeout=120) == 0, proc.stderr.read().decode()
         else:
-            time.sleep(delay)
+            _wait_for(out / "RUNNING", proc)
+            time.sleep(after_running)
             proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=30)
         state = _check_dir(out)
@@ -64,7 +74,7 @@ def test_killed_runs_leave_complete_or_visibly_incomplete_results(tmp_path):
         seen.add(state)
         proc.stderr.close()
     assert "complete" in seen  # the unkilled run
-    assert "incomplete" in seen  # at least one kill landed mid-run
+    assert "incomplete" in seen  # the kill right after RUNNING appeared, at least
 
 
 def test_atomic_write_interrupted_keeps_the_old_file(tmp_path, monkeypatch):
@@ -114,3 +124,37 @@ def test_results_json_holds_what_a_rerun_needs(tmp_path):
     again = run_experiment(Experiment.from_dict(cfg, source="results.json"))
     ts = read_timeseries_csv(out / "timeseries.csv")
     np.testing.assert_allclose(again.q[:, 0], ts["q1_m"], rtol=0, atol=1e-11)
+
+
+def test_force_never_overwrites_files_lindelta_did_not_write(tmp_path):
+    from lindelta.errors import OutputError
+
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "results.json").write_text("my own notes")
+    (d / "keep.txt").write_text("keep")
+    with pytest.raises(OutputError, match="not empty"):
+        lio.OutputDir(d)
+    out = lio.OutputDir(d, force=True)
+    with pytest.raises(OutputError, match="lindelta did not write it"):
+        out.file("results.json")
+    lio.atomic_write_text(out.file("table.md"), "ours")
+    assert (d / "results.json").read_text() == "my own notes"
+    assert (d / "keep.txt").read_text() == "keep"
+    # a second forced run may replace lindelta's own file, still not the user's
+    out2 = lio.OutputDir(d, force=True)
+    lio.atomic_write_text(out2.file("table.md"), "ours again")
+    with pytest.raises(OutputError):
+        out2.file("keep.txt")
+    assert (d / "table.md").read_text() == "ours again"
+
+
+def test_force_removes_only_temporaries_of_its_own_outputs(tmp_path):
+    d = tmp_path / "r"
+    out = lio.OutputDir(d)
+    lio.atomic_write_text(out.file("results.json"), "{}")
+    (d / ".results.json.abc123.tmp").write_text("torn")   # left by a killed run
+    (d / ".other.xyz.tmp").write_text("not ours")
+    lio.OutputDir(d, force=True)
+    assert not (d / ".results.json.abc123.tmp").exists()
+    assert (d / ".other.xyz.tmp").exists()

@@ -401,3 +401,26 @@ def test_compiled_mujoco_loop_stops_on_residual_bound():
     part = err.value.result
     assert not part.complete and 1 <= part.t.size < 1001
     assert np.isfinite(part.extra["constraint_residual_m"]).all()
+
+
+def test_huge_force_stops_both_loops_at_the_same_sample(tmp_path, monkeypatch):
+    """A force MuJoCo would refuse (> 1e10 N) stops the run with the same message
+    and samples in both loops, and MuJoCo's warning goes to the log, not to a
+    MUJOCO_LOG.TXT in the working directory."""
+    import lindelta as ld_mod
+    from lindelta.plants.mujoco import MujocoPlant
+
+    monkeypatch.chdir(tmp_path)
+    robot = ld_mod.RobotParams.paper()
+    out = {}
+    for engine in ("compiled", "python"):
+        ctrl = ComputedTorque(MassSplitModel(robot), 1e14, 1e7)
+        with pytest.raises(ld_mod.SimulationError) as err:
+            ld_mod.simulate(MujocoPlant(robot), ctrl, ld_mod.Helix.paper(), 0.5, engine=engine)
+        out[engine] = err.value
+    assert str(out["compiled"]) == str(out["python"])
+    assert "refused the actuator force" in str(out["compiled"])
+    a, b = out["compiled"].result, out["python"].result
+    assert a.t.size == b.t.size
+    np.testing.assert_array_equal(a.f, b.f)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -72,3 +72,13 @@ def test_frozen(robot):
     with pytest.raises(ValueError):
         robot.packed[0] = 1.0   # the kernels' vector is read-only too
     assert robot == RobotParams.paper()
+
+
+def test_absurd_magnitudes_are_refused_before_they_overflow():
+    from lindelta import ParameterError, RobotParams
+
+    with pytest.raises(ParameterError, match="gravity"):
+        RobotParams(gravity=(0.0, 0.0, 1e308))
+    with pytest.raises(ParameterError, match="m_load"):
+        RobotParams(m_load=1e300)
+    RobotParams(gravity=(0.0, 0.0, 9.81 * 50))  # 50 g is allowed

@@ -78,6 +78,13 @@ def as_gain(value, name: str, allow_zero: bool = False) -> np.ndarray:
     return np.ascontiguousarray(G)
 
 
+def _gain_text(G: np.ndarray) -> str:
+    """A gain as its diagonal when it is diagonal, else the full matrix."""
+    if np.count_nonzero(G - np.diag(np.diag(G))) == 0:
+        return str(np.diag(G).tolist())
+    return str(G.tolist())
+
+
 def as_force_limit(value) -> np.ndarray:
     """Per-actuator force limits (3,), N; None means unlimited (inf)."""
     if value is None:
@@ -125,8 +132,8 @@ class ComputedTorque:
         pass
 
     def __repr__(self):
-        return (f"ComputedTorque({self.model!r}, kp={np.diag(self.kp).tolist()}, "
-                f"kv={np.diag(self.kv).tolist()})")
+        return (f"ComputedTorque({self.model!r}, kp={_gain_text(self.kp)}, "
+                f"kv={_gain_text(self.kv)}, force_limit={self.force_limit.tolist()})")
 
 
 class PID:
@@ -135,7 +142,10 @@ class PID:
     integral is advanced by the time since the previous call (backward Euler).
     With a force limit the output is clipped and the integral is not advanced
     in a saturated component that the error drives further (conditional
-    integration anti-windup).
+    integration anti-windup). The anti-windup knows only this limit: an
+    actuator limit given to :func:`lindelta.simulate` (``force_limit``) is
+    hardware the controller does not know about, and a PID without its own
+    limit winds up against it, as a real one would.
     """
 
     kind = "pid"
@@ -160,5 +170,5 @@ class PID:
         return f
 
     def __repr__(self):
-        return (f"PID(kp={np.diag(self.kp).tolist()}, ki={np.diag(self.ki).tolist()}, "
-                f"kd={np.diag(self.kd).tolist()})")
+        return (f"PID(kp={_gain_text(self.kp)}, ki={_gain_text(self.ki)}, "
+                f"kd={_gain_text(self.kd)}, force_limit={self.force_limit.tolist()})")

@@ -79,6 +79,15 @@ def atomic_savefig(fig, path, **kwargs) -> Path:
     return path
 
 
+def _is_own_temp(name: str, written) -> bool:
+    """Whether ``name`` is a temporary file of :func:`atomic_write_bytes` for one of
+    lindelta's outputs (``.<output>.<random>.tmp``)."""
+    if not (name.startswith(".") and name.endswith(".tmp")):
+        return False
+    stem = name[1:-4]
+    return any(stem.startswith(w + ".") and "." not in stem[len(w) + 1:] for w in written)
+
+
 class OutputDir:
     """An output directory that lindelta owns.
 
@@ -86,8 +95,10 @@ class OutputDir:
     ----------
     path : str or Path
     force : bool
-        Allow writing into a directory that already holds lindelta results
-        (only lindelta's own files are replaced).
+        Allow writing into a directory that already holds lindelta results,
+        or beside other files. Only files lindelta wrote are ever replaced;
+        an output whose name is taken by a file lindelta did not write is
+        refused. Temporary files left by a killed lindelta run are removed.
     """
 
     def __init__(self, path, force: bool = False):
@@ -115,13 +126,26 @@ class OutputDir:
                 f"output directory {str(p)!r} is not empty ({len(existing)} entries, e.g. "
                 f"{sorted(existing)[0]!r}); choose an empty or new directory, or pass --force "
                 f"to write beside those files (lindelta never deletes files it did not write)")
+        # files that were here and that lindelta did not write: never replaced
+        self.foreign = set(existing) - set(self.written) - {MARKER}
+        for name in list(self.foreign):
+            if _is_own_temp(name, self.written):  # left by a killed lindelta run
+                (p / name).unlink(missing_ok=True)
+                self.foreign.discard(name)
         try:
             atomic_write_text(marker, "\n".join(self.written) + ("\n" if self.written else ""))
         except OSError as exc:
             raise OutputError(f"output directory {str(p)!r} is not writable: {exc.strerror}") from None
 
     def file(self, name: str) -> Path:
-        """Path of output ``name``, recorded as lindelta's own."""
+        """Path of output ``name``, recorded as lindelta's own.
+
+        Raises OutputError if a file of that name was already in the directory
+        and lindelta did not write it (even with force)."""
+        if name in self.foreign:
+            raise OutputError(
+                f"refusing to overwrite {str(self.path / name)!r}: lindelta did not write it; "
+                f"move it away or choose another output directory")
         if name not in self.written:
             self.written.append(name)
             atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")

@@ -112,6 +112,14 @@ class RobotParams:
             vals = tuple(_finite(f"{name}[{k}]", v) for k, v in enumerate(vals))
             object.__setattr__(self, name, vals)
 
+        for name, v in scal.items():
+            if abs(v) > 1e6:
+                raise ParameterError(f"RobotParams.{name} = {v!r} is beyond 1e6 (m or kg); "
+                                     f"lindelta works in SI units")
+        gnorm = math.sqrt(sum(v * v for v in self.gravity))
+        if gnorm > 1e3:
+            raise ParameterError(f"RobotParams.gravity has magnitude {gnorm:.4g} m/s^2; allowed "
+                                 f"up to 1e3 m/s^2 (about 100 g)")
         for name in ("a", "L", "m_p", "m_s"):
             if scal[name] <= 0:
                 raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}")

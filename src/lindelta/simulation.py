@@ -261,7 +261,8 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
                 "sensor": sensor.__dict__.copy(),
                 "force_limit_n": None if force_limit is None else fmax_act.tolist()}
 
-    compiled_ok = (hasattr(plant, "_compiled_loop") and type(controller) in (ComputedTorque, PID))
+    compiled_ok = (hasattr(plant, "_compiled_loop") and getattr(plant, "compiled_available", True)
+                   and type(controller) in (ComputedTorque, PID))
     if engine == "compiled" and not compiled_ok:
         raise ParameterError("engine='compiled' needs a plant with a compiled loop (rigid-rod, "
                              "mujoco) and a built-in ComputedTorque or PID controller")

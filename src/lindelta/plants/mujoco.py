@@ -53,9 +53,10 @@ def _c_functions():
     import glob
 
     here = os.path.dirname(mujoco.__file__)
-    libs = sorted(glob.glob(os.path.join(here, f"libmujoco.so.{mujoco.__version__}"))
-                  + glob.glob(os.path.join(here, "libmujoco.so*"))
-                  + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+    libs = (glob.glob(os.path.join(here, f"libmujoco.so.{mujoco.__version__}"))
+            + sorted(glob.glob(os.path.join(here, "libmujoco.so*"))
+                     + glob.glob(os.path.join(here, "libmujoco*.dylib"))
+                     + glob.glob(os.path.join(here, "mujoco*.dll"))))
     for path in libs:
         try:
             lib = ctypes.CDLL(path)
@@ -73,7 +74,25 @@ def _c_functions():
 
 _C_FUNCS = _c_functions()
 #: status codes of the compiled loop beyond lindelta.simulation's
-ST_RESIDUAL, ST_TILT = 3, 4
+ST_RESIDUAL, ST_TILT, ST_BADCTRL = 3, 4, 5
+#: MuJoCo's own bound on a control value (mjMAXVAL); beyond it mj_step warns
+#: "huge value in CTRL" and ignores the force
+_MJ_MAXVAL = 1e10
+
+
+def _route_mujoco_warnings():
+    """Send MuJoCo's warnings to the "lindelta.mujoco" logger instead of a
+    MUJOCO_LOG.TXT file in the working directory, unless the user installed a
+    handler of their own. The plant also reads MuJoCo's warning counters and
+    stops a run with a clear message (see MujocoPlant.step)."""
+    import logging
+
+    if mujoco.get_mju_user_warning() is None:
+        log = logging.getLogger("lindelta.mujoco")
+        mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg))
+
+
+_route_mujoco_warnings()
 #: ticks between two looks at MuJoCo's warning counters
 _SEGMENT = 250
 
@@ -463,6 +482,8 @@ def closed_loop_mujoco(mj_step, mj_kin, mp, dp, k0, k1, n_sub, views, adr, limit
         if k == n - 1:
             return n, 0
         for i in range(3):
+            if abs(f[i]) > _MJ_MAXVAL:  # MuJoCo would refuse it and warn
+                return k + 1, ST_BADCTRL
             mjctrl[i] = f[i]
         for _ in range(n_sub):
             mj_step(mp, dp)
@@ -693,6 +714,12 @@ class MujocoPlant:
                 "robot": self.robot.to_dict()}
 
     # compiled closed loop (lindelta.simulation.simulate, engine "compiled")
+    @property
+    def compiled_available(self) -> bool:
+        """Whether the MuJoCo C library was found for the compiled loop
+        (otherwise simulate() runs the same loop in Python)."""
+        return _C_FUNCS is not None
+
     def _compiled_loop(self, ctx, n_sub):
         if _C_FUNCS is None:  # pragma: no cover - library not found
             raise ParameterError("the compiled MuJoCo loop cannot find libmujoco; use "
@@ -737,6 +764,11 @@ class MujocoPlant:
                 message = (f"plant failed at t = {tk:.6g} s: constraint residual (rod-end gap) "
                            f"{res_log[done]:.3g} m exceeds the bound {self.residual_limit:.3g} m: "
                            f"the multibody model is no longer a closed mechanism; run stopped")
+            elif st == ST_BADCTRL:
+                f = ctx.logs[3][done - 1]
+                message = (f"plant failed at t = {tk:.6g} s: MuJoCo refused the actuator force "
+                           f"f = {list(map(float, f))} N (non-finite or beyond 1e10 N); "
+                           f"run stopped")
             elif st == ST_TILT:
                 message = (f"plant failed at t = {tk:.6g} s: platform tilt {tilt_log[done]:.3g} rad "
                            f"exceeds the bound {self.tilt_limit:.3g} rad; run stopped")
