@@ -278,6 +278,15 @@ def test_a_directory_with_other_files_is_refused(tmp_path):
     with pytest.raises(OutputError, match="not empty"):
         run_sweep(write(tmp_path, GRID), out, workers=0, progress=False)
     assert (out / "data.csv").read_text() == "1,2\n"
+    # with force lindelta writes beside them, but never over a file it did not write,
+    # and it says so before running anything
+    (out / "summary.md").write_text("my notes")
+    with pytest.raises(OutputError, match="summary.md.*did not write"):
+        run_sweep(write(tmp_path, GRID), out, workers=0, progress=False, force=True)
+    assert (out / "summary.md").read_text() == "my notes" and not (out / "runs.jsonl").exists()
+    (out / "summary.md").unlink()
+    s = run_sweep(write(tmp_path, GRID), out, workers=0, progress=False, force=True)
+    assert s.n_complete == 6 and (out / "data.csv").read_text() == "1,2\n"
 
 
 # --------------------------------------------------------------------------- #

@@ -834,6 +834,11 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
                                    or batch_size < 1):
         raise ParameterError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     out, resumable = _prepare_dir(spec, out_dir, force)
+    # claim every output now: a name taken by a file lindelta did not write
+    # is refused before anything runs, not after the sweep
+    for name in _OUTPUTS:
+        if name != "heatmap_rmse.png" or (spec.mode == "grid" and len(spec.axes) == 2):
+            out.file(name)
     runs_path = out.file("runs.jsonl")
     n = spec.n_runs
     if resumable:
