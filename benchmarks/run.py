@@ -242,36 +242,30 @@ def _sweep_subprocess(spec_path, out_dir, workers):
 
 
 def _sized_sweep(tmp, n_kp, n_kv):
-    """A copy of examples/sweep_gains.toml with an n_kp x n_kv grid."""
+    """A copy of examples/sweep_gains.toml (and its base file) with an
+    n_kp x n_kv grid: the ``num`` of its two grid keys replaced."""
+    import re
     import tomllib
 
     src = ROOT / "examples" / "sweep_gains.toml"
     spec = tomllib.loads(src.read_text())
-    grid = spec["sweep"]["grid"]
-    keys = list(grid)
-    lo = [min(grid[k]) for k in keys]
-    hi = [max(grid[k]) for k in keys]
-    lines = src.read_text()
-    text = []
-    skip = False
-    for line in lines.splitlines():
+    keys = list(spec["sweep"]["grid"])
+    counts = dict(zip(keys, (n_kp, n_kv)))
+    out, in_grid = [], False
+    for line in src.read_text().splitlines():
         s = line.strip()
-        if s.startswith("[sweep.grid]"):
-            skip = True
-            continue
-        if skip and s.startswith("["):
-            skip = False
-        if not skip:
-            text.append(line)
-    text.append("[sweep.grid]")
-    for k, a, b, n in zip(keys, lo, hi, (n_kp, n_kv)):
-        vals = ", ".join(f"{v:.6g}" for v in np.linspace(a, b, n))
-        text.append(f'"{k}" = [{vals}]')
+        if s.startswith("["):
+            in_grid = s.startswith("[sweep.grid]")
+        if in_grid:
+            for k, n in counts.items():
+                if s.startswith(f'"{k}"'):
+                    line = re.sub(r"num\s*=\s*\d+", f"num = {n}", line)
+        out.append(line)
     path = Path(tmp) / f"sweep_{n_kp}x{n_kv}.toml"
     base = spec.get("base")
     if isinstance(base, str):
         shutil.copy(src.parent / base, Path(tmp) / base)
-    path.write_text("\n".join(text) + "\n")
+    path.write_text("\n".join(out) + "\n")
     return path
 
 
