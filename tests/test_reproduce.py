@@ -68,21 +68,60 @@ def test_results_json_schema(run):
     prov = res["provenance"]
     for key in ("lindelta", "python", "numpy", "numba", "mujoco", "platform", "machine"):
         assert key in prov
+    # the same facts as before, in the loader's own schema: one resolved
+    # configuration per run (see test_recorded_configs_load_and_rerun)
     cfg = res["config"]
-    assert cfg["robot"]["L"] == 0.365 and cfg["robot"]["gravity"] == [0.0, -9.81, 0.0]
-    assert cfg["trajectory"]["type"] == "helix" and cfg["trajectory"]["r0"] == 0.025
-    assert cfg["controllers"]["ctc"]["kp"] == 1500 and cfg["controllers"]["ctc"]["kv"] == 200
-    assert cfg["controllers"]["ctc"]["model"] == {"name": "mass-split", "w": 0.5}
-    assert (cfg["controllers"]["pid"]["kp"], cfg["controllers"]["pid"]["ki"],
-            cfg["controllers"]["pid"]["kd"]) == (2500, 200, 350)
+    assert set(cfg["runs"]) == {"ctc", "pid"}
+    for name in ("ctc", "pid"):
+        run_cfg = cfg["runs"][name]
+        assert run_cfg["robot"]["L"] == 0.365
+        assert run_cfg["robot"]["gravity"] == [0.0, -9.81, 0.0]
+        assert run_cfg["trajectory"]["type"] == "helix" and run_cfg["trajectory"]["r0"] == 0.025
+        sim = run_cfg["simulation"]
+        assert sim["control_rate"] == 1000 and sim["duration"] == 10 and sim["start"] == "paper"
+        assert run_cfg["plant"]["type"] == "rigid-rod"
+        assert res["seeds"][name] == {"sensor": run_cfg["sensor"]["seed"]}
+    ctc, pid = cfg["runs"]["ctc"]["controller"], cfg["runs"]["pid"]["controller"]
+    assert ctc["type"] == "ctc" and ctc["kp"] == 1500 and ctc["kv"] == 200
+    assert (ctc["model"], ctc["w"]) == ("mass-split", 0.5)
+    assert pid["type"] == "pid" and (pid["kp"], pid["ki"], pid["kd"]) == (2500, 200, 350)
     assert cfg["plant"]["name"] == "rigid-rod" and cfg["plant"]["physics_dt"] > 0
-    assert cfg["control_rate_hz"] == 1000 and cfg["duration_s"] == 10 and cfg["start"] == "paper"
+
+
+def test_recorded_configs_load_and_rerun(run):
+    """Each run's configuration in results.json loads as an experiment, and a
+    rerun of its first 0.5 s gives the saved q (the CSV's 12 significant digits)."""
+    from lindelta.config import Experiment, paper_experiment, run_experiment
+
+    out, _ = run
+    res = json.loads((out / "results.json").read_text())
+    for name in ("ctc", "pid"):
+        exp = Experiment.from_dict(res["config"]["runs"][name], source=f"results {name}")
+        assert exp.resolved == paper_experiment(name, plant="rigid-rod").resolved
+        again = run_experiment(exp.with_overrides({"simulation.duration": 0.5}))
+        ts = read_timeseries_csv(out / f"timeseries_{name}.csv")
+        n = again.t.size
+        assert n == 501
+        np.testing.assert_allclose(ts["t_s"][:n], again.t, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(stack(ts, "q", "m")[:n], again.q, rtol=1e-10, atol=1e-13)
+        # and the run did move: the check compares something
+        assert np.ptp(again.q[:, 0]) > 1e-3
+
+
+def test_paper_values_have_one_home():
+    """reproduce holds no second copy of the paper's constants."""
+    for name in ("CTC_GAINS", "PID_GAINS", "CTC_MODEL", "_controllers"):
+        assert not hasattr(rep_mod, name), name
 
 
 def test_table_files_show_ours_paper_and_ratio(run):
     out, res = run
     md = (out / "table3_rmse.md").read_text()
     txt = format_table(res)
+    # the run described from its recorded configuration
+    assert "10 s run at 1 kHz" in md and "over the 10 s run" in txt
+    assert ("mass-split model (w = 0.5, Kp = 1500, Kv = 200); PID (Kp = 2500, Ki = 200, "
+            "Kd = 350)") in md
     for text in (md, txt):
         assert "rigid-rod" in text
         y = res["runs"]["pid"]["rmse_m"]["y"]
@@ -164,3 +203,32 @@ def test_unknown_plant_refused_before_writing(tmp_path):
     with pytest.raises(ParameterError, match="unknown plant"):
         reproduce(tmp_path / "x", plant="simscape", progress=False)
     assert not (tmp_path / "x").exists()
+
+
+def test_reference_plant_block_on_the_mujoco_plant(tmp_path, monkeypatch):
+    """On the MuJoCo plant the rigid-rod comparison runs are paper_experiment
+    runs too, recorded with their configurations (shortened to 0.2 s here)."""
+    pytest.importorskip("mujoco")
+    from lindelta import config
+
+    def short(controller, plant="mujoco"):
+        return config.paper_experiment(controller, plant).with_overrides(
+            {"simulation.duration": 0.2})
+
+    monkeypatch.setattr(rep_mod, "paper_experiment", short)
+    res = reproduce(tmp_path / "mj", plant="mujoco", progress=False)
+    assert res["complete"] is True
+    ref = res["reference_plant"]
+    assert ref["plant"] == "rigid-rod"
+    for name in ("ctc", "pid"):
+        assert res["config"]["runs"][name]["plant"]["type"] == "mujoco"
+        rcfg = ref["config"]["runs"][name]
+        assert rcfg["plant"]["type"] == "rigid-rod"
+        assert rcfg["controller"] == res["config"]["runs"][name]["controller"]
+        assert config.Experiment.from_dict(rcfg).resolved == rcfg
+        # the two plants follow nearly the same path (sub-mm over 0.2 s) but not exactly
+        d = ref["runs"][name]["max_platform_difference_m"]
+        assert 0 < d < 1e-3, d
+    md = (tmp_path / "mj" / "table3_rmse.md").read_text()
+    assert "0.2 s run at 1 kHz" in md
+    assert "mass-split model (w = 0.5, Kp = 1500, Kv = 200); PID (Kp = 2500, Ki = 200, Kd = 350)" in md

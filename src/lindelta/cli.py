@@ -18,7 +18,6 @@ never a traceback); 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -26,6 +25,7 @@ import tomllib
 from pathlib import Path
 
 from . import __version__
+from ._util import jsonable
 from .errors import ConfigError, LindeltaError, OutputError, SimulationError
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -44,23 +44,6 @@ def _os_message(exc: OSError) -> str:
     name = exc.filename if exc.filename is not None else ""
     why = exc.strerror or str(exc)
     return f"{name}: {why}" if name else why
-
-
-def _jsonable(x):
-    """Plain JSON types from numpy scalars/arrays and tuples; NaN stays NaN."""
-    import numpy as np
-
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, (str, int, float, bool)) or x is None:
-        return x
-    return repr(x)
 
 
 # --------------------------------------------------------------------------- #
@@ -122,7 +105,7 @@ def _cmd_simulate(args) -> int:
     }
     write_timeseries_csv(out.file("timeseries.csv"), result, run=res["controller"]["type"],
                          plant=res["plant"]["type"])
-    atomic_write_json(out.file("results.json"), _jsonable(doc))
+    atomic_write_json(out.file("results.json"), jsonable(doc))
     out.finish()
     if failure:
         _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
@@ -157,9 +140,9 @@ def _cmd_export_mjcf(args) -> int:
     out = Path(args.out)
     robot = RobotParams.paper()
     if args.config:
-        from .config import load_experiment
+        from .config import load_robot
 
-        robot = load_experiment(args.config).robot
+        robot = load_robot(args.config)
     _refuse_existing_file(out, args.force)
     from .plants.mujoco import export_mjcf
 
@@ -181,8 +164,11 @@ def _result_dir(path: str) -> Path:
 
 
 def _cmd_animate(args) -> int:
-    rd = _result_dir(args.dir)
     out = Path(args.out)
+    if out.suffix.lower() != ".gif":
+        raise OutputError(f"--out {args.out!r}: animate writes an animated GIF; the file name "
+                          f"must end in .gif (got {out.suffix or 'no suffix'!r})")
+    rd = _result_dir(args.dir)
     _refuse_existing_file(out, args.force)
     from .viz.animate import animate
 
@@ -269,7 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-mjcf", help="write the generated MuJoCo model (MJCF XML)")
     p.add_argument("--out", required=True, metavar="robot.xml")
     p.add_argument("--config", metavar="CONFIG.toml",
-                   help="take the robot from this experiment's [robot] table (default Table I)")
+                   help="take the robot from this file's [robot] table (a robot-only file "
+                        "is enough; default Table I)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=_cmd_export_mjcf)
 

@@ -26,6 +26,7 @@ time, before anything is simulated.
 Public API
 ----------
 load_experiment(path) -> Experiment
+load_robot(path) -> RobotParams   (only [robot] is needed)
 Experiment.from_dict(d, source="<dict>") -> Experiment
 Experiment.with_overrides({"controller.kp": 2000, ...}) -> Experiment
 build(experiment) -> (plant, controller, trajectory, simulate_kwargs)
@@ -48,11 +49,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ._util import NotJSONError, is_real as _is_real, jsonable, show as _show, \
+    suggest as _suggest
 from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
 
-__all__ = ["Experiment", "load_experiment", "build", "run_experiment", "paper_experiment",
-           "SCHEMA"]
+__all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experiment",
+           "paper_experiment", "SCHEMA"]
 
 _REQUIRED = object()  # sentinel: a key without a default
 
@@ -61,19 +64,6 @@ _REQUIRED = object()  # sentinel: a key without a default
 # Value checks. Each returns the normalised value or raises _Bad(what is wrong).
 class _Bad(Exception):
     pass
-
-
-def _show(v) -> str:
-    if isinstance(v, float) and math.isnan(v):
-        return "nan"
-    if isinstance(v, float) and math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    s = repr(v)
-    return s if len(s) <= 80 else s[:77] + "..."
-
-
-def _is_real(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _finite_real(v, what="a number") -> float:
@@ -406,13 +396,6 @@ _TABLES = tuple(SCHEMA)
 
 
 # --------------------------------------------------------------------------- #
-def _suggest(name: str, allowed) -> str:
-    near = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
-    if not near:
-        near = [a for a in allowed if str(a).lower() == str(name).lower()]
-    return f"; did you mean {near[0]!r}?" if near else ""
-
-
 def _unknown(ctx, table: str, key: str, allowed) -> ConfigError:
     hint = _suggest(key, allowed)
     return ctx.error(table, key, f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}")
@@ -455,13 +438,10 @@ def _plant_signature_keys(plant_type: str) -> tuple[dict, bool]:
 
 def _json_default(v):
     """A plant signature default as a plain value, or the sentinel if not representable."""
-    if v is None or isinstance(v, (bool, int, str)):
-        return v
-    if isinstance(v, float):
-        return v if math.isfinite(v) else _REQUIRED
-    if isinstance(v, (tuple, list)) and all(_is_real(x) for x in v):
-        return list(v)
-    return _REQUIRED
+    try:
+        return jsonable(v, nonfinite="raise", unknown="raise")
+    except NotJSONError:
+        return _REQUIRED
 
 
 def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
@@ -554,7 +534,23 @@ def _required_hint(name, keys_by_type) -> str:
     return " (" + "; ".join(parts) + ")"
 
 
-_PARAM_FIELD = re.compile(r"RobotParams\.(\w+)")
+_PARAM_FIELD = re.compile(r"RobotParams\.(\w+)|\b(\w+)\s*=(?!=)")
+#: Relations in RobotParams messages that name fields without "RobotParams."
+#: or "name=": the fields each one involves.
+_PARAM_RELATIONS = (("a - c - d", ("a", "c", "d")), ("L/4", ("L",)),
+                    ("z_min < z_max", ("z_min", "z_max")))
+
+
+def _param_keys(msg: str, fields) -> list:
+    """The RobotParams fields a ParameterError message is about, in order of
+    appearance: ``RobotParams.x`` (also ``RobotParams.gravity[1]``), ``x=...``
+    and the relations of :data:`_PARAM_RELATIONS`."""
+    hits = [(m.start(), (m.group(1) or m.group(2),)) for m in _PARAM_FIELD.finditer(msg)]
+    hits += [(msg.index(rel), names) for rel, names in _PARAM_RELATIONS if rel in msg]
+    found = []
+    for _, names in sorted(hits):
+        found += [n for n in names if n in fields and n not in found]
+    return found
 
 
 def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
@@ -563,28 +559,76 @@ def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
         return RobotParams(**kw)
     except ParameterError as exc:
         msg = str(exc)
-        m = _PARAM_FIELD.search(msg)
-        key = m.group(1) if m and m.group(1) in values else None
-        if key is None:
-            for cand in ("tower_angles_deg", "z_min", "rod_radius"):
-                if cand in msg:
-                    key = cand
-                    break
-        raise ctx.error(table, key, f"robot parameters cannot be built: {msg}") from None
+        keys = _param_keys(msg, RobotParams.field_names())
+        raise ctx.error(table, ", ".join(keys) or None,
+                        f"robot parameters cannot be built: {msg}") from None
+
+
+def _check_top(ctx: _Ctx, d) -> dict:
+    """Check the top level of a configuration: a table whose keys are known
+    tables or top-level keys; returns the checked top-level keys."""
+    if not isinstance(d, dict):
+        raise ctx.error(None, None, f"a configuration must be a table of tables, got "
+                                    f"{type(d).__name__}")
+    allowed_top = list(_TABLES) + list(_TOP_KEYS)
+    for k, v in d.items():
+        if k in _TOP_KEYS:
+            continue
+        if k not in SCHEMA:
+            near = difflib.get_close_matches(str(k), allowed_top, n=1, cutoff=0.6)
+            what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
+            hint = f"; did you mean [{near[0]}]?" if near and near[0] in SCHEMA else \
+                f"; did you mean {near[0]!r}?" if near else ""
+            raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
+                            + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
+    res: dict = {}
+    for k, spec in _TOP_KEYS.items():
+        if k in d:
+            try:
+                res[k] = spec.check(d[k])
+            except _Bad as exc:
+                raise ctx.error(None, k, str(exc)) from None
+    return res
+
+
+def _robot_table(ctx: _Ctx, raw) -> RobotParams:
+    """The [robot] table (None: omitted) as validated RobotParams."""
+    rob, _ = _read_table(ctx, "robot", raw, SCHEMA["robot"]["common"], None)
+    return _robot_from(ctx, "robot", rob)
 
 
 # --------------------------------------------------------------------------- #
+#: A trajectory sample with a coordinate beyond this many times the robot's
+#: size (a + L + z_max) is far outside any workspace: refused as such before
+#: the workspace check, whose messages round the point (and would overflow).
+_FAR_FACTOR = 10.0
+
+
 @functools.lru_cache(maxsize=256)
 def _cached_trajectory_check(geometry: tuple, traj, duration: float, dt: float):
     """check_trajectory depends only on the geometry: cache it (a sweep over
     gains or payloads checks the same path once)."""
-    from .trajectories import check_trajectory
+    from .trajectories import check_points
 
     robot = RobotParams(**dict(geometry))
+    # the grid of check_trajectory(robot, traj, duration, dt)
+    n = int(round(duration / dt))
+    t = np.linspace(0.0, n * dt, n + 1)
+    with np.errstate(all="ignore"):
+        p, _, _ = traj.evaluate(t)
+        far = _FAR_FACTOR * (robot.a + robot.L + abs(robot.z_max))
+        bad = ~np.all(np.isfinite(p) & (np.abs(p) <= far), axis=1)
+    k = int(np.argmax(bad)) if bad.any() else n + 1
     try:
-        check_trajectory(robot, traj, duration, dt)
+        # an ordinary workspace failure before the first absurd sample comes first
+        check_points(robot, t[:k], p[:k])
     except WorkspaceError as exc:
         return str(exc)
+    if k <= n:
+        shown = "[" + ", ".join(f"{x:.6g}" for x in p[k]) + "]"
+        what = "not finite" if not np.all(np.isfinite(p[k])) else \
+            f"far outside the workspace (a coordinate beyond {far:.3g} m)"
+        return f"trajectory fails at t = {t[k]:.6g} s, p = {shown} m: {what}"
     return None
 
 
@@ -652,35 +696,14 @@ class Experiment:
         from .kinematics import check_point
 
         ctx = _Ctx(str(source))
-        if not isinstance(d, dict):
-            raise ctx.error(None, None, f"a configuration must be a table of tables, got "
-                                        f"{type(d).__name__}")
-        allowed_top = list(_TABLES) + list(_TOP_KEYS)
-        for k, v in d.items():
-            if k in _TOP_KEYS:
-                continue
-            if k not in SCHEMA:
-                near = difflib.get_close_matches(str(k), allowed_top, n=1, cutoff=0.6)
-                what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
-                hint = f"; did you mean [{near[0]}]?" if near and near[0] in SCHEMA else \
-                    f"; did you mean {near[0]!r}?" if near else ""
-                raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
-                                + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
-        res: dict = {}
-        for k, spec in _TOP_KEYS.items():
-            if k in d:
-                try:
-                    res[k] = spec.check(d[k])
-                except _Bad as exc:
-                    raise ctx.error(None, k, str(exc)) from None
+        res = _check_top(ctx, d)
         if "controller" not in d:
             raise ctx.error("controller", None,
                             "missing required table; it needs type = 'ctc' (with kp, kv) or "
                             "type = 'pid' (with kp, ki, kd)")
 
         # [robot]
-        rob, _ = _read_table(ctx, "robot", d.get("robot"), SCHEMA["robot"]["common"], None)
-        robot = _robot_from(ctx, "robot", rob)
+        robot = _robot_table(ctx, d.get("robot"))
         res["robot"] = robot.to_dict()
 
         # [trajectory]
@@ -860,6 +883,43 @@ def load_experiment(path) -> Experiment:
     column, or any bad value, naming the file and key).
     """
     p = Path(path)
+    return Experiment.from_dict(_read_toml(p), source=str(p))
+
+
+def load_robot(path) -> RobotParams:
+    """The robot of a TOML file: its ``[robot]`` table (omitted: Table I).
+
+    A robot-only file (just ``[robot]``, perhaps a ``description``) is
+    enough; ``[controller]`` is not required. The top level is checked as
+    :func:`load_experiment` checks it (unknown tables are refused). A file
+    that has a ``[controller]`` table is a whole experiment and is validated
+    as one; without it, the other known tables are not read.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    RobotParams
+
+    Raises
+    ------
+    ConfigError
+        File missing or unreadable, not TOML, an unknown table, or a bad
+        ``[robot]`` value, naming the file and key.
+    """
+    p = Path(path)
+    data = _read_toml(p)
+    if isinstance(data, dict) and "controller" in data:
+        return Experiment.from_dict(data, source=str(p)).robot
+    ctx = _Ctx(str(p))
+    _check_top(ctx, data)
+    return _robot_table(ctx, data.get("robot"))
+
+
+def _read_toml(p: Path) -> dict:
+    """The parsed TOML file ``p``; ConfigError for anything unreadable."""
     try:
         with open(p, "rb") as fh:
             data = tomllib.load(fh)
@@ -876,7 +936,7 @@ def load_experiment(path) -> Experiment:
                           f"{exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
-    return Experiment.from_dict(data, source=str(p))
+    return data
 
 
 def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experiment:

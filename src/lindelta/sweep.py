@@ -101,26 +101,14 @@ def run_id(index: int, overrides: dict) -> str:
 
 
 def _suggest(name, allowed) -> str:
-    near = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
-    return f"; did you mean {near[0]!r}?" if near else ";"
-
-
-def _show(v) -> str:
-    s = repr(v)
-    return s if len(s) <= 80 else s[:77] + "..."
-
-
-def _is_real(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    """``"; did you mean 'x'?"`` or ``";"`` (the messages go on "allowed: ...")."""
+    return suggest(name, allowed, none=";")
 
 
 def _plain(v):
-    """A JSON/TOML-like plain value (numpy scalars to Python)."""
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
+    """A JSON/TOML-like plain value (numpy scalars to Python, tuples to lists;
+    other objects, such as TOML dates, unchanged for the loader to judge)."""
+    return jsonable(v, unknown="keep")
 
 
 # --------------------------------------------------------------------------- #
@@ -581,15 +569,7 @@ def _worker_init() -> None:
 
 def _json_safe(obj):
     """Non-finite floats to None, numpy to Python (strict JSON lines)."""
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    return jsonable(obj, nonfinite="none")
 
 
 def sweep_metrics(result) -> dict:

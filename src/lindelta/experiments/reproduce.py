@@ -2,14 +2,17 @@
 
 :func:`reproduce` runs computed torque and PID along the paper's helix
 (Table II) from the SPEC's start state (at rest at (0, 0, z_min), 25 mm from
-the reference in Y) for 10 s with a 1 kHz digital controller, on a plant built
-by :func:`lindelta.plants.make_plant` (``"mujoco"``, the multibody plant, or
-``"rigid-rod"``, the exact analytic one), and writes into the output
-directory:
+the reference in Y) for 10 s with a 1 kHz digital controller, on the
+``"mujoco"`` plant (multibody) or the ``"rigid-rod"`` one (exact analytic).
+Each run is :func:`lindelta.config.paper_experiment` built by
+:func:`lindelta.config.build`, so it is exactly what its configuration says.
+It writes into the output directory:
 
-* ``results.json``: metrics of both runs, the paper's Table III, provenance
-  and the full resolved configuration; its ``"complete"`` flags are the
-  authority on whether the runs finished;
+* ``results.json``: metrics of both runs, the paper's Table III, provenance,
+  the seeds and, under ``["config"]["runs"][name]``, each run's resolved
+  configuration (it loads with ``Experiment.from_dict`` and reruns the same
+  run); its ``"complete"`` flags are the authority on whether the runs
+  finished;
 * ``table3_rmse.md``: our Table III beside the paper's, with ratios;
 * ``fig4_trajectory.png`` ... ``fig7_forces.png``;
 * ``timeseries_ctc.csv``, ``timeseries_pid.csv``.
@@ -20,33 +23,24 @@ simulated plant is never that model, as in the paper (SPEC.md).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import time
 
 import numpy as np
-from pathlib import Path
 
-from ..controllers import PID, ComputedTorque
-from ..dynamics import MassSplitModel
-from ..errors import SimulationError
+from ..config import build, paper_experiment
+from ..errors import ParameterError, SimulationError
 from ..io import OutputDir, atomic_write_json, atomic_write_text
-from ..params import RobotParams
-from ..plants import make_plant
+from ..plants import PLANTS
 from ..simulation import simulate
-from ..trajectories import Helix
 from . import plots
 from .metrics import PAPER_TABLE3, run_metrics
 from .outputs import provenance, write_timeseries_csv
 
-#: The paper's experiment (Section V, Table II; SPEC.md).
-DURATION_S = 10.0
-CONTROL_RATE_HZ = 1000.0
-START = "paper"
-CTC_GAINS = {"kp": 1500.0, "kv": 200.0}
-CTC_MODEL = {"name": "mass-split", "w": 0.5}
-PID_GAINS = {"kp": 2500.0, "ki": 200.0, "kd": 350.0}
+#: The paper's two runs, in the order they are simulated. Their values
+#: (Tables I-II, gains, timing, start) come from
+#: :func:`lindelta.config.paper_experiment`, the one place that holds them.
 RUNS = ("ctc", "pid")
 
 OUTPUT_FILES = ("results.json", "table3_rmse.md", "fig4_trajectory.png",
@@ -56,31 +50,49 @@ OUTPUT_FILES = ("results.json", "table3_rmse.md", "fig4_trajectory.png",
 PLANT_LABEL = {"mujoco": "MuJoCo multibody", "rigid-rod": "analytic rigid-rod"}
 
 
-def paper_config(robot: RobotParams | None = None, trajectory: Helix | None = None) -> dict:
-    """The paper's two runs as plain data (robot, trajectory, controllers, timing)."""
-    robot = robot or RobotParams.paper()
-    trajectory = trajectory or Helix.paper()
-    return {
-        "robot": robot.to_dict(),
-        "trajectory": {"type": "helix", **dataclasses.asdict(trajectory)},
-        "controllers": {
-            "ctc": {"type": "computed-torque", **CTC_GAINS, "model": dict(CTC_MODEL),
-                    "force_limit_n": None},
-            "pid": {"type": "pid", **PID_GAINS, "force_limit_n": None},
-        },
-        "control_rate_hz": CONTROL_RATE_HZ,
-        "duration_s": DURATION_S,
-        "start": START,
-        "sensor": "ideal",
-    }
+def paper_experiments(plant: str = "mujoco", plant_options: dict | None = None) -> dict:
+    """The paper's two runs as validated experiments.
+
+    Parameters
+    ----------
+    plant : "mujoco" or "rigid-rod"
+    plant_options : dict, optional
+        Options of the plant, applied as ``plant.<key>`` overrides (validated
+        like an experiment file's ``[plant]`` table).
+
+    Returns
+    -------
+    dict
+        ``{"ctc": Experiment, "pid": Experiment}`` from
+        :func:`lindelta.config.paper_experiment`.
+
+    Raises
+    ------
+    ParameterError
+        Unknown plant name.
+    ConfigError
+        A bad plant option.
+    """
+    if plant not in PLANTS:
+        raise ParameterError(f"unknown plant {plant!r}; allowed: {', '.join(PLANTS)}")
+    out = {}
+    for name in RUNS:
+        exp = paper_experiment(name, plant=plant)
+        if plant_options:
+            exp = exp.with_overrides({f"plant.{k}": v for k, v in plant_options.items()})
+        out[name] = exp
+    return out
 
 
-def _controllers(robot):
-    return {
-        "ctc": ComputedTorque(MassSplitModel(robot, CTC_MODEL["w"]), CTC_GAINS["kp"],
-                              CTC_GAINS["kv"]),
-        "pid": PID(PID_GAINS["kp"], PID_GAINS["ki"], PID_GAINS["kd"]),
-    }
+def paper_config(plant: str = "mujoco", plant_options: dict | None = None) -> dict:
+    """The paper's two runs as plain data: ``{"runs": {"ctc": cfg, "pid": cfg}}``.
+
+    Each ``cfg`` is the run's resolved configuration (``Experiment.resolved``):
+    it loads again with :meth:`lindelta.config.Experiment.from_dict` (or, as
+    TOML, with ``lindelta simulate``) to the same run.
+    """
+    exps = paper_experiments(plant, plant_options)
+    return {"runs": {name: exp.resolved for name, exp in exps.items()}}
 
 
 def _say(progress, msg):
@@ -88,9 +100,18 @@ def _say(progress, msg):
         print(msg, file=sys.stderr, flush=True)
 
 
+def _seeds(exps) -> dict:
+    """The random seeds of each run (as ``lindelta simulate`` records them)."""
+    return {name: {"sensor": exp.resolved["sensor"]["seed"]} for name, exp in exps.items()}
+
+
 def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: bool = True,
               plant_options: dict | None = None) -> dict:
     """Run the paper's CTC and PID experiments on ``plant`` and write every output.
+
+    Both runs are :func:`lindelta.config.paper_experiment` experiments, built
+    with :func:`lindelta.config.build`; results.json records each one's
+    resolved configuration under ``["config"]["runs"][name]``.
 
     Parameters
     ----------
@@ -103,7 +124,7 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
     progress : bool
         Report each step on stderr.
     plant_options : dict, optional
-        Keyword options of the plant (``make_plant(plant, robot, **options)``).
+        Options of the plant (as in an experiment's ``[plant]`` table).
 
     Returns
     -------
@@ -112,22 +133,22 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
 
     Raises
     ------
+    ParameterError, ConfigError
+        Unknown plant or bad plant option, before anything is written.
     SimulationError
         When a run stops early; what was simulated is saved first and marked
         ``"complete": false`` in results.json.
     """
     t_start = time.perf_counter()
-    robot = RobotParams.paper()
-    trajectory = Helix.paper()
     plant_options = dict(plant_options or {})
-    # build one plant up front: an unknown plant name or bad option fails before
+    exps = paper_experiments(plant, plant_options)
+    # build the first run up front: a plant that cannot be built fails before
     # anything is written
-    plants = {"ctc": make_plant(plant, robot, **plant_options)}
+    built = {"ctc": build(exps["ctc"])}
     out = OutputDir(out_dir, force=force)
     out.start()
-    config = paper_config(robot, trajectory)
-    config["plant"] = plants["ctc"].settings()
-    config["plant_options"] = plant_options
+    config = {"runs": {name: exp.resolved for name, exp in exps.items()},
+              "plant": built["ctc"][0].settings(), "plant_options": plant_options}
     results = {
         "lindelta_version": provenance()["lindelta"],
         "plant": plant,
@@ -137,21 +158,20 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
         "paper": PAPER_TABLE3,
         "provenance": provenance(),
         "config": config,
+        "seeds": _seeds(exps),
     }
     # a stale results.json from an earlier run must not look complete meanwhile
     atomic_write_json(out.file("results.json"), results)
 
     sims = {}
-    ctrls = _controllers(robot)
     failure = None
     for name in RUNS:
-        pl = plants.get(name) or make_plant(plant, robot, **plant_options)
+        pl, ctrl, traj, kwargs = built.get(name) or build(exps[name])
         _say(progress, f"lindelta reproduce: {name.upper()} on the {plant} plant "
-                       f"({DURATION_S:g} s at {CONTROL_RATE_HZ:g} Hz)...")
+                       f"({kwargs['duration']:g} s at {kwargs['control_rate']:g} Hz)...")
         t0 = time.perf_counter()
         try:
-            res = simulate(pl, ctrls[name], trajectory, DURATION_S,
-                           control_rate=CONTROL_RATE_HZ, start=START)
+            res = simulate(pl, ctrl, traj, **kwargs)
         except SimulationError as exc:
             res = exc.result
             failure = exc
@@ -172,7 +192,7 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
         # the analytic exact model beside the multibody one: how much of the
         # result is the plant (rod spin inertia, constraint compliance,
         # discretisation) and how much the controller
-        results["reference_plant"] = _reference_plant_runs(robot, trajectory, sims, progress)
+        results["reference_plant"] = _reference_plant_runs(sims, progress)
 
     if sims:
         _say(progress, "lindelta reproduce: figures...")
@@ -194,15 +214,17 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
     return results
 
 
-def _reference_plant_runs(robot, trajectory, sims, progress) -> dict:
+def _reference_plant_runs(sims, progress) -> dict:
     """The paper's two runs on the rigid-rod plant, with the largest difference
     of the platform path from the main plant's run."""
-    ref = {"plant": "rigid-rod", "runs": {}}
-    ctrls = _controllers(robot)
+    exps = paper_experiments("rigid-rod")
+    ref = {"plant": "rigid-rod", "runs": {},
+           "config": {"runs": {name: exp.resolved for name, exp in exps.items()}},
+           "seeds": _seeds(exps)}
     _say(progress, "lindelta reproduce: the same runs on the rigid-rod plant, for comparison...")
     for name in RUNS:
-        res = simulate(make_plant("rigid-rod", robot), ctrls[name], trajectory, DURATION_S,
-                       control_rate=CONTROL_RATE_HZ, start=START)
+        pl, ctrl, traj, kwargs = build(exps[name])
+        res = simulate(pl, ctrl, traj, **kwargs)
         m = run_metrics(res)
         m["max_platform_difference_m"] = float(np.abs(res.p - sims[name].p).max())
         ref["runs"][name] = m
@@ -238,6 +260,20 @@ def _rows(results_list):
             ours = [r.get("runs", {}).get(run, {}).get("rmse_m", {}).get(ax) for r in results_list]
             rows.append((run.upper(), ax.upper(), ours, paper.get(run, {}).get("rmse_m", {}).get(ax)))
     return rows
+
+
+def _g(x) -> str:
+    """A number as %g; anything else (a gain given per axis) as is."""
+    return f"{x:g}" if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x)
+
+
+def _described(results_list):
+    """(simulation, CTC controller, PID controller) tables of the runs tabulated:
+    from the results' recorded configurations, else the paper's."""
+    runs = results_list[0].get("config", {}).get("runs")
+    if not (isinstance(runs, dict) and all(n in runs for n in RUNS)):
+        runs = paper_config("rigid-rod")["runs"]
+    return runs["ctc"]["simulation"], runs["ctc"]["controller"], runs["pid"]["controller"]
 
 
 def _as_list(results):
@@ -287,7 +323,8 @@ def format_table(results) -> str:
     widths = [max(len(h), *(len(b[k]) for b in body)) for k, h in enumerate(heads)]
     line = lambda cells: "  ".join(c.rjust(w) if k >= 2 else c.ljust(w)  # noqa: E731
                                    for k, (c, w) in enumerate(zip(cells, widths)))
-    out = ["Table III: RMSE of the platform position over the 10 s run (m)",
+    d, _, _ = _described(rl)
+    out = [f"Table III: RMSE of the platform position over the {_g(d['duration'])} s run (m)",
            line(heads), line(["-" * w for w in widths])]
     for k, b in enumerate(body):
         if k == 3:
@@ -300,6 +337,7 @@ def format_table(results) -> str:
 def markdown_table(results) -> str:
     """Table III in Markdown: ours (per plant) beside the paper's, with ratios."""
     rl = _as_list(results)
+    d, c, p = _described(rl)
     plants_txt = ", ".join(f"{PLANT_LABEL.get(r.get('plant'), r.get('plant'))} plant "
                            f"(`{r.get('plant')}`)" for r in rl)
     lines = [
@@ -307,9 +345,10 @@ def markdown_table(results) -> str:
         "",
         f"Reproduced by lindelta {rl[0].get('lindelta_version')} on the {plants_txt}, "
         f"beside the paper's Table III (Simscape Multibody plant). RMSE over the whole "
-        f"10 s run at 1 kHz, the 25 mm start error in Y included. Controllers: CTC with the "
-        f"paper's mass-split model (w = 0.5, Kp = 1500, Kv = 200); PID (Kp = 2500, "
-        f"Ki = 200, Kd = 350).",
+        f"{_g(d['duration'])} s run at {_g(d['control_rate'] / 1000)} kHz, the 25 mm start "
+        f"error in Y included. Controllers: CTC with the paper's {c['model']} model "
+        f"(w = {_g(c.get('w'))}, Kp = {_g(c['kp'])}, Kv = {_g(c['kv'])}); PID "
+        f"(Kp = {_g(p['kp'])}, Ki = {_g(p['ki'])}, Kd = {_g(p['kd'])}).",
         "",
     ]
     head = "| Controller | Axis |"

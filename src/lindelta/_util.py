@@ -1,0 +1,91 @@
+"""Small helpers shared by the config loader, the sweep runner and the CLI.
+
+Messages (:func:`show`, :func:`is_real`, :func:`suggest`) and one JSON
+sanitiser (:func:`jsonable`) with the few policies its callers need. Private
+to lindelta: no stability promise.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+
+import numpy as np
+
+__all__ = ["show", "is_real", "suggest", "jsonable", "NotJSONError"]
+
+
+def show(v) -> str:
+    """A value for an error message: ``repr``, ``nan``/``inf`` spelt plainly
+    (also for numpy floats), cut to 80 characters."""
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    s = repr(v)
+    return s if len(s) <= 80 else s[:77] + "..."
+
+
+def is_real(v) -> bool:
+    """A Python int or float, not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def suggest(name, allowed, none: str = "") -> str:
+    """``"; did you mean 'x'?"`` for the nearest of ``allowed`` to ``name``
+    (close spelling, else the same name in another case), else ``none``."""
+    allowed = list(allowed)
+    near = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.6)
+    if not near:
+        near = [a for a in allowed if str(a).lower() == str(name).lower()]
+    return f"; did you mean {near[0]!r}?" if near else none
+
+
+class NotJSONError(ValueError):
+    """A value has no JSON form under the policy asked for."""
+
+
+def jsonable(x, nonfinite: str = "keep", unknown: str = "repr"):
+    """Plain JSON types from nested dicts, lists, tuples and numpy values.
+
+    Parameters
+    ----------
+    x : any
+    nonfinite : "keep" | "none" | "raise"
+        NaN and +-inf floats: kept (JSON written with ``allow_nan``), turned
+        into None (strict JSON), or refused with :class:`NotJSONError`.
+    unknown : "repr" | "keep" | "raise"
+        Objects that are not str, int, float, bool, None, dict, list, tuple or
+        numpy: their ``repr``, themselves unchanged, or :class:`NotJSONError`.
+
+    Returns
+    -------
+    The same structure with dict keys as str, tuples and arrays as lists and
+    numpy scalars as Python scalars.
+    """
+    def walk(v):
+        if isinstance(v, dict):
+            return {str(k): walk(w) for k, w in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [walk(w) for w in v]
+        if isinstance(v, np.ndarray):
+            return walk(v.tolist())
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, float) and not math.isfinite(v):
+            if nonfinite == "none":
+                return None
+            if nonfinite == "raise":
+                raise NotJSONError(f"non-finite number {show(v)}")
+            return v
+        if v is None or isinstance(v, (str, int, float, bool)):
+            return v
+        if unknown == "keep":
+            return v
+        if unknown == "raise":
+            raise NotJSONError(f"{type(v).__name__} {show(v)} has no JSON form")
+        return repr(v)
+
+    if nonfinite not in ("keep", "none", "raise") or unknown not in ("repr", "keep", "raise"):
+        raise ValueError(f"jsonable: bad policy nonfinite={nonfinite!r}, unknown={unknown!r}")
+    return walk(x)
