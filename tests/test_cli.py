@@ -293,3 +293,40 @@ def test_console_script_and_module_in_a_subprocess(tmp_path):
         assert "Traceback" not in proc.stderr
         assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
         assert "[controller.model_robot] m_load" in proc.stderr and str(cfg) in proc.stderr
+
+
+def test_export_mjcf_takes_a_robot_only_config(tmp_path, capsys):
+    mujoco = pytest.importorskip("mujoco")
+    pytest.importorskip("lindelta.plants.mujoco")
+    robot_only = tmp_path / "robot_only.toml"
+    robot_only.write_text("[robot]\nL = 0.4\nm_p = 0.3\n")
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(tmp_path / "r.xml"),
+                                "--config", str(robot_only)])
+    assert code == 0, err
+    paper = tmp_path / "paper.xml"
+    assert run(capsys, ["export-mjcf", "--out", str(paper)])[0] == 0
+    m_new = mujoco.MjModel.from_xml_path(str(tmp_path / "r.xml"))
+    m_paper = mujoco.MjModel.from_xml_path(str(paper))
+    assert m_new.nu == 3
+    # the file's robot, not Table I: the heavier platform makes the model heavier
+    assert sum(m_new.body_mass) - sum(m_paper.body_mass) == pytest.approx(0.3 - 0.18, abs=1e-9)
+    bad = tmp_path / "bad_robot.toml"
+    bad.write_text("[robot]\nz_max = 0.2\n")
+    code, _, err = run(capsys, ["export-mjcf", "--out", str(tmp_path / "b.xml"),
+                                "--config", str(bad)])
+    assert_one_line_error(code, err, "bad_robot.toml", "[robot] z_min, z_max")
+    assert not (tmp_path / "b.xml").exists()
+
+
+@pytest.mark.parametrize("name", ["a.txt", "a", "a.gif.png", "a.png"])
+def test_animate_refuses_an_output_that_is_not_a_gif(tmp_path, capsys, name):
+    rd = tmp_path / "results"
+    rd.mkdir()
+    (rd / "results.json").write_text("{}")
+    target = tmp_path / name
+    code, _, err = run(capsys, ["animate", str(rd), "--out", str(target)])
+    assert_one_line_error(code, err, ".gif", name)
+    assert not target.exists()
+    # the check comes first: it is reported even without a result directory
+    code, _, err = run(capsys, ["animate", str(tmp_path / "missing"), "--out", str(target)])
+    assert_one_line_error(code, err, ".gif")

@@ -385,3 +385,92 @@ def test_docs_list_every_key_with_its_default():
                     assert any(f"`{json.dumps(key.default)}`" in r for r in row), \
                         f"default of [{table}] {k} not in {row}"
     assert "## Errors and limits" in doc
+
+
+# --------------------------------------------------------------------------- #
+def test_robot_only_file_loads_with_load_robot(tmp_path):
+    from lindelta.config import load_robot
+
+    p = write(tmp_path, "description = 'a longer robot'\n[robot]\nL = 0.4\nm_load = 0.25\n")
+    robot = load_robot(p)
+    assert robot == RobotParams.paper().replace(L=0.4, m_load=0.25)
+    # the experiment loader still requires [controller] for the same file
+    with pytest.raises(ConfigError, match=r"\[controller\]: missing required table"):
+        load_experiment(p)
+    # no [robot] at all: Table I
+    assert load_robot(write(tmp_path, "description = 'x'\n", "empty.toml")) == RobotParams.paper()
+    # a whole experiment file gives its robot, validated as an experiment
+    assert load_robot(EXAMPLES / "payload_unknown.toml") == \
+        load_experiment(EXAMPLES / "payload_unknown.toml").robot
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[robot]\nm_lod = 0.5\n", ["[robot] m_lod", "did you mean 'm_load'"]),
+    ("[robot]\nz_max = 0.2\n", ["[robot] z_min, z_max", "z_min < z_max"]),
+    ("[robot]\nL = 'long'\n", ["[robot] L", "must be a number"]),
+    ("[robt]\nL = 0.4\n", ["[robt]", "did you mean [robot]"]),
+    ("robot = 3\n", ["[robot] must be a table"]),
+    ("[robot\n", ["not a valid TOML file", "line 1"]),
+    # a file with [controller] is an experiment: the rest is checked too
+    (BASE.replace("[simulation]", "[sensor]\ndelay = -1\n\n[simulation]"),
+     ["[sensor] delay"]),
+])
+def test_load_robot_bad_input_names_file_and_key(tmp_path, text, words):
+    from lindelta.config import load_robot
+
+    p = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_robot(p)
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith(str(p) + ":"), msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+@pytest.mark.parametrize("override, key", [
+    ({"robot.z_max": 0.2}, "[robot] z_min, z_max:"),
+    ({"robot.z_min": 0.9}, "[robot] z_min, z_max:"),
+    ({"robot.c": 0.5}, "[robot] a, c, d:"),
+    ({"robot.L": 0.1}, "[robot] L, a, c, d:"),
+    ({"robot.rod_radius": 0.2}, "[robot] rod_radius, L:"),
+    ({"robot.m_s": -1}, "[robot] m_s:"),
+    ({"robot.tower_angles_deg": [0, 0.5, 120]}, "[robot] tower_angles_deg:"),
+    ({"controller.model_robot.z_max": 0.1}, "[controller.model_robot] z_min, z_max:"),
+])
+def test_robot_errors_name_the_keys_of_the_failing_check(override, key):
+    """The key named is the one (or the ones) the failing RobotParams check is about."""
+    ex = paper_experiment("ctc", plant="rigid-rod")
+    with pytest.raises(ConfigError) as info:
+        ex.with_overrides(override)
+    assert key in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("r0", 1e308, ["t = 0 s", "far outside the workspace"]),
+    ("z0", 1e308, ["t = 0 s", "far outside the workspace"]),
+    ("x_c", -1e308, ["t = 0 s", "p = [-1e+308, 0.025, 0.3411] m"]),
+    ("v", 1e308, ["t = 0.001 s", "1e+305"]),
+    # a * t overflows to inf and sin(inf) is NaN: refused, not passed on
+    ("a", 1e308, ["not finite"]),
+])
+def test_absurd_trajectory_values_refused_without_numpy_warnings(key, value, words):
+    import warnings
+
+    ex = paper_experiment("ctc", plant="rigid-rod")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ConfigError) as info:
+            ex.with_overrides({f"trajectory.{key}": value})
+    msg = str(info.value)
+    assert "[trajectory]" in msg and "before simulating" in msg and "\n" not in msg, msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_ordinary_workspace_failure_before_an_absurd_sample_is_reported_first(tmp_path):
+    """v = 1e4 m/s: at t = 0 the point is fine, at t = 1 ms it is 10 m up:
+    the first failure is the z limit at t = 1 ms, not 'far outside'."""
+    msg = load_error(tmp_path, BASE + "\n[trajectory]\nv = 1e4\n")
+    assert "t = 0.001 s" in msg and "outside the z limits" in msg, msg
+    msg = load_error(tmp_path, BASE + "\n[trajectory]\nv = 1e6\n")
+    assert "t = 0.001 s" in msg and "far outside the workspace" in msg, msg

@@ -412,3 +412,67 @@ def test_sweep_finds_the_ise_optimal_damping_of_the_error_dynamics(tmp_path):
     assert min(y, key=y.get) == 100.0
     # and the ranking follows (1 + 4 zeta^2) / zeta on both sides of the optimum
     assert y[70.0] > y[100.0] < y[140.0] and y[40.0] > y[70.0] and y[250.0] > y[140.0]
+
+
+# --------------------------------------------------------------------------- #
+def test_message_and_json_helpers_have_one_home():
+    """config, sweep and the CLI use the helpers of lindelta._util; none keeps a copy."""
+    import inspect
+
+    from lindelta import _util, cli, config, sweep
+
+    assert config._show is _util.show and sweep._show is _util.show
+    assert config._is_real is _util.is_real and sweep._is_real is _util.is_real
+    assert config._suggest is _util.suggest
+    for mod in (config, sweep, cli):
+        src = inspect.getsource(mod)
+        for name in ("_show", "_is_real", "_jsonable"):
+            assert f"def {name}(" not in src, (mod.__name__, name)
+        assert "difflib.get_close_matches(str(name)" not in src, mod.__name__
+        assert "isinstance(obj, np.generic)" not in src and "np.generic" not in src, mod.__name__
+
+
+def test_jsonable_policies():
+    from lindelta._util import NotJSONError, jsonable, show, suggest
+
+    x = {1: (np.float64(0.5), np.int64(3), np.bool_(True)), "a": np.arange(3),
+         "n": [math.nan, -math.inf], "s": "x", "z": None}
+    kept = jsonable(x)
+    assert kept["1"] == [0.5, 3, True] and type(kept["1"][1]) is int
+    assert type(kept["1"][2]) is bool and kept["a"] == [0, 1, 2]
+    assert math.isnan(kept["n"][0]) and kept["n"][1] == -math.inf
+    assert jsonable(x, nonfinite="none")["n"] == [None, None]
+    with pytest.raises(NotJSONError, match="non-finite"):
+        jsonable(x, nonfinite="raise")
+    obj = object()
+    assert jsonable([obj]) == [repr(obj)]
+    assert jsonable([obj], unknown="keep")[0] is obj
+    with pytest.raises(NotJSONError, match="object"):
+        jsonable({"k": obj}, unknown="raise")
+    json.dumps(jsonable(x, nonfinite="none"), allow_nan=False)  # strict JSON
+    # messages: nan/inf spelt plainly, also for numpy floats; long values cut
+    assert show(np.float64("nan")) == "nan" and show(-math.inf) == "-inf"
+    assert len(show("x" * 300)) == 80
+    assert suggest("m_lod", ["m_load", "m_p"]) == "; did you mean 'm_load'?"
+    assert suggest("ZZZ", ["m_load"]) == "" and suggest("ZZZ", ["m_load"], none=";") == ";"
+    assert suggest("M_LOAD_X", ["m_load_x"]) == "; did you mean 'm_load_x'?"
+
+
+def test_sweep_messages_use_the_shared_helpers(tmp_path):
+    """A NaN value is spelt 'nan' and an unknown key gets the nearest one."""
+    path = write(tmp_path, """
+        [sweep]
+        mode = "grid"
+        [sweep.grid]
+        "controller.kv" = {low = 1.0, high = 300.0, num = 3, sclae = "log"}
+        """)
+    with pytest.raises(ConfigError, match=r"controller\.kv\.sclae.*did you mean 'scale'"):
+        load_sweep(path)
+    path = write(tmp_path, """
+        [sweep]
+        mode = "grid"
+        [sweep.grid]
+        "controller.kv" = [100.0, nan]
+        """, name="nan.toml")
+    with pytest.raises(ConfigError, match=r"controller\.kv.*element 1 must be finite, got nan"):
+        load_sweep(path)

@@ -69,6 +69,7 @@ from typing import Iterator
 
 import numpy as np
 
+from ._util import is_real as _is_real, jsonable, show as _show, suggest
 from .errors import ConfigError, LindeltaError, OutputError, ParameterError, SimulationError
 from .io import MARKER, OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
 
