@@ -198,7 +198,7 @@ BAD = {
         ["[trajectory]", "t = 1.5", "near-singular", "cond(J)"]),
     "hold point outside the workspace": (
         BASE + "\n[trajectory]\ntype = 'hold'\npoint = [0, 0, 0.1]\n",
-        ["[trajectory]", "t = 0 s", "p = [0.0, 0.0, 0.1]", "outside the z limits"]),
+        ["[trajectory]", "t = 0 s", "p = [0, 0, 0.1]", "outside the z limits"]),
 }
 
 

@@ -51,7 +51,7 @@ def as_gain(value, name: str, allow_zero: bool = False) -> np.ndarray:
     3-vector or 3x3 matrix; raises ParameterError naming ``name`` otherwise."""
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"gain {name} must be a number, a 3-vector or a 3x3 matrix, "
                              f"got {value!r}") from None
     if arr.ndim == 0:

@@ -124,7 +124,7 @@ class MassSplitModel(DynamicModel):
     def __init__(self, robot: RobotParams, w: float = 0.5):
         try:
             w = float(w)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError(f"w must be a number in [0, 1], got {w!r}") from None
         if not 0.0 <= w <= 1.0:
             raise ParameterError(f"w (mass proportion ratio) must be in [0, 1], got {w!r}")

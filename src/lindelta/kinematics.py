@@ -26,7 +26,7 @@ COND_MAX = 100.0
 def _as_points(x, name: str) -> tuple[np.ndarray, bool]:
     try:
         arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise WorkspaceError(f"{name} must be numbers of shape (3,) or (N, 3), got "
                              f"{type(x).__name__} {x!r:.80}") from None
     if arr.ndim == 1 and arr.shape[0] == 3:

@@ -36,8 +36,8 @@ PACK_FIELDS = (
 def _finite(name: str, value) -> float:
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"RobotParams.{name} must be a real number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"RobotParams.{name} must be a real number, got {value!r:.60}") from None
     if not math.isfinite(v):
         raise ParameterError(f"RobotParams.{name} must be finite, got {value!r}")
     return v

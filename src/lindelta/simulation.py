@@ -164,7 +164,7 @@ def substeps(control_rate: float, physics_dt: float) -> int:
     """Physics steps per control period; refuses a step that does not divide it."""
     try:
         control_rate = float(control_rate)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"control_rate must be a number (Hz), got {control_rate!r}") from None
     if not (math.isfinite(control_rate) and control_rate > 0):
         raise ParameterError(f"control_rate must be > 0 Hz, got {control_rate!r}")
@@ -224,7 +224,7 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     """
     try:
         duration = float(duration)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"duration must be a number (s), got {duration!r}") from None
     if not (math.isfinite(duration) and duration > 0):
         raise ParameterError(f"duration must be > 0 s, got {duration!r}")

@@ -20,10 +20,16 @@ from .kinematics import COND_MAX, check_point
 from .params import RobotParams
 
 
+def _point_text(p) -> str:
+    """A point for a message, 6 significant digits (no numpy arithmetic, so
+    huge values cannot overflow)."""
+    return "[" + ", ".join(f"{float(x):.6g}" for x in p) + "]"
+
+
 def _num(name, v, positive=False, nonneg=False):
     try:
         x = float(v)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a number, got {v!r}") from None
     if not math.isfinite(x):
         raise ParameterError(f"{name} must be finite, got {v!r}")
@@ -110,7 +116,7 @@ def joint_reference_points(robot: RobotParams, t, p, pd, pdd):
     if k >= 0:
         raise WorkspaceError(
             f"trajectory leaves the workspace at t = {t[k]:.6g} s, p = "
-            f"{np.round(p[k], 6).tolist()} m: no inverse kinematics (or singular)")
+            f"{_point_text(p[k])} m: no inverse kinematics (or singular)")
     return q, qd, qdd
 
 
@@ -134,5 +140,5 @@ def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
     if k >= 0:
         chk = check_point(robot, p[k], cond_max)
         raise WorkspaceError(
-            f"trajectory fails at t = {t[k]:.6g} s, p = {np.round(p[k], 6).tolist()} m: "
+            f"trajectory fails at t = {t[k]:.6g} s, p = {_point_text(p[k])} m: "
             f"{chk.reason}")

@@ -532,7 +532,7 @@ class MujocoPlant:
             physics_dt = float(physics_dt)
             residual_limit = float(residual_limit)
             tilt_limit = float(tilt_limit)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError("physics_dt, residual_limit and tilt_limit must be numbers") from None
         if not (math.isfinite(physics_dt) and 0 < physics_dt <= 0.01):
             raise ParameterError(f"physics_dt must be in (0, 0.01] s, got {physics_dt!r}")

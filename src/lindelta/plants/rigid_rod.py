@@ -43,7 +43,7 @@ class RigidRodPlant:
             raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
         try:
             physics_dt = float(physics_dt)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError(f"physics_dt must be a number, got {physics_dt!r}") from None
         if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.1):
             raise ParameterError(f"physics_dt must be in (0, 0.1] s, got {physics_dt!r}")
