@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["show", "is_real", "suggest", "jsonable", "NotJSONError"]
+__all__ = ["show", "is_real", "suggest", "jsonable", "NotJSONError", "read_toml"]
 
 
 def show(v) -> str:
@@ -89,3 +89,31 @@ def jsonable(x, nonfinite: str = "keep", unknown: str = "repr"):
     if nonfinite not in ("keep", "none", "raise") or unknown not in ("repr", "keep", "raise"):
         raise ValueError(f"jsonable: bad policy nonfinite={nonfinite!r}, unknown={unknown!r}")
     return walk(x)
+
+
+def read_toml(path, what: str = "config") -> dict:
+    """The parsed TOML file ``path``; ConfigError naming the file for anything
+    unreadable (missing, a directory, no permission, not UTF-8, not TOML).
+    ``what`` names the kind of file in the message ("config", "sweep")."""
+    import tomllib
+    from pathlib import Path
+
+    from .errors import ConfigError
+
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: {what} file does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a {what} file") from None
+    except PermissionError:
+        raise ConfigError(f"{p}: {what} file is not readable (permission denied)") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a TOML file: not valid UTF-8 text ({exc.reason} at byte "
+                          f"{exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}") from None

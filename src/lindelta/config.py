@@ -42,7 +42,6 @@ import functools
 import inspect
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -50,8 +49,8 @@ from typing import Any, Callable
 import numpy as np
 
 from ._util import NotJSONError, is_real as _is_real, jsonable, show as _show, \
-    suggest as _suggest
-from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
+    read_toml, suggest as _suggest
+from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experiment",
@@ -883,7 +882,7 @@ def load_experiment(path) -> Experiment:
     column, or any bad value, naming the file and key).
     """
     p = Path(path)
-    return Experiment.from_dict(_read_toml(p), source=str(p))
+    return Experiment.from_dict(read_toml(p, "config"), source=str(p))
 
 
 def load_robot(path) -> RobotParams:
@@ -910,33 +909,12 @@ def load_robot(path) -> RobotParams:
         ``[robot]`` value, naming the file and key.
     """
     p = Path(path)
-    data = _read_toml(p)
+    data = read_toml(p, "config")
     if isinstance(data, dict) and "controller" in data:
         return Experiment.from_dict(data, source=str(p)).robot
     ctx = _Ctx(str(p))
     _check_top(ctx, data)
     return _robot_table(ctx, data.get("robot"))
-
-
-def _read_toml(p: Path) -> dict:
-    """The parsed TOML file ``p``; ConfigError for anything unreadable."""
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: config file does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a config file") from None
-    except PermissionError:
-        raise ConfigError(f"{p}: config file is not readable (permission denied)") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read config file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a TOML file: not valid UTF-8 text ({exc.reason} at byte "
-                          f"{exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
-    return data
 
 
 def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experiment:

@@ -29,7 +29,7 @@ import numpy as np
 from . import _kernels as K
 from ._jit import kernel
 from .controllers import PID, ComputedTorque, JointReference, as_force_limit
-from .errors import ParameterError, SimulationError, WorkspaceError
+from .errors import ParameterError, SimulationError
 from .kinematics import inverse
 from .trajectories import check_points, joint_reference_points
 

@@ -62,16 +62,15 @@ import multiprocessing
 import os
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 
-from ._util import is_real as _is_real, jsonable, show as _show, suggest
+from ._util import is_real as _is_real, jsonable, read_toml, show as _show, suggest
 from .errors import ConfigError, LindeltaError, OutputError, ParameterError, SimulationError
-from .io import MARKER, OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
+from .io import MARKER, OutputDir, atomic_open, atomic_savefig, atomic_write_json, atomic_write_text
 
 __all__ = ["Axis", "SweepSpec", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep",
            "run_sweep_spec", "read_runs", "FORMAT"]
@@ -539,21 +538,7 @@ def validate_sweep_runs(spec: SweepSpec) -> None:
 def load_sweep(path, validate_runs: bool = True) -> SweepSpec:
     """Read and validate a sweep TOML file (see the module docstring)."""
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: sweep file does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a sweep file") from None
-    except PermissionError:
-        raise ConfigError(f"{p}: sweep file is not readable (permission denied)") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a TOML file: not valid UTF-8 text ({exc.reason})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read sweep file: {exc.strerror or exc}") from None
+    data = read_toml(p, "sweep")
     return sweep_from_dict(data, source=str(p), base_dir=p.parent, validate_runs=validate_runs)
 
 
@@ -988,34 +973,6 @@ def _get(m, path):
         return None
 
 
-class _AtomicText:
-    """Stream text to a temporary file, rename it over ``path`` on success."""
-
-    def __init__(self, path):
-        import tempfile
-
-        self.path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
-                                   dir=self.path.parent)
-        self.tmp = Path(tmp)
-        self.fh = os.fdopen(fd, "w", encoding="utf-8", newline="")
-
-    def __enter__(self):
-        return self.fh
-
-    def __exit__(self, et, ev, tb):
-        try:
-            if et is None:
-                self.fh.flush()
-                os.fsync(self.fh.fileno())
-            self.fh.close()
-            if et is None:
-                os.replace(self.tmp, self.path)
-        finally:
-            self.tmp.unlink(missing_ok=True)
-        return False
-
-
 def _csv_cell(v) -> str:
     if v is None:
         return ""
@@ -1041,7 +998,7 @@ def _write_summaries(spec: SweepSpec, out: OutputDir, runs_path: Path) -> dict:
     failures: list = []
     n_complete = n_failed = 0
     csv_path = out.file("summary.csv")
-    with open(runs_path, "rb") as rf, _AtomicText(csv_path) as cf_:
+    with open(runs_path, "rb") as rf, atomic_open(csv_path) as cf_:
         extra_cols = []  # plant diagnostics: the numeric metrics of the first run that has any
         for off in offsets[offsets >= 0]:
             m = _record_at(rf, off).get("metrics")
