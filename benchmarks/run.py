@@ -15,7 +15,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import resource
 import shutil
 import statistics
 import subprocess
@@ -69,6 +68,14 @@ def row(target, goal, measured, spread, baseline="", ratio="", met=None, note=""
 
 
 # --------------------------------------------------------------------------- #
+_CONTROL_NOTES = {
+    "CTC": "the issue expected 20-50x; the numpy baseline here is vectorised (61 us, "
+           "research notes: 27-150 us) and ~1 us of the compiled call is Python-side "
+           "dispatch",
+    "PID": "PID is three 3x3 products: numpy is already fast, the call is dispatch-bound",
+}
+
+
 def bench_control(rounds=7, calls=20000):
     """Target 1: one control update from Python, compiled vs plain numpy."""
     robot = ld.RobotParams.paper()
@@ -111,7 +118,7 @@ def bench_control(rounds=7, calls=20000):
                        f"median {med_f:.2f} us, p99 {p99:.2f} us",
                        f"round medians {min(fast_med):.2f}-{max(fast_med):.2f} us",
                        f"numpy {med_s:.1f} us (p99 {pct(sa, 99):.1f})", f"{med_s / med_f:.1f}x",
-                       med_f <= 5 and p99 <= 20))
+                       med_f <= 5 and p99 <= 20, _CONTROL_NOTES[name]))
     return out
 
 
@@ -269,23 +276,31 @@ def _sized_sweep(tmp, n_kp, n_kv):
     return path
 
 
-def bench_sweep(workers=2):
-    """Targets 5 and 6b: 1,000-run sweep on 2 workers; parent memory 100 vs 1,000 runs."""
+def bench_sweep(workers=2, repeats=3):
+    """Targets 5 and 6b: 1,000-run sweep on 2 workers (each repeat a fresh
+    process and output directory); parent memory 100 vs 1,000 runs."""
     with tempfile.TemporaryDirectory() as tmp:
         small = _sized_sweep(tmp, 10, 10)
         big = _sized_sweep(tmp, 40, 25)
         _sweep_subprocess(small, f"{tmp}/warm", workers)  # warm caches
         s = _sweep_subprocess(small, f"{tmp}/s100", workers)
-        b = _sweep_subprocess(big, f"{tmp}/s1000", workers)
-        lines = sum(1 for _ in open(f"{tmp}/s1000/runs.jsonl"))
+        bigs = []
+        for r in range(repeats):
+            bigs.append(_sweep_subprocess(big, f"{tmp}/s1000-{r}", workers))
+            lines = sum(1 for _ in open(f"{tmp}/s1000-{r}/runs.jsonl"))
+            assert lines == 1000, lines
+    walls = [b["wall"] for b in bigs]
+    m = statistics.median(walls)
+    rss_big = statistics.median([b["maxrss_kb"] for b in bigs])
     return [
         row("5. sweep of 1,000 rigid-rod paper runs (Kp x Kv grid)", "<= 60 s on 2 cores",
-            f"{b['wall']:.1f} s", f"{lines} runs written", f"{workers} local workers",
-            f"{b['wall'] / lines * 1e3:.0f} ms per run", b["wall"] <= 60 and lines == 1000),
+            f"{m:.1f} s", f"{min(walls):.1f}-{max(walls):.1f} s over {repeats} sweeps",
+            f"{workers} local workers", f"{m:.1f} s / 1000 = {m:.0f} ms wall per run",
+            m <= 60, "progress bar off; runs.jsonl, summary.csv/.md and heat map written"),
         row("6b. sweep parent peak RSS, 100 vs 1,000 runs", "does not grow with runs",
-            f"{s['maxrss_kb'] / 1024:.0f} MB vs {b['maxrss_kb'] / 1024:.0f} MB", "",
-            "100 runs", f"{b['maxrss_kb'] / s['maxrss_kb']:.2f}x",
-            b["maxrss_kb"] <= 1.15 * s["maxrss_kb"], "results stream to runs.jsonl"),
+            f"{s['maxrss_kb'] / 1024:.0f} MB vs {rss_big / 1024:.0f} MB", "",
+            "100 runs", f"{rss_big / s['maxrss_kb']:.2f}x",
+            rss_big <= 1.15 * s["maxrss_kb"], "results stream to runs.jsonl"),
     ]
 
 
