@@ -187,7 +187,13 @@ def _cmd_view(args) -> int:
     from .plants.mujoco import view
 
     view(rd)
-    return EXIT_OK
+    # MuJoCo's passive viewer can crash (SIGSEGV) while the interpreter tears
+    # down after the window has closed (seen here on Xvfb with software
+    # OpenGL; google-deepmind/mujoco#1265). The replay is over and nothing is
+    # left to write, so end the process at once rather than report a crash.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(EXIT_OK)
 
 
 def _cmd_sweep(args) -> int:

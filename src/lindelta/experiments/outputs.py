@@ -166,3 +166,28 @@ def stack(ts: dict, stem: str, unit: str, axes: bool = False) -> np.ndarray:
     if missing:
         raise OutputError(f"time series has no column {missing[0]!r}")
     return np.stack([ts[k] for k in keys], axis=1)
+
+
+def load_result_robot(result_dir):
+    """(RobotParams, results dict or None) of a result directory: the robot
+    recorded in its results.json (``config.robot``, else the plant's
+    ``config.plant.robot``), Table I when there is none."""
+    import json
+    from pathlib import Path
+
+    from ..params import RobotParams
+
+    path = Path(result_dir) / "results.json"
+    if not path.is_file():
+        return RobotParams.paper(), None
+    try:
+        results = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise OutputError(f"cannot read {str(path)!r}: {exc}") from None
+    cfg = results.get("config") if isinstance(results, dict) else None
+    cfg = cfg if isinstance(cfg, dict) else {}
+    rob = cfg.get("robot") or (cfg.get("plant") or {}).get("robot")
+    if not isinstance(rob, dict):
+        return RobotParams.paper(), results
+    names = set(RobotParams.field_names())
+    return RobotParams(**{k: v for k, v in rob.items() if k in names}), results

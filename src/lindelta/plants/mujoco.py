@@ -23,7 +23,6 @@ Frame, tower order and signs are those of SPEC.md (:mod:`lindelta.params`).
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -803,60 +802,20 @@ class MujocoPlant:
 
 
 def _read_timeseries(path: Path):
-    with open(path, newline="") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].startswith("#")]
-    if not rows:
-        raise LindeltaError(f"{path} is empty")
-    head = [h.strip() for h in rows[0]]
-    need = ["t", "q1", "q2", "q3"]
-    idx = []
-    for name in need:
-        cand = [k for k, h in enumerate(head) if h == name or h.split("[")[0].split("_")[0] == name
-                or h.startswith(name + " ") or h.startswith(name + "_m")]
-        if not cand:
-            raise LindeltaError(f"{path} has no column {name!r} (columns: {', '.join(head)})")
-        idx.append(cand[0])
+    """(t (N,), q (N, 3)) of a lindelta time series CSV."""
+    from ..experiments.outputs import read_timeseries_csv
+
+    ts = read_timeseries_csv(path)
     try:
-        data = np.array([[float(r[k]) for k in idx] for r in rows[1:]])
-    except (ValueError, IndexError):
-        raise LindeltaError(f"{path} has a malformed row") from None
-    return data[:, 0], data[:, 1:4]
-
-
-def _robot_from_results(result_dir: Path) -> RobotParams:
-    path = result_dir / "results.json"
-    if not path.exists():
-        return RobotParams.paper()
-    try:
-        obj = json.loads(path.read_text())
-    except (OSError, ValueError):
-        raise LindeltaError(f"{path} is not readable JSON") from None
-    names = set(RobotParams.field_names())
-
-    def find(o):
-        if isinstance(o, dict):
-            if "robot" in o and isinstance(o["robot"], dict) and set(o["robot"]) <= names \
-                    and o["robot"]:
-                return o["robot"]
-            for v in o.values():
-                r = find(v)
-                if r is not None:
-                    return r
-        elif isinstance(o, list):
-            for v in o:
-                r = find(v)
-                if r is not None:
-                    return r
-        return None
-
-    found = find(obj)
-    return RobotParams(**found) if found else RobotParams.paper()
+        return ts["t_s"], np.column_stack([ts[f"q{i}_m"] for i in (1, 2, 3)])
+    except KeyError as exc:
+        raise LindeltaError(f"{path} has no column {exc.args[0]!r}") from None
 
 
 def view(result_dir, speed: float = 1.0) -> None:
     """Replay a result directory in MuJoCo's interactive viewer.
 
-    Reads every ``timeseries_*.csv`` in ``result_dir`` (columns t, q1, q2, q3,
+    Reads every ``timeseries*.csv`` in ``result_dir`` (columns t, q1, q2, q3,
     others ignored) and the robot from ``results.json`` if present, and plays
     the runs one after another in real time (times ``speed``).
 
@@ -868,15 +827,19 @@ def view(result_dir, speed: float = 1.0) -> None:
     result_dir = Path(result_dir)
     if not result_dir.is_dir():
         raise LindeltaError(f"{result_dir} is not a directory")
-    files = sorted(result_dir.glob("timeseries_*.csv"))
+    # reproduce writes timeseries_ctc.csv / timeseries_pid.csv, simulate timeseries.csv
+    files = sorted(result_dir.glob("timeseries*.csv"))
     if not files:
-        raise LindeltaError(f"{result_dir} holds no timeseries_*.csv file to replay")
+        raise LindeltaError(f"{result_dir} holds no timeseries*.csv file to replay (write one "
+                            f"with 'lindelta reproduce' or 'lindelta simulate')")
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise LindeltaError("no display: the MuJoCo viewer needs a graphical session "
                             "(DISPLAY or WAYLAND_DISPLAY is not set); use 'lindelta animate' "
                             "to make a GIF instead")
     runs = [_read_timeseries(f) for f in files]
-    plant = MujocoPlant(_robot_from_results(result_dir))
+    from ..experiments.outputs import load_result_robot
+
+    plant = MujocoPlant(load_result_robot(result_dir)[0])
     try:
         import mujoco.viewer
 

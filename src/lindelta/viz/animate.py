@@ -25,7 +25,6 @@ and atomically (:func:`lindelta.io.atomic_write_bytes`).
 from __future__ import annotations
 
 import io
-import json
 import math
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from PIL import Image
 
 from ..errors import OutputError, ParameterError
-from ..experiments.outputs import read_timeseries_csv, stack
+from ..experiments.outputs import load_result_robot, read_timeseries_csv, stack
 from ..io import atomic_write_bytes
 from ..params import RobotParams
 
@@ -47,21 +46,7 @@ MM = 1e3
 VIEW_ELEV, VIEW_AZIM = 28.0, -120.0
 
 
-def _load_robot(result_dir: Path):
-    """(RobotParams, results dict or None) from results.json if it names a robot."""
-    path = result_dir / "results.json"
-    if not path.is_file():
-        return RobotParams.paper(), None
-    try:
-        results = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise OutputError(f"cannot read {str(path)!r}: {exc}") from None
-    cfg = results.get("config") or {}
-    rob = cfg.get("robot") or (cfg.get("plant") or {}).get("robot")
-    if not isinstance(rob, dict):
-        return RobotParams.paper(), results
-    names = set(RobotParams.field_names())
-    return RobotParams(**{k: v for k, v in rob.items() if k in names}), results
+
 
 
 def _timeseries_path(result_dir: Path, run: str) -> Path:
@@ -160,7 +145,7 @@ def animate(result_dir, out_path, run: str = "ctc", fps: float = 20, duration=No
         raise ParameterError(f"fps must be a number > 0, got {fps!r}") from None
     if not (math.isfinite(fps) and 0 < fps <= 100):
         raise ParameterError(f"fps must be in (0, 100], got {fps!r}")
-    rob_json, results = _load_robot(result_dir)
+    rob_json, results = load_result_robot(result_dir)
     robot = robot or rob_json
     ts = read_timeseries_csv(_timeseries_path(result_dir, run))
     t = ts["t_s"]
