@@ -21,6 +21,16 @@ from lindelta import RobotParams  # noqa: E402
 XY_RADIUS = 0.12
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_kernels_ready():
+    """Compile the kernels once, in this process, before any test starts a
+    subprocess or worker (CLI runs, sweeps, Dask): they then all load numba's
+    cache instead of compiling and writing it at the same time."""
+    from lindelta.simulation import warm_up
+
+    warm_up(("rigid-rod", "mujoco"))
+
+
 @pytest.fixture(scope="session")
 def robot() -> RobotParams:
     return RobotParams.paper()

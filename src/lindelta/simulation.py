@@ -433,3 +433,23 @@ def closed_loop_rigid(plant_args, dt, n_sub, q0, qd0, ctrl, refs, sens, logs, fm
             return k + 1, ST_DIVERGED, q, qd
         q, qd = qn, qdn
     return n, ST_OK, q, qd
+
+
+def warm_up(plants=("rigid-rod",)) -> None:
+    """Compile (or load from numba's on-disk cache) the kernels of the
+    compiled loops with the built-in controllers, by a 10-ms run of each.
+
+    Call it in a parent process before starting worker processes: the workers
+    then load the cached code instead of each compiling it, and never write
+    the cache at the same time.
+    """
+    from .dynamics import MassSplitModel
+    from .params import RobotParams
+    from .plants import make_plant
+    from .trajectories import Helix
+
+    robot = RobotParams.paper()
+    for name in plants:
+        for ctrl in (ComputedTorque(MassSplitModel(robot), 1500.0, 200.0),
+                     PID(2500.0, 200.0, 350.0)):
+            simulate(make_plant(name, robot), ctrl, Helix.paper(), 0.01)

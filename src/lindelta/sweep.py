@@ -874,6 +874,11 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
                     for b in batches():
                         sink(run_batch(payload, b))
                 else:
+                    # compile once here: the workers load numba's cache rather
+                    # than all compiling (and writing it) at the same time
+                    from .simulation import warm_up
+
+                    warm_up((spec.base.plant_type,))
                     _run_local(n_workers, payload, batches(), sink)
         finally:
             bar.close()
