@@ -476,3 +476,110 @@ def test_sweep_messages_use_the_shared_helpers(tmp_path):
         """, name="nan.toml")
     with pytest.raises(ConfigError, match=r"controller\.kv.*element 1 must be finite, got nan"):
         load_sweep(path)
+
+
+# --------------------------------------------------------------------------- #
+# run counts: exact, and checked against MAX_RUNS before anything is allocated
+def test_four_axes_of_65536_values_are_refused_not_wrapped_to_zero(tmp_path):
+    """65536^4 = 2^64 runs wrapped to 0 in int64; the exact count is refused."""
+    body = "[sweep]\nmode = \"grid\"\n[sweep.grid]\n" + "".join(
+        f'"{k}" = {{low = 1.0, high = 2.0, num = 65536}}\n'
+        for k in ("controller.kp", "controller.kv", "robot.m_load", "robot.m_p"))
+    path = write(tmp_path, body)
+    with pytest.raises(ConfigError) as ei:
+        load_sweep(path)
+    msg = str(ei.value)
+    assert str(path) in msg and "[sweep.grid]" in msg and "controller.kp (65536)" in msg
+    assert "more than the limit of 1000000" in msg
+    # refused as soon as the product passes the limit: at the second axis already
+    assert f"{65536 ** 2} runs" in msg
+
+
+@pytest.mark.parametrize("num", [100_000_000_000, 10 ** 30, 1_000_001])
+def test_a_huge_num_is_refused_before_any_allocation(tmp_path, num):
+    import tracemalloc
+
+    path = write(tmp_path, f"""
+        [sweep]
+        mode = "grid"
+        [sweep.grid]
+        "controller.kp" = {{low = 1.0, high = 2.0, num = {num}}}
+        """)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=r"\[sweep\.grid\] controller\.kp\.num: "
+                                              rf"{num} values is more than the limit") as ei:
+            load_sweep(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert str(path) in str(ei.value)
+    assert peak < 20e6  # bytes: no array of num values was made (8 MB per million)
+
+
+@pytest.mark.parametrize("samples", [10 ** 20, 2 ** 63, 1_000_001])
+def test_huge_samples_are_refused_naming_the_key(tmp_path, samples):
+    path = write(tmp_path, RANDOM.format(n=samples, seed=1))
+    with pytest.raises(ConfigError, match=rf"\[sweep\] samples: {samples} samples is more "
+                                          r"than the limit of 1000000") as ei:
+        load_sweep(path)
+    assert str(path) in str(ei.value)
+
+
+def test_the_run_limit_is_inclusive_and_counts_are_exact():
+    import tomllib
+
+    from lindelta.sweep import MAX_RUNS, Axis, SweepSpec, sweep_from_dict
+
+    base = tomllib.loads(BASE)["base"]
+
+    def grid(*nums):
+        return {"base": base, "sweep": {"mode": "grid", "grid": {
+            k: {"low": 1.0, "high": 2.0, "num": n}
+            for k, n in zip(("controller.kp", "controller.kv", "robot.m_load"), nums)}}}
+
+    assert MAX_RUNS == 1_000_000
+    assert sweep_from_dict(grid(1000, 1000), validate_runs=False).n_runs == MAX_RUNS
+    assert sweep_from_dict(grid(MAX_RUNS), validate_runs=False).n_runs == MAX_RUNS
+    with pytest.raises(ConfigError, match=r"<sweep>: \[sweep\.grid\]: controller\.kp \(1000\) x "
+                                          r"controller\.kv \(1001\) = 1001000 runs"):
+        sweep_from_dict(grid(1000, 1001), validate_runs=False)
+    with pytest.raises(ConfigError, match=r"controller\.kv \(2\) x robot\.m_load \(2\) = "
+                                          r"2000000 runs is more than the limit"):
+        sweep_from_dict(grid(500_000, 2, 2), validate_runs=False)
+    rnd = {"base": base, "sweep": {"mode": "random", "samples": MAX_RUNS, "seed": 3,
+                                   "random": {"controller.kp": {"low": 1.0, "high": 2.0}}}}
+    assert sweep_from_dict(rnd, validate_runs=False).n_runs == MAX_RUNS
+    # a literal list longer than the limit is refused by length, naming the key
+    lst = {"base": base, "sweep": {"mode": "grid",
+                                   "grid": {"controller.kp": [1.0] * (MAX_RUNS + 1)}}}
+    with pytest.raises(ConfigError, match=r"\[sweep\.grid\] controller\.kp: 1000001 values"):
+        sweep_from_dict(lst, validate_runs=False)
+    # n_runs is the exact product in Python ints (int64 wrapped 2^64 to 0 and
+    # raised OverflowError beyond it)
+    spec = sweep_from_dict(grid(3), validate_runs=False)
+    big = SweepSpec(source="x", base=spec.base, mode="random", axes=spec.axes,
+                    samples=2 ** 64, seed=0)
+    assert big.n_runs == 2 ** 64 and type(big.n_runs) is int
+    assert SweepSpec(source="x", base=spec.base, mode="random", axes=spec.axes,
+                     samples=10 ** 20, seed=0).n_runs == 10 ** 20
+    three = Axis("controller.kp", "list", (1.0, 2.0, 3.0))
+    assert SweepSpec(source="x", base=spec.base, mode="grid",
+                     axes=(three, three, three)).n_runs == 27
+
+
+def test_sweep_uses_the_shared_helpers_without_wrappers():
+    """No thin wrappers of lindelta._util in sweep, no difflib outside _util."""
+    import inspect
+
+    from lindelta import _util, cli, config, sweep
+
+    for name in ("_suggest", "_plain", "_json_safe"):
+        assert not hasattr(sweep, name), name
+    for mod in (config, sweep, cli):
+        assert "difflib" not in inspect.getsource(mod), mod.__name__
+    assert sweep.nearest is _util.nearest and config._nearest is _util.nearest
+    assert _util.nearest("gird", ("grid", "random")) == "grid"
+    assert _util.nearest("RANDOM", ("grid", "random")) == "random"
+    assert _util.nearest("zzz", ("grid", "random")) is None
+    assert _util.nearest("contrller", ["robot", "controller"]) == "controller"

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["show", "is_real", "suggest", "jsonable", "NotJSONError", "read_toml"]
+__all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml"]
 
 
 def show(v) -> str:
@@ -31,14 +31,23 @@ def is_real(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def suggest(name, allowed, none: str = "") -> str:
-    """``"; did you mean 'x'?"`` for the nearest of ``allowed`` to ``name``
-    (close spelling, else the same name in another case), else ``none``."""
+def nearest(name, allowed):
+    """The element of ``allowed`` nearest to ``name`` (close spelling, else the
+    same name in another case), or None. The one place lindelta calls difflib."""
     allowed = list(allowed)
-    near = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.6)
-    if not near:
-        near = [a for a in allowed if str(a).lower() == str(name).lower()]
-    return f"; did you mean {near[0]!r}?" if near else none
+    by_text = {str(a): a for a in allowed}
+    near = difflib.get_close_matches(str(name), list(by_text), n=1, cutoff=0.6)
+    if near:
+        return by_text[near[0]]
+    same = [a for a in allowed if str(a).lower() == str(name).lower()]
+    return same[0] if same else None
+
+
+def suggest(name, allowed, none: str = "") -> str:
+    """``"; did you mean 'x'?"`` for the :func:`nearest` of ``allowed`` to
+    ``name``, else ``none``."""
+    near = nearest(name, allowed)
+    return f"; did you mean {near!r}?" if near is not None else none
 
 
 class NotJSONError(ValueError):

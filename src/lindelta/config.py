@@ -37,7 +37,6 @@ paper_experiment(controller="ctc" | "pid", plant="mujoco") -> Experiment
 from __future__ import annotations
 
 import copy
-import difflib
 import functools
 import inspect
 import math
@@ -48,8 +47,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ._util import NotJSONError, is_real as _is_real, jsonable, show as _show, \
-    read_toml, suggest as _suggest
+from ._util import NotJSONError, is_real as _is_real, jsonable, nearest as _nearest, \
+    read_toml, show as _show, suggest as _suggest
 from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
 
@@ -113,8 +112,8 @@ def choice(*options):
             raise _Bad(f"must be one of {', '.join(map(repr, options))}, got "
                        f"{type(v).__name__} {_show(v)}")
         if v not in options:
-            near = difflib.get_close_matches(v, options, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            near = _nearest(v, options)
+            hint = f" (did you mean {near!r}?)" if near else ""
             raise _Bad(f"must be one of {', '.join(map(repr, options))}, got {v!r}{hint}")
         return v
     check.kind = " | ".join(map(repr, options))
@@ -574,10 +573,10 @@ def _check_top(ctx: _Ctx, d) -> dict:
         if k in _TOP_KEYS:
             continue
         if k not in SCHEMA:
-            near = difflib.get_close_matches(str(k), allowed_top, n=1, cutoff=0.6)
+            near = _nearest(k, allowed_top)
             what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
-            hint = f"; did you mean [{near[0]}]?" if near and near[0] in SCHEMA else \
-                f"; did you mean {near[0]!r}?" if near else ""
+            hint = f"; did you mean [{near}]?" if near in SCHEMA else \
+                f"; did you mean {near!r}?" if near else ""
             raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
                             + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
     res: dict = {}

@@ -52,7 +52,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import copy
 import datetime as _dt
-import difflib
 import hashlib
 import heapq
 import itertools
@@ -68,7 +67,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ._util import is_real as _is_real, jsonable, read_toml, show as _show, suggest
+from ._util import is_real as _is_real, jsonable, nearest, read_toml, show as _show, suggest
 from .errors import ConfigError, LindeltaError, OutputError, ParameterError, SimulationError
 from .io import MARKER, OutputDir, atomic_open, atomic_savefig, atomic_write_json, atomic_write_text
 
@@ -98,17 +97,6 @@ def _digest(obj, n: int = 64) -> str:
 def run_id(index: int, overrides: dict) -> str:
     """Stable id of run ``index`` with ``overrides``: ``r000042-1a2b3c4d5e``."""
     return f"r{index:06d}-{_digest(overrides, 10)}"
-
-
-def _suggest(name, allowed) -> str:
-    """``"; did you mean 'x'?"`` or ``";"`` (the messages go on "allowed: ...")."""
-    return suggest(name, allowed, none=";")
-
-
-def _plain(v):
-    """A JSON/TOML-like plain value (numpy scalars to Python, tuples to lists;
-    other objects, such as TOML dates, unchanged for the loader to judge)."""
-    return jsonable(v, unknown="keep")
 
 
 # --------------------------------------------------------------------------- #
@@ -179,7 +167,8 @@ class SweepSpec:
 
     @property
     def n_runs(self) -> int:
-        return int(np.prod(self.shape, dtype=np.int64))
+        """Number of runs: the exact product of the shape (Python ints, no overflow)."""
+        return math.prod(int(n) for n in self.shape)
 
     def overrides_at(self, index: int) -> dict:
         """The overrides of run ``index`` (0 <= index < n_runs), in O(1)."""
@@ -287,6 +276,7 @@ def _finite_all(v) -> bool:
 def _check_values(source, where, values) -> tuple:
     if not isinstance(values, list) or not values:
         raise _err(source, where, f"must be a non-empty list of values, got {_show(values)}")
+    _check_count(source, where, len(values), "values")
     seen = set()
     out = []
     for i, v in enumerate(values):
@@ -299,7 +289,7 @@ def _check_values(source, where, values) -> tuple:
         if c in seen:
             raise _err(source, where, f"value {_show(v)} is given twice")
         seen.add(c)
-        out.append(_plain(v))
+        out.append(jsonable(v, unknown="keep"))
     return tuple(out)
 
 
@@ -312,8 +302,9 @@ def _grid_axis(source, key, leaf) -> Axis:
                                   f"got {type(leaf).__name__} {_show(leaf)}")
     for k in leaf:
         if k not in _GRID_LEAF:
-            raise _err(source, f"{where}.{k}", f"unknown key{_suggest(k, _GRID_LEAF)} "
-                                               f"allowed keys: {', '.join(_GRID_LEAF)}")
+            raise _err(source, f"{where}.{k}", f"unknown key"
+                                               f"{suggest(k, _GRID_LEAF, none=';')} allowed keys: "
+                                               f"{', '.join(_GRID_LEAF)}")
     for k in ("low", "high", "num"):
         if k not in leaf:
             raise _err(source, f"{where}.{k}", "missing required key (a grid range needs low, "
@@ -324,6 +315,7 @@ def _grid_axis(source, key, leaf) -> Axis:
     num = leaf["num"]
     if isinstance(num, bool) or not isinstance(num, int) or num < 2:
         raise _err(source, f"{where}.num", f"must be an integer >= 2, got {_show(num)}")
+    _check_count(source, f"{where}.num", num, "values")  # before anything is allocated
     if not lo < hi:
         raise _err(source, where, f"low must be < high, got low = {lo:g}, high = {hi:g}")
     scale = leaf.get("scale", "linear")
@@ -346,7 +338,8 @@ def _random_axis(source, key, leaf) -> Axis:
                                   f"[...]}} (choice), got {type(leaf).__name__} {_show(leaf)}")
     for k in leaf:
         if k not in _RANDOM_LEAF:
-            raise _err(source, f"{where}.{k}", f"unknown key{_suggest(k, _RANDOM_LEAF)} "
+            raise _err(source, f"{where}.{k}", f"unknown key"
+                                               f"{suggest(k, _RANDOM_LEAF, none=';')} "
                                                f"allowed keys: {', '.join(_RANDOM_LEAF)}")
     if "values" in leaf:
         if "low" in leaf or "high" in leaf:
@@ -362,6 +355,22 @@ def _random_axis(source, key, leaf) -> Axis:
     if not lo < hi:
         raise _err(source, where, f"low must be < high, got low = {lo:g}, high = {hi:g}")
     return Axis(key, "uniform", low=lo, high=hi)
+
+
+def _check_count(source, where, n: int, what: str) -> None:
+    """Refuse a count (Python int, any size) above MAX_RUNS, naming the key."""
+    if n > MAX_RUNS:
+        raise _err(source, where, f"{n} {what} is more than the limit of {MAX_RUNS} runs "
+                                  f"of one sweep; split the sweep")
+
+
+def _check_grid_size(source, axes) -> None:
+    """Refuse a grid of more than MAX_RUNS runs (exact product of Python ints:
+    no wrap-around, whatever the sizes), naming every key and its count."""
+    n_runs = math.prod(len(a.values) for a in axes)
+    if n_runs > MAX_RUNS:
+        raise _err(source, "[sweep.grid]", " x ".join(f"{a.key} ({len(a.values)})" for a in axes)
+                   + f" = {n_runs} runs is more than the limit of {MAX_RUNS}; split the sweep")
 
 
 def _int_key(source, where, v, lo) -> int:
@@ -397,7 +406,8 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
         raise _err(source, None, f"a sweep must be a table, got {type(d).__name__}")
     for k in d:
         if k not in _TOP:
-            raise _err(source, None, f"unknown top-level key {k!r}{_suggest(k, _TOP)} allowed: "
+            raise _err(source, None, f"unknown top-level key {k!r}"
+                                     f"{suggest(k, _TOP, none=';')} allowed: "
                                      + ", ".join(_TOP))
     for k in ("name", "description"):
         if k in d and not isinstance(d[k], str):
@@ -432,14 +442,14 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
         raise _err(source, "[sweep]", f"must be a table, got {_show(sw)}")
     for k in sw:
         if k not in _SWEEP:
-            raise _err(source, f"[sweep] {k}", f"unknown key{_suggest(k, _SWEEP)} allowed "
-                                               f"keys: {', '.join(_SWEEP)}")
+            raise _err(source, f"[sweep] {k}", f"unknown key{suggest(k, _SWEEP, none=';')} "
+                                               f"allowed keys: {', '.join(_SWEEP)}")
     mode = sw.get("mode")
     if mode not in ("grid", "random"):
         hint = ""
         if isinstance(mode, str):
-            near = difflib.get_close_matches(mode, ("grid", "random"), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            near = nearest(mode, ("grid", "random"))
+            hint = f" (did you mean {near!r}?)" if near else ""
         raise _err(source, "[sweep] mode", ("missing required key" if mode is None else
                                             f"got {_show(mode)}{hint}")
                    + "; allowed: 'grid', 'random'")
@@ -449,7 +459,8 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
 
     fixed = {}
     if "set" in sw:
-        fixed = {k: _plain(v) for k, v in _flatten(source, "sweep.set", sw["set"], ()).items()}
+        fixed = {k: jsonable(v, unknown="keep")
+                 for k, v in _flatten(source, "sweep.set", sw["set"], ()).items()}
         for k, v in fixed.items():
             if not _plain_ok(v):
                 raise _err(source, f"[sweep.set] {k}", f"must be a number, string, boolean or "
@@ -472,7 +483,11 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
             raise _err(source, "[sweep.grid]", "missing required table for mode = 'grid' "
                                                "(dotted keys -> lists of values)")
         leaves = _flatten(source, "sweep.grid", sw["grid"], _GRID_LEAF)
-        axes = tuple(_grid_axis(source, k, v) for k, v in leaves.items())
+        axes = []
+        for k, v in leaves.items():  # the run count checked as each axis comes
+            axes.append(_grid_axis(source, k, v))
+            _check_grid_size(source, axes)
+        axes = tuple(axes)
     else:
         if "grid" in sw:
             raise _err(source, "[sweep.grid]", "applies only to mode = 'grid'")
@@ -481,6 +496,7 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
                 raise _err(source, f"[sweep] {k}", "missing required key for mode = 'random'"
                                                    " (samples >= 1 runs, seed >= 0)")
         samples = _int_key(source, "[sweep] samples", sw["samples"], 1)
+        _check_count(source, "[sweep] samples", samples, "samples")
         seed = _int_key(source, "[sweep] seed", sw["seed"], 0)
         if "random" not in sw:
             raise _err(source, "[sweep.random]", "missing required table for mode = 'random' "
@@ -497,9 +513,6 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
     spec = SweepSpec(source=str(source), base=base, mode=mode, axes=axes, samples=samples,
                      seed=seed, fixed=fixed, name=d.get("name", ""),
                      description=d.get("description", ""), batch_size=batch)
-    if spec.n_runs > MAX_RUNS:
-        raise _err(source, f"[{table}]", f"{spec.n_runs} runs is more than the limit of "
-                                         f"{MAX_RUNS}; split the sweep")
     # each key on its own first (the message then names the key), then every run
     for a in axes:
         probe = a.values[0] if a.kind != "uniform" else a.low
@@ -551,11 +564,6 @@ def _worker_init() -> None:
     """Import lindelta once per worker process."""
     from . import config  # noqa: F401
     from .experiments import metrics  # noqa: F401
-
-
-def _json_safe(obj):
-    """Non-finite floats to None, numpy to Python (strict JSON lines)."""
-    return jsonable(obj, nonfinite="none")
 
 
 def sweep_metrics(result) -> dict:
@@ -615,7 +623,7 @@ def run_batch(payload, items) -> list:
             complete, message = False, f"{type(exc).__name__}: {exc}"
         rec = {"id": rid, "index": int(index), "overrides": ov, "complete": complete,
                "message": message, "wall_s": time.perf_counter() - t0, "metrics": metrics}
-        out.append(_json_safe(rec))
+        out.append(jsonable(rec, nonfinite="none"))
     return out
 
 
@@ -700,7 +708,8 @@ def read_runs(path, spec: SweepSpec | None = None, repair: bool = False):
             if not (isinstance(idx, int) and 0 <= idx < spec.n_runs and offsets[idx] < 0):
                 continue
             ov = spec.overrides_at(idx)
-            if rid != run_id(idx, ov) or _canon(rec.get("overrides")) != _canon(_json_safe(ov)):
+            if rid != run_id(idx, ov) or \
+                    _canon(rec.get("overrides")) != _canon(jsonable(ov, nonfinite="none")):
                 continue
             offsets[idx] = start
     if torn and repair:
@@ -817,7 +826,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
     n_resumed = int(done.sum())
     from .experiments.outputs import provenance
 
-    atomic_write_json(out.file("sweep.json"), {**_json_safe(spec.to_json()),
+    atomic_write_json(out.file("sweep.json"), {**jsonable(spec.to_json(), nonfinite="none"),
                                                "created_utc": _iso_now(),
                                                "lindelta_version": _version(),
                                                "provenance": provenance()})
