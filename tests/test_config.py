@@ -474,3 +474,20 @@ def test_ordinary_workspace_failure_before_an_absurd_sample_is_reported_first(tm
     assert "t = 0.001 s" in msg and "outside the z limits" in msg, msg
     msg = load_error(tmp_path, BASE + "\n[trajectory]\nv = 1e6\n")
     assert "t = 0.001 s" in msg and "far outside the workspace" in msg, msg
+
+
+def test_suggestions_come_from_the_shared_helper(tmp_path):
+    """Unknown tables, top-level keys and choices are suggested by
+    lindelta._util.nearest (close spelling, else the same name in another case)."""
+    msg = load_error(tmp_path, BASE.replace('type = "rigid-rod"', 'type = "Rigid-Rod"'))
+    assert "[plant] type" in msg and "(did you mean 'rigid-rod'?)" in msg
+    msg = load_error(tmp_path, BASE.replace('type = "rigid-rod"', 'type = "MUJOCO"'))
+    assert "(did you mean 'mujoco'?)" in msg
+    msg = load_error(tmp_path, BASE.replace('type = "rigid-rod"', 'type = "zzzz"'))
+    assert "did you mean" not in msg and "'mujoco', 'rigid-rod'" in msg
+    msg = load_error(tmp_path, 'descriptoin = "x"\n' + BASE)
+    assert "unknown top-level key 'descriptoin'; did you mean 'description'?" in msg
+    msg = load_error(tmp_path, BASE + "\n[SIMULATION]\nduration = 0.2\n")
+    assert "unknown table [SIMULATION]; did you mean [simulation]?" in msg
+    msg = load_error(tmp_path, BASE + "\n[qqqq]\nx = 1\n")
+    assert "unknown table [qqqq]; allowed: [" in msg

@@ -4,7 +4,6 @@ kinematics either works or raises lindelta's own error, never anything else."""
 from __future__ import annotations
 
 import math
-import tomllib
 
 import numpy as np
 import pytest
