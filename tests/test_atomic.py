@@ -158,3 +158,22 @@ def test_force_removes_only_temporaries_of_its_own_outputs(tmp_path):
     lio.OutputDir(d, force=True)
     assert not (d / ".results.json.abc123.tmp").exists()
     assert (d / ".other.xyz.tmp").exists()
+
+
+def test_forced_rerun_leaves_no_stale_output_of_an_earlier_run(tmp_path):
+    d = tmp_path / "r"
+    first = lio.OutputDir(d)
+    first.start()
+    lio.atomic_write_text(first.file("timeseries_ctc.csv"), "old")
+    lio.atomic_write_text(first.file("results.json"), "{}")
+    first.finish()
+    (d / "notes.txt").write_text("mine")
+    second = lio.OutputDir(d, force=True)
+    second.start()
+    lio.atomic_write_text(second.file("results.json"), '{"new": 1}')
+    # until the new run is complete, the old outputs stay (RUNNING marks it)
+    assert (d / "timeseries_ctc.csv").exists() and (d / "RUNNING").exists()
+    second.finish()
+    assert sorted(p.name for p in d.iterdir()) == [".lindelta-output", "notes.txt",
+                                                   "results.json"]
+    assert (d / ".lindelta-output").read_text().split() == ["results.json"]

@@ -416,7 +416,7 @@ def test_export_mjcf_force_replaces_only_a_model_lindelta_exported(tmp_path, cap
     assert ours.read_text() == before
 
 
-def test_animate_force_replaces_only_a_gif(tmp_path, capsys, monkeypatch):
+def test_animate_force_replaces_only_a_gif_lindelta_wrote(tmp_path, capsys, monkeypatch):
     import importlib
 
     anim = importlib.import_module("lindelta.viz.animate")  # the module, not the function
@@ -429,15 +429,18 @@ def test_animate_force_replaces_only_a_gif(tmp_path, capsys, monkeypatch):
     real = anim.animate
     monkeypatch.setattr(anim, "animate", lambda *a, **k: calls.append(a) or real(*a, **k))
     png = b"\x89PNG\r\n\x1a\n" + bytes(32)
-    for content in (b"my notes", png, b"GIF", b""):
+    # a user's file, even a GIF of their own, is never replaced
+    for content in (b"my notes", png, b"GIF", b"", _gif_bytes()):
         target = tmp_path / "a.gif"
         target.write_bytes(content)
         code, _, err = run(capsys, ["animate", str(rd), "--out", str(target), "--force"])
         assert_one_line_error(code, err, "refusing to overwrite", str(target),
-                              "not a GIF image")
+                              "not a GIF written by 'lindelta animate'")
         assert target.read_bytes() == content and calls == []
-    # a GIF is replaced with --force (and only with it)
-    target.write_bytes(_gif_bytes())
+    # a GIF lindelta wrote is replaced with --force (and only with it)
+    target.unlink()
+    assert run(capsys, ["animate", str(rd), "--out", str(target), "--fps", "5"])[0] == 0
+    calls.clear()
     code, _, err = run(capsys, ["animate", str(rd), "--out", str(target)])
     assert_one_line_error(code, err, "already exists", "--force")
     code, _, err = run(capsys, ["animate", str(rd), "--out", str(target), "--force",

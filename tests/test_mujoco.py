@@ -8,6 +8,7 @@ is stated next to it (docs/mujoco.md).
 from __future__ import annotations
 
 import json
+import os
 import math
 
 import mujoco
@@ -424,3 +425,18 @@ def test_huge_force_stops_both_loops_at_the_same_sample(tmp_path, monkeypatch):
     assert a.t.size == b.t.size
     np.testing.assert_array_equal(a.f, b.f)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_view_says_plainly_when_the_display_cannot_be_opened(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "timeseries.csv").write_text(
+        "# lindelta time series\nt_s,q1_m,q2_m,q3_m\n0,0.05,0.05,0.05\n")
+    (tmp_path / "results.json").write_text("{}")
+    env = dict(os.environ, DISPLAY=":87")  # no X server there
+    env.pop("WAYLAND_DISPLAY", None)
+    r = subprocess.run([sys.executable, "-m", "lindelta", "view", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60, env=env)
+    assert r.returncode == 2
+    assert "cannot open a window" in r.stderr and "Traceback" not in r.stderr

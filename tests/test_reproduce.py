@@ -232,3 +232,20 @@ def test_reference_plant_block_on_the_mujoco_plant(tmp_path, monkeypatch):
     md = (tmp_path / "mj" / "table3_rmse.md").read_text()
     assert "0.2 s run at 1 kHz" in md
     assert "mass-split model (w = 0.5, Kp = 1500, Kv = 200); PID (Kp = 2500, Ki = 200, Kd = 350)" in md
+
+
+def test_a_users_file_under_an_output_name_is_refused_before_any_run(tmp_path):
+    import time as _time
+
+    from lindelta.errors import OutputError
+    from lindelta.experiments.reproduce import reproduce as _reproduce
+
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "fig5_joint_errors.png").write_bytes(b"my own figure")
+    t0 = _time.perf_counter()
+    with pytest.raises(OutputError, match="lindelta did not write it"):
+        _reproduce(d, plant="rigid-rod", force=True, progress=False)
+    assert _time.perf_counter() - t0 < 1.0  # refused up front, nothing simulated
+    assert (d / "fig5_joint_errors.png").read_bytes() == b"my own figure"
+    assert not (d / "results.json").exists()

@@ -142,13 +142,16 @@ def _is_lindelta_mjcf(head: bytes) -> bool:
 
 
 def _is_gif(head: bytes) -> bool:
-    """A GIF file (signature GIF87a or GIF89a)."""
-    return head[:6] in (b"GIF87a", b"GIF89a")
+    """A GIF written by 'lindelta animate' (GIF signature and lindelta's comment)."""
+    from .viz.animate import GIF_MARK
+
+    return head[:6] in (b"GIF87a", b"GIF89a") and GIF_MARK in head
 
 
 _KINDS = {"mjcf": (_is_lindelta_mjcf, "an MJCF model written by 'lindelta export-mjcf' "
                                       f"(no {_MJCF_MARK!r} header)"),
-          "gif": (_is_gif, "a GIF image (no GIF87a/GIF89a signature)")}
+          "gif": (_is_gif, "a GIF written by 'lindelta animate' (no GIF signature with "
+                           "lindelta's comment)")}
 
 
 def _refuse_existing_file(path: Path, force: bool, kind: str, what: str = "output file") -> None:

@@ -145,6 +145,9 @@ class OutputDir:
                 f"to write beside those files (lindelta never deletes files it did not write)")
         # files that were here and that lindelta did not write: never replaced
         self.foreign = set(existing) - set(self.written) - {MARKER}
+        # what this run writes; finish() removes lindelta's files of an earlier
+        # run that this one did not write again (so no stale output survives)
+        self.claimed: set = set()
         for name in list(self.foreign):
             if _is_own_temp(name, self.written):  # left by a killed lindelta run
                 (p / name).unlink(missing_ok=True)
@@ -163,6 +166,7 @@ class OutputDir:
             raise OutputError(
                 f"refusing to overwrite {str(self.path / name)!r}: lindelta did not write it; "
                 f"move it away or choose another output directory")
+        self.claimed.add(name)
         if name not in self.written:
             self.written.append(name)
             atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")
@@ -173,8 +177,12 @@ class OutputDir:
         atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
 
     def finish(self) -> None:
-        """Mark the run complete."""
+        """Mark the run complete, and remove lindelta's outputs of an earlier
+        run in this directory that this run did not write again."""
         (self.path / RUNNING).unlink(missing_ok=True)
-        if RUNNING in self.written:
-            self.written.remove(RUNNING)
-            atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")
+        stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
+        for name in stale:
+            if name != RUNNING:
+                (self.path / name).unlink(missing_ok=True)
+            self.written.remove(name)
+        atomic_write_text(self.path / MARKER, "\n".join(self.written) + ("\n" if self.written else ""))

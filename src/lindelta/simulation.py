@@ -160,6 +160,12 @@ class SimResult:
 
 
 # --------------------------------------------------------------------------- #
+#: Largest number of physics steps per control period, and of control periods
+#: per run (a run keeps its time series in memory).
+MAX_SUBSTEPS = 1e5
+MAX_TICKS = 10_000_000
+
+
 def substeps(control_rate: float, physics_dt: float) -> int:
     """Physics steps per control period; refuses a step that does not divide it."""
     try:
@@ -170,6 +176,10 @@ def substeps(control_rate: float, physics_dt: float) -> int:
         raise ParameterError(f"control_rate must be > 0 Hz, got {control_rate!r}")
     period = 1.0 / control_rate
     ratio = period / physics_dt
+    if not ratio <= MAX_SUBSTEPS:
+        raise ParameterError(
+            f"the physics step {physics_dt:.9g} s is too small for the control period "
+            f"{period:.9g} s: {ratio:.3g} steps per period, at most {MAX_SUBSTEPS:g} allowed")
     n = int(round(ratio))
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ParameterError(
@@ -234,6 +244,10 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
         raise ParameterError(f"on_failure must be 'raise' or 'return', got {on_failure!r}")
     n_sub = substeps(control_rate, plant.physics_dt)
     period = 1.0 / float(control_rate)
+    if not duration / period <= MAX_TICKS:
+        raise ParameterError(f"duration {duration} s is {duration / period:.3g} control periods; "
+                             f"at most {MAX_TICKS:,} allowed in one run (the time series is "
+                             f"kept in memory)")
     n_ticks = int(round(duration / period))
     if n_ticks < 1 or abs(n_ticks * period - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration {duration} s is not a whole number of control periods "

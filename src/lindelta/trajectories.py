@@ -112,11 +112,27 @@ def joint_reference(robot: RobotParams, trajectory, t):
 def joint_reference_points(robot: RobotParams, t, p, pd, pdd):
     """:func:`joint_reference` for already evaluated task-space samples (N, 3)."""
     p, pd, pdd = (np.ascontiguousarray(x, dtype=float) for x in (p, pd, pdd))
+    with np.errstate(all="ignore"):
+        bad = ~(np.isfinite(pd).all(axis=1) & np.isfinite(pdd).all(axis=1))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise WorkspaceError(
+            f"the reference's velocity or acceleration is not finite at t = {t[k]:.6g} s "
+            f"(pd = {_point_text(pd[k])} m/s, pdd = {_point_text(pdd[k])} m/s^2)")
     q, qd, qdd, k = K.joint_ref_batch(robot.packed, p, pd, pdd)
     if k >= 0:
         raise WorkspaceError(
             f"trajectory leaves the workspace at t = {t[k]:.6g} s, p = "
             f"{_point_text(p[k])} m: no inverse kinematics (or singular)")
+    with np.errstate(all="ignore"):
+        bad = ~(np.isfinite(qd).all(axis=1) & np.isfinite(qdd).all(axis=1)
+                & (np.abs(qdd) < 1e9).all(axis=1))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise WorkspaceError(
+            f"the joint reference is not finite or absurd at t = {t[k]:.6g} s (qd_d = "
+            f"{_point_text(qd[k])} m/s, qdd_d = {_point_text(qdd[k])} m/s^2): the trajectory "
+            f"moves too fast for the robot")
     return q, qd, qdd
 
 

@@ -140,14 +140,19 @@ def read_timeseries_csv(path) -> dict:
                     continue
                 header = line.strip()
                 break
-            if not header:
-                raise OutputError(f"{str(path)!r} is not a lindelta time series (no header line)")
-            names = header.split(",")
+            names = header.split(",") if header else None
             rows = fh.read()
+    except UnicodeDecodeError:
+        raise OutputError(f"{str(path)!r} is not a lindelta time series (not text)") from None
     except OSError as exc:
         raise OutputError(f"cannot read time series {str(path)!r}: {exc.strerror}") from None
+    if not names:
+        raise OutputError(f"{str(path)!r} is not a lindelta time series (no header line)")
     if rows.strip():
-        data = np.loadtxt(io.StringIO(rows), delimiter=",", ndmin=2, dtype=float)
+        try:
+            data = np.loadtxt(io.StringIO(rows), delimiter=",", ndmin=2, dtype=float)
+        except ValueError as exc:
+            raise OutputError(f"{str(path)!r} is damaged: {exc}") from None
     else:
         data = np.empty((0, len(names)))
     if data.shape[1] != len(names):
@@ -184,7 +189,9 @@ def load_result_robot(result_dir):
         results = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise OutputError(f"cannot read {str(path)!r}: {exc}") from None
-    cfg = results.get("config") if isinstance(results, dict) else None
+    if not isinstance(results, dict):
+        raise OutputError(f"{str(path)!r} is not a lindelta results file (not a JSON object)")
+    cfg = results.get("config")
     cfg = cfg if isinstance(cfg, dict) else {}
     rob = cfg.get("robot") or (cfg.get("plant") or {}).get("robot")
     if not isinstance(rob, dict):

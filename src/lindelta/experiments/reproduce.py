@@ -146,6 +146,8 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
     # anything is written
     built = {"ctc": build(exps["ctc"])}
     out = OutputDir(out_dir, force=force)
+    for name in OUTPUT_FILES:  # a name taken by a user's file is refused before running
+        out.file(name)
     out.start()
     config = {"runs": {name: exp.resolved for name, exp in exps.items()},
               "plant": built["ctc"][0].settings(), "plant_options": plant_options}

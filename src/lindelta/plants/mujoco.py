@@ -812,6 +812,27 @@ def _read_timeseries(path: Path):
         raise LindeltaError(f"{path} has no column {exc.args[0]!r}") from None
 
 
+def _check_window_system() -> None:
+    """Raise LindeltaError unless GLFW can open the display: MuJoCo's viewer
+    otherwise ends the whole process ("could not initialize GLFW") without an
+    error the caller can catch."""
+    import warnings
+
+    where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    try:
+        import glfw
+    except Exception as exc:  # pragma: no cover - glfw comes with mujoco
+        raise LindeltaError(f"the MuJoCo viewer cannot start: no GLFW ({exc})") from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ok = glfw.init()
+    if not ok:
+        raise LindeltaError(f"the MuJoCo viewer cannot open a window on display {where!r} "
+                            f"(GLFW could not initialise: is a display server running there?); "
+                            f"use 'lindelta animate' to make a GIF instead")
+    glfw.terminate()
+
+
 def view(result_dir, speed: float = 1.0) -> None:
     """Replay a result directory in MuJoCo's interactive viewer.
 
@@ -840,6 +861,7 @@ def view(result_dir, speed: float = 1.0) -> None:
     from ..experiments.outputs import load_result_robot
 
     plant = MujocoPlant(load_result_robot(result_dir)[0])
+    _check_window_system()
     try:
         import mujoco.viewer
 
