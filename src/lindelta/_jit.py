@@ -21,9 +21,18 @@ if JIT_ENABLED:
         JIT_ENABLED = False
 
 
-def kernel(fn):
-    """Compile ``fn`` with numba (nopython, cached) unless JIT is disabled."""
+def kernel(fn=None, *, inline: bool = False):
+    """Compile ``fn`` with numba (nopython, cached) unless JIT is disabled.
+
+    ``@kernel(inline=True)`` inlines the function into its compiled callers
+    (numba ``inline="always"``): for small functions called once per tick
+    with many array arguments, whose call overhead (argument copies and
+    reference counting) would exceed their work.
+    """
+    if fn is None:
+        return lambda f: kernel(f, inline=inline)
     if not JIT_ENABLED:
         fn.py_func = fn
         return fn
-    return numba.njit(cache=True, fastmath=False, nogil=True)(fn)
+    opts = {"inline": "always"} if inline else {}
+    return numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)

@@ -27,7 +27,7 @@ SINGULAR = 2
 # small linear algebra
 
 
-@kernel
+@kernel(inline=True)
 def inv3(A):
     """Inverse and determinant of a 3x3 matrix by its adjugate."""
     a, b, c = A[0, 0], A[0, 1], A[0, 2]
@@ -54,7 +54,7 @@ def inv3(A):
     return out, det
 
 
-@kernel
+@kernel(inline=True)
 def matvec3(A, x):
     y = np.empty(3)
     for i in range(3):
@@ -62,7 +62,7 @@ def matvec3(A, x):
     return y
 
 
-@kernel
+@kernel(inline=True)
 def tmatvec3(A, x):
     """A^T x for a 3x3 A."""
     y = np.empty(3)
@@ -100,31 +100,31 @@ def fk(rp, q):
 
     ``S_i = (R e_i, q_i)``. Of the two intersections the one with the larger z
     is taken (platform farther from the base than the sliders). Returns
-    (p, status).
+    (p, status). Written with scalars (no temporary arrays): it runs in every
+    dynamics evaluation.
     """
     R = rp[0]
     L = rp[1]
-    c1 = np.array([R * rp[2], R * rp[3], q[0]])
-    c2 = np.array([R * rp[4], R * rp[5], q[1]])
-    c3 = np.array([R * rp[6], R * rp[7], q[2]])
-    ex = c2 - c1
-    dd = np.sqrt(ex[0] * ex[0] + ex[1] * ex[1] + ex[2] * ex[2])
     p = np.empty(3)
+    # sphere centres S_1 (origin of the local frame), S_2, S_3
+    c1x, c1y, c1z = R * rp[2], R * rp[3], q[0]
+    exx, exy, exz = R * rp[4] - c1x, R * rp[5] - c1y, q[1] - c1z
+    dd = np.sqrt(exx * exx + exy * exy + exz * exz)
     if not dd > 0.0:
         p[:] = np.nan
         return p, SINGULAR
-    ex = ex / dd
-    t = c3 - c1
-    i = ex[0] * t[0] + ex[1] * t[1] + ex[2] * t[2]
-    ey = t - i * ex
-    j = np.sqrt(ey[0] * ey[0] + ey[1] * ey[1] + ey[2] * ey[2])
+    exx, exy, exz = exx / dd, exy / dd, exz / dd
+    tx, ty, tz = R * rp[6] - c1x, R * rp[7] - c1y, q[2] - c1z
+    i = exx * tx + exy * ty + exz * tz
+    eyx, eyy, eyz = tx - i * exx, ty - i * exy, tz - i * exz
+    j = np.sqrt(eyx * eyx + eyy * eyy + eyz * eyz)
     if not j > 0.0:
         p[:] = np.nan
         return p, SINGULAR
-    ey = ey / j
-    ez = np.array([ex[1] * ey[2] - ex[2] * ey[1],
-                   ex[2] * ey[0] - ex[0] * ey[2],
-                   ex[0] * ey[1] - ex[1] * ey[0]])
+    eyx, eyy, eyz = eyx / j, eyy / j, eyz / j
+    ezx = exy * eyz - exz * eyy
+    ezy = exz * eyx - exx * eyz
+    ezz = exx * eyy - exy * eyx
     x = 0.5 * dd
     y = (i * i + j * j - 2.0 * i * x) / (2.0 * j)
     z2 = L * L - x * x - y * y
@@ -132,14 +132,15 @@ def fk(rp, q):
         p[:] = np.nan
         return p, NO_SOLUTION
     z = np.sqrt(z2)
-    if ez[2] < 0.0:
+    if ezz < 0.0:
         z = -z
-    for k in range(3):
-        p[k] = c1[k] + x * ex[k] + y * ey[k] + z * ez[k]
+    p[0] = c1x + x * exx + y * eyx + z * ezx
+    p[1] = c1y + x * exy + y * eyy + z * ezy
+    p[2] = c1z + x * exz + y * eyz + z * ezz
     return p, OK
 
 
-@kernel
+@kernel(inline=True)
 def jac(rp, p, q):
     """Jacobian J (qd = J pd), rows l_i^T / (l_i . u). Returns (J, status)."""
     R = rp[0]
@@ -157,7 +158,7 @@ def jac(rp, p, q):
     return J, status
 
 
-@kernel
+@kernel(inline=True)
 def bias(p, q, pd, qd):
     """Acceleration bias h (qdd = J pdd + h), h_i = |pd - qd_i u|^2 / (L l_i.u).
 
@@ -191,28 +192,32 @@ def terms_at(rp, coef, p, q, qd):
     if status != OK or not np.isfinite(det):
         status = SINGULAR
     pd = matvec3(Ji, qd)
-    h = bias(p, q, pd, qd)
-    a = matvec3(Ji, h)  # J^-1 h
+    # h_i = |pd - qd_i u|^2 / (p_z - q_i), then a = J^-1 h
+    h0 = (pd[0] * pd[0] + pd[1] * pd[1] + (pd[2] - qd[0]) ** 2) / (p[2] - q[0])
+    h1 = (pd[0] * pd[0] + pd[1] * pd[1] + (pd[2] - qd[1]) ** 2) / (p[2] - q[1])
+    h2 = (pd[0] * pd[0] + pd[1] * pd[1] + (pd[2] - qd[2]) ** 2) / (p[2] - q[2])
+    a0 = Ji[0, 0] * h0 + Ji[0, 1] * h1 + Ji[0, 2] * h2
+    a1 = Ji[1, 0] * h0 + Ji[1, 1] * h1 + Ji[1, 2] * h2
+    a2 = Ji[2, 0] * h0 + Ji[2, 1] * h1 + Ji[2, 2] * h2
+    g0, g1, g2 = rp[14], rp[15], rp[16]
     M = np.empty((3, 3))
-    for r in range(3):
-        for k in range(3):
-            s = 0.0
-            for m in range(3):
-                s += Ji[m, r] * Ji[m, k]
-            M[r, k] = beta * s + gamma * (Ji[2, k] + Ji[2, r])
-        M[r, r] += alpha
-    g = rp[14:17]
-    Jta = tmatvec3(Ji, a)
-    Jtg = tmatvec3(Ji, g)
     c = np.empty(3)
     G = np.empty(3)
     for r in range(3):
-        c[r] = -(beta * Jta[r] + gamma * a[2])
-        G[r] = -sigma * g[2] - pim * Jtg[r]
+        for k in range(r, 3):
+            s = Ji[0, r] * Ji[0, k] + Ji[1, r] * Ji[1, k] + Ji[2, r] * Ji[2, k]
+            M[r, k] = beta * s + gamma * (Ji[2, k] + Ji[2, r])
+            M[k, r] = M[r, k]
+        M[r, r] += alpha
+        # (J^-T a)_r and (J^-T g)_r
+        jta = Ji[0, r] * a0 + Ji[1, r] * a1 + Ji[2, r] * a2
+        jtg = Ji[0, r] * g0 + Ji[1, r] * g1 + Ji[2, r] * g2
+        c[r] = -(beta * jta + gamma * a2)
+        G[r] = -sigma * g2 - pim * jtg
     return M, c, G, pd, status
 
 
-@kernel
+@kernel(inline=True)
 def terms(rp, coef, q, qd):
     """(M, c, G, p, pd, status) at joint state (q, qd), p by forward kinematics."""
     p, status = fk(rp, q)
@@ -223,13 +228,13 @@ def terms(rp, coef, q, qd):
     return M, c, G, p, pd, status
 
 
-@kernel
+@kernel(inline=True)
 def solve3(M, b):
     Mi, det = inv3(M)
     return matvec3(Mi, b)
 
 
-@kernel
+@kernel(inline=True)
 def forward_dyn(rp, coef, q, qd, f):
     """qdd = M^-1 (f - c - G). Returns (qdd, status)."""
     M, c, G, p, pd, status = terms(rp, coef, q, qd)
@@ -256,7 +261,7 @@ def energy(rp, coef_e, q, qd):
 # plant integration (analytic plant)
 
 
-@kernel
+@kernel(inline=True)
 def plant_accel(rp, coef, q, qd, f, visc, coul, v_eps):
     """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps)."""
     ff = np.empty(3)
@@ -268,29 +273,47 @@ def plant_accel(rp, coef, q, qd, f, visc, coul, v_eps):
 
 
 @kernel
-def rk4_steps(rp, coef, q, qd, f, dt, n, visc, coul, v_eps):
-    """n classical RK4 steps of size dt under a constant force. Returns (q, qd, status)."""
+def rk4_steps(rp, coef, q, qd, f, dt, n, visc, coul, veps):
+    """n classical RK4 steps of size dt under a constant force. Returns (q, qd, status).
+
+    The stage states are updated in place in preallocated arrays (the state is
+    six numbers; temporaries would cost more than the arithmetic)."""
     q = q.copy()
     qd = qd.copy()
+    q2 = np.empty(3)
+    v2 = np.empty(3)
+    q3 = np.empty(3)
+    v3 = np.empty(3)
+    q4 = np.empty(3)
+    v4 = np.empty(3)
     status = OK
+    h = 0.5 * dt
+    w = dt / 6.0
     for _ in range(n):
-        a1, s1 = plant_accel(rp, coef, q, qd, f, visc, coul, v_eps)
-        q2 = q + 0.5 * dt * qd
-        v2 = qd + 0.5 * dt * a1
-        a2, s2 = plant_accel(rp, coef, q2, v2, f, visc, coul, v_eps)
-        q3 = q + 0.5 * dt * v2
-        v3 = qd + 0.5 * dt * a2
-        a3, s3 = plant_accel(rp, coef, q3, v3, f, visc, coul, v_eps)
-        q4 = q + dt * v3
-        v4 = qd + dt * a3
-        a4, s4 = plant_accel(rp, coef, q4, v4, f, visc, coul, v_eps)
-        q = q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd = qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        a1, s1 = plant_accel(rp, coef, q, qd, f, visc, coul, veps)
+        for i in range(3):
+            q2[i] = q[i] + h * qd[i]
+            v2[i] = qd[i] + h * a1[i]
+        a2, s2 = plant_accel(rp, coef, q2, v2, f, visc, coul, veps)
+        for i in range(3):
+            q3[i] = q[i] + h * v2[i]
+            v3[i] = qd[i] + h * a2[i]
+        a3, s3 = plant_accel(rp, coef, q3, v3, f, visc, coul, veps)
+        for i in range(3):
+            q4[i] = q[i] + dt * v3[i]
+            v4[i] = qd[i] + dt * a3[i]
+        a4, s4 = plant_accel(rp, coef, q4, v4, f, visc, coul, veps)
+        finite = True
+        for i in range(3):
+            q[i] += w * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+            qd[i] += w * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+            if not (np.isfinite(q[i]) and np.isfinite(qd[i])):
+                finite = False
         st = max(max(s1, s2), max(s3, s4))
         if st != OK:
             status = st
             break
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        if not finite:
             status = SINGULAR
             break
     return q, qd, status
@@ -357,7 +380,7 @@ def pid_law(Kp, Ki, Kd, fmax, e, ed, integ, dt):
     return f, new
 
 
-@kernel
+@kernel(inline=True)
 def saturate(f, fmax):
     out = np.empty(3)
     for i in range(3):

@@ -90,7 +90,7 @@ class SensorModel:
         return noise, drop
 
 
-@kernel
+@kernel(inline=True)
 def sense(q_log, qd_log, k, delay, drop, noise, quant, prev):
     """Measured (q, qd) at tick k from the logged true states (k - delay).
 
@@ -395,7 +395,7 @@ class LoopContext:
             controller._t_prev = float(res.t[max(k_done - 1, 0)])
 
 
-@kernel
+@kernel(inline=True)
 def control_tick(k, ctrl, refs, sens, logs, fmax_act, state):
     """One control tick of the compiled loops, after the true state of tick k
     has been logged: sensor model, control law, saturation, force log.
