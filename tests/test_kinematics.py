@@ -169,3 +169,26 @@ def test_check_point_reasons(robot):
     assert chk.ok
     assert np.isclose(chk.cond, np.linalg.cond(kin.jacobian(robot, p)), rtol=1e-10)
     assert not kin.check_point(robot, p, cond_max=chk.cond / 2).ok
+
+
+def test_closed_form_eigenvalues_and_condition_number_match_lapack():
+    """The workspace check's cond(J) comes from closed-form 3x3 eigenvalues of
+    J^T J; compare with LAPACK (numpy). Measured: eigenvalues 1.4e-14 of the
+    largest; cond(J) 2e-9 relative (the small eigenvalue of J^T J carries
+    cond^2 times the rounding), far below what a threshold of 100 needs."""
+    from lindelta import _kernels as K
+
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        A = rng.normal(size=(3, 3))
+        S = A @ A.T
+        np.testing.assert_allclose(K.eig3sym(S), np.linalg.eigvalsh(S), rtol=0,
+                                   atol=1e-12 * np.abs(S).max())
+    np.testing.assert_allclose(K.eig3sym(np.diag([3.0, 1.0, 2.0])), [1.0, 2.0, 3.0])
+    from lindelta import RobotParams
+
+    robot = RobotParams.paper()
+    P = rng.uniform([-0.12, -0.12, robot.z_min], [0.12, 0.12, robot.z_max], (500, 3))
+    for p in P:
+        J = kin.jacobian(robot, p)
+        assert abs(K.cond_jac(J) - np.linalg.cond(J)) <= 1e-6 * np.linalg.cond(J)

@@ -446,11 +446,39 @@ PATH_UNREACHABLE = 3
 PATH_SINGULAR = 4
 
 
+@kernel(inline=True)
+def eig3sym(A):
+    """Eigenvalues (ascending) of a symmetric 3x3 matrix, in closed form
+    (the trigonometric solution of the characteristic cubic)."""
+    p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
+    tr = A[0, 0] + A[1, 1] + A[2, 2]
+    out = np.empty(3)
+    if p1 == 0.0:
+        out[0], out[1], out[2] = A[0, 0], A[1, 1], A[2, 2]
+        out.sort()
+        return out
+    m = tr / 3.0
+    d0, d1, d2 = A[0, 0] - m, A[1, 1] - m, A[2, 2] - m
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    # B = (A - m I) / p, r = det(B) / 2
+    b00, b11, b22 = d0 / p, d1 / p, d2 / p
+    b01, b02, b12 = A[0, 1] / p, A[0, 2] / p, A[1, 2] / p
+    detb = (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+            + b02 * (b01 * b12 - b11 * b02))
+    r = min(max(0.5 * detb, -1.0), 1.0)
+    phi = np.arccos(r) / 3.0
+    hi = m + 2.0 * p * np.cos(phi)
+    lo = m + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    out[0], out[1], out[2] = lo, tr - hi - lo, hi
+    return out
+
+
 @kernel
 def cond_jac(J):
     """2-norm condition number of J from the eigenvalues of J^T J."""
     A = J.T @ J
-    ev = np.linalg.eigvalsh(A)
+    ev = eig3sym(A)
     if not ev[0] > 0.0:
         return np.inf
     return np.sqrt(ev[2] / ev[0])
