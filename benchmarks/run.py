@@ -69,9 +69,9 @@ def row(target, goal, measured, spread, baseline="", ratio="", met=None, note=""
 
 # --------------------------------------------------------------------------- #
 _CONTROL_NOTES = {
-    "CTC": "the issue expected 20-50x; the numpy baseline here is vectorised (61 us, "
-           "research notes: 27-150 us) and ~1 us of the compiled call is Python-side "
-           "dispatch",
+    "CTC": "the issue expected 20-50x: the low end, because the numpy baseline here is "
+           "vectorised (research notes: 27-150 us) and about 1.9 us of the compiled call is "
+           "Python-side dispatch and argument handling (the law itself takes about 0.9 us)",
     "PID": "PID is three 3x3 products: numpy is already fast, the call is dispatch-bound",
 }
 
