@@ -15,6 +15,21 @@ sys.path.insert(0, os.path.dirname(__file__))  # for reference_lagrange
 
 from lindelta import RobotParams  # noqa: E402
 
+#: The smallest experiment file: a short CTC run on the analytic plant (the
+#: config and CLI tests build their bad inputs from it).
+MINIMAL_EXPERIMENT = """
+[controller]
+type = "ctc"
+kp = 1500.0
+kv = 200.0
+
+[plant]
+type = "rigid-rod"
+
+[simulation]
+duration = 0.2
+"""
+
 #: Radius of the XY disc sampled by the workspace tests, m. With R = a - c - d
 #: = 0.19649 m and L = 0.365 m, every point with |P_xy| < L - R = 0.1685 m is
 #: reachable; 0.12 m keeps cond(J) moderate (< 10) over the whole z range.

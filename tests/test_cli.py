@@ -18,18 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 FAST = ["--set", "plant.type=rigid-rod", "--set", "simulation.duration=0.2"]
 
-BASE = """
-[controller]
-type = "ctc"
-kp = 1500.0
-kv = 200.0
-
-[plant]
-type = "rigid-rod"
-
-[simulation]
-duration = 0.2
-"""
+from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
 
 def run(capsys, argv):

@@ -20,18 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 EXPERIMENT_EXAMPLES = ("paper_ctc.toml", "paper_pid.toml", "payload_unknown.toml", "faults.toml")
 
-BASE = """
-[controller]
-type = "ctc"
-kp = 1500.0
-kv = 200.0
-
-[plant]
-type = "rigid-rod"
-
-[simulation]
-duration = 0.2
-"""
+from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
 
 def write(tmp_path, text, name="x.toml") -> Path:
