@@ -77,7 +77,10 @@ def test_view_replays_a_result_in_the_viewer(tmp_path, display):
     # (the viewer can crash during interpreter teardown, mujoco#1265)
     r = subprocess.run([sys.executable, "-c", DRIVER, str(d)], capture_output=True, text=True,
                        timeout=120, env=env)
-    if "cannot start" in r.stderr or "GLFW" in r.stderr:
+    if "cannot start" in r.stderr or "cannot open a window" in r.stderr:
         pytest.skip(f"no OpenGL on this virtual display: {r.stderr.strip()[-200:]}")
+    if r.returncode < 0 and "FRAMES" not in r.stdout:
+        # the virtual display's OpenGL stack died before any replay (not lindelta)
+        pytest.skip(f"the viewer crashed in this OpenGL stack (signal {-r.returncode})")
     assert r.returncode == 0, r.stderr
     assert "FRAMES 200" in r.stdout
