@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml"]
+__all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml", "real_number"]
 
 
 def show(v) -> str:
@@ -126,3 +126,21 @@ def read_toml(path, what: str = "config") -> dict:
         raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}") from None
+
+
+def real_number(name: str, value, positive: bool = False, nonneg: bool = False) -> float:
+    """``value`` as a finite float; ParameterError naming ``name`` otherwise
+    (not a number, NaN or infinite, and <= 0 or < 0 when asked)."""
+    from .errors import ParameterError
+
+    try:
+        x = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a real number, got {show(value)}") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be finite, got {show(value)}")
+    if positive and x <= 0:
+        raise ParameterError(f"{name} must be > 0, got {show(value)}")
+    if nonneg and x < 0:
+        raise ParameterError(f"{name} must be >= 0, got {show(value)}")
+    return x

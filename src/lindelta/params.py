@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._util import real_number
 from .errors import ParameterError
 
 #: Layout of the packed parameter vector that the compiled kernels read.
@@ -34,13 +35,7 @@ PACK_FIELDS = (
 
 
 def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"RobotParams.{name} must be a real number, got {value!r:.60}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"RobotParams.{name} must be finite, got {value!r}")
-    return v
+    return real_number(f"RobotParams.{name}", value)
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,12 @@ kinematics: q_d = IK(p), qd_d = J pd, qdd_d = J pdd + h.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _kernels as K
+from ._util import real_number
 from .errors import ParameterError, WorkspaceError
 from .kinematics import COND_MAX, check_point
 from .params import RobotParams
@@ -26,18 +26,7 @@ def _point_text(p) -> str:
     return "[" + ", ".join(f"{float(x):.6g}" for x in p) + "]"
 
 
-def _num(name, v, positive=False, nonneg=False):
-    try:
-        x = float(v)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"{name} must be a number, got {v!r}") from None
-    if not math.isfinite(x):
-        raise ParameterError(f"{name} must be finite, got {v!r}")
-    if positive and x <= 0:
-        raise ParameterError(f"{name} must be > 0, got {v!r}")
-    if nonneg and x < 0:
-        raise ParameterError(f"{name} must be >= 0, got {v!r}")
-    return x
+_num = real_number
 
 
 @dataclass(frozen=True)
