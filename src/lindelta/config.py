@@ -411,7 +411,8 @@ class _Ctx:
             where += f"[{table}]"
         if key:
             where += (" " if where else "") + key
-        return ConfigError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
+        return ConfigError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}",
+                           source=self.source, table=table, key=key, reason=msg)
 
 
 def _plant_signature_keys(plant_type: str) -> tuple[dict, bool]:

@@ -13,11 +13,44 @@ class LindeltaError(Exception):
 
 
 class ParameterError(LindeltaError, ValueError):
-    """A robot, model, controller or simulation parameter is not allowed."""
+    """A robot, model, controller or simulation parameter is not allowed.
+
+    Attributes
+    ----------
+    keys : tuple of str
+        The parameter names the error is about (may be empty), as data: the
+        configuration layer maps them to file, table and key without reading
+        the message.
+    reason : str
+        What is wrong, without the parameter's name (the message is
+        ``"<name> <reason>"`` when one key is given).
+    """
+
+    def __init__(self, message: str, keys=(), reason: str | None = None):
+        super().__init__(message)
+        self.keys = (keys,) if isinstance(keys, str) else tuple(keys)
+        self.reason = message if reason is None else reason
 
 
 class ConfigError(LindeltaError, ValueError):
-    """A configuration file is missing, malformed or holds a bad value."""
+    """A configuration file is missing, malformed or holds a bad value.
+
+    Attributes
+    ----------
+    source : str or None
+        The file (or ``<dict>`` / override description) the value came from.
+    table : str or None
+        Dotted table name, e.g. ``"controller"`` or ``"controller.model_robot"``.
+    key : str or None
+        The offending key in that table.
+    reason : str
+        The message without the ``source: [table] key:`` prefix.
+    """
+
+    def __init__(self, message: str, source=None, table=None, key=None, reason=None):
+        super().__init__(message)
+        self.source, self.table, self.key = source, table, key
+        self.reason = message if reason is None else reason
 
 
 class WorkspaceError(LindeltaError, ValueError):
