@@ -128,10 +128,14 @@ def read_toml(path, what: str = "config") -> dict:
         raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}") from None
 
 
-def real_number(name: str, value, positive: bool = False, nonneg: bool = False) -> float:
+def real_number(name: str, value, positive: bool = False, nonneg: bool = False,
+                key: str | None = None) -> float:
     """``value`` as a finite float; ParameterError naming ``name`` otherwise
-    (not a number, NaN or infinite, and <= 0 or < 0 when asked)."""
-    from .errors import ParameterError
+    (not a number, NaN or infinite, and <= 0 or < 0 when asked). ``key`` (the
+    field the value belongs to) is attached to the error as data."""
+    from .errors import ParameterError as _PE
+    import functools
+    ParameterError = functools.partial(_PE, keys=(key,) if key else ())
 
     try:
         x = float(value)

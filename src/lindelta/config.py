@@ -533,34 +533,13 @@ def _required_hint(name, keys_by_type) -> str:
     return " (" + "; ".join(parts) + ")"
 
 
-_PARAM_FIELD = re.compile(r"RobotParams\.(\w+)|\b(\w+)\s*=(?!=)")
-#: Relations in RobotParams messages that name fields without "RobotParams."
-#: or "name=": the fields each one involves.
-_PARAM_RELATIONS = (("a - c - d", ("a", "c", "d")), ("L/4", ("L",)),
-                    ("z_min < z_max", ("z_min", "z_max")))
-
-
-def _param_keys(msg: str, fields) -> list:
-    """The RobotParams fields a ParameterError message is about, in order of
-    appearance: ``RobotParams.x`` (also ``RobotParams.gravity[1]``), ``x=...``
-    and the relations of :data:`_PARAM_RELATIONS`."""
-    hits = [(m.start(), (m.group(1) or m.group(2),)) for m in _PARAM_FIELD.finditer(msg)]
-    hits += [(msg.index(rel), names) for rel, names in _PARAM_RELATIONS if rel in msg]
-    found = []
-    for _, names in sorted(hits):
-        found += [n for n in names if n in fields and n not in found]
-    return found
-
-
 def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
     try:
         kw = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
         return RobotParams(**kw)
     except ParameterError as exc:
-        msg = str(exc)
-        keys = _param_keys(msg, RobotParams.field_names())
-        raise ctx.error(table, ", ".join(keys) or None,
-                        f"robot parameters cannot be built: {msg}") from None
+        raise ctx.error(table, ", ".join(exc.keys) or None,
+                        f"robot parameters cannot be built: {exc}") from None
 
 
 def _check_top(ctx: _Ctx, d) -> dict:

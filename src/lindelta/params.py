@@ -35,7 +35,7 @@ PACK_FIELDS = (
 
 
 def _finite(name: str, value) -> float:
-    return real_number(f"RobotParams.{name}", value)
+    return real_number(f"RobotParams.{name}", value, key=name.split("[")[0])
 
 
 @dataclass(frozen=True)
@@ -101,39 +101,41 @@ class RobotParams:
             try:
                 vals = tuple(raw)
             except TypeError:
-                raise ParameterError(f"RobotParams.{name} must be a sequence of 3 numbers, got {raw!r}") from None
+                raise ParameterError(f"RobotParams.{name} must be a sequence of 3 numbers, got {raw!r}", keys=name) from None
             if len(vals) != 3:
-                raise ParameterError(f"RobotParams.{name} must have 3 values, got {len(vals)}")
+                raise ParameterError(f"RobotParams.{name} must have 3 values, got {len(vals)}", keys=name)
             vals = tuple(_finite(f"{name}[{k}]", v) for k, v in enumerate(vals))
             object.__setattr__(self, name, vals)
 
         for name, v in scal.items():
             if abs(v) > 1e6:
                 raise ParameterError(f"RobotParams.{name} = {v!r} is beyond 1e6 (m or kg); "
-                                     f"lindelta works in SI units")
+                                     f"lindelta works in SI units", keys=name)
         gnorm = math.sqrt(sum(v * v for v in self.gravity))
         if gnorm > 1e3:
             raise ParameterError(f"RobotParams.gravity has magnitude {gnorm:.4g} m/s^2; allowed "
-                                 f"up to 1e3 m/s^2 (about 100 g)")
+                                 f"up to 1e3 m/s^2 (about 100 g)", keys="gravity")
         for name in ("a", "L", "m_p", "m_s"):
             if scal[name] <= 0:
-                raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}")
+                raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}", keys=name)
         for name in ("c", "d", "m_l", "m_load", "rod_radius", "parallelogram_width"):
             if scal[name] < 0:
-                raise ParameterError(f"RobotParams.{name} must be >= 0, got {scal[name]!r}")
+                raise ParameterError(f"RobotParams.{name} must be >= 0, got {scal[name]!r}", keys=name)
         R = self.a - self.c - self.d
         if R <= 0:
             raise ParameterError(
                 f"RobotParams: a - c - d must be > 0 (rail radius beyond carriage offset plus "
-                f"platform radius), got a={self.a}, c={self.c}, d={self.d} -> {R:.6g}")
+                f"platform radius), got a={self.a}, c={self.c}, d={self.d} -> {R:.6g}",
+                keys=("a", "c", "d"))
         if self.L <= R * 1.0001:
             raise ParameterError(
                 f"RobotParams.L = {self.L} is too short to reach the platform: it must exceed "
                 f"a - c - d = {R:.6g} m (the horizontal distance from a carriage to the platform "
-                f"at the centre)")
+                f"at the centre)", keys=("L", "a", "c", "d"))
         if not 0 <= self.z_min < self.z_max:
             raise ParameterError(
-                f"RobotParams: need 0 <= z_min < z_max, got z_min={self.z_min}, z_max={self.z_max}")
+                f"RobotParams: need 0 <= z_min < z_max, got z_min={self.z_min}, z_max={self.z_max}",
+                keys=("z_min", "z_max"))
         th = [math.radians(t) for t in self.tower_angles_deg]
         for i in range(3):
             for j in range(i + 1, 3):
@@ -142,10 +144,11 @@ class RobotParams:
                     raise ParameterError(
                         f"RobotParams.tower_angles_deg: towers {i + 1} and {j + 1} coincide "
                         f"({self.tower_angles_deg[i]} and {self.tower_angles_deg[j]} deg); "
-                        f"they must be at least 1 deg apart")
+                        f"they must be at least 1 deg apart", keys="tower_angles_deg")
         if self.rod_radius >= 0.25 * self.L:
             raise ParameterError(
-                f"RobotParams.rod_radius = {self.rod_radius} m is not slender: it must be < L/4")
+                f"RobotParams.rod_radius = {self.rod_radius} m is not slender: it must be < L/4",
+                keys=("rod_radius", "L"))
         e = [(math.cos(t), math.sin(t)) for t in th]
         packed = np.array(
             [R, self.L, e[0][0], e[0][1], e[1][0], e[1][1], e[2][0], e[2][1],
@@ -165,7 +168,8 @@ class RobotParams:
         names = {f.name for f in dataclasses.fields(self) if f.init}
         bad = sorted(set(changes) - names)
         if bad:
-            raise ParameterError(f"RobotParams has no field {bad[0]!r}; fields are {sorted(names)}")
+            raise ParameterError(f"RobotParams has no field {bad[0]!r}; fields are {sorted(names)}",
+                                 keys=bad[0])
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
