@@ -184,7 +184,7 @@ def test_failed_run_keeps_partial_results(tmp_path, capsys):
                                 "--set", "simulation.duration=1"])
     assert code == 1
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert "plant diverged at t = " in err and "incomplete" in err
+    assert "tracking error" in err and "at t = " in err and "incomplete" in err
     doc = json.loads((out / "results.json").read_text())
     assert doc["complete"] is False and "diverged" in doc["message"]
     rows = [ln for ln in (out / "timeseries.csv").read_text().splitlines()

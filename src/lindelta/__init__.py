@@ -12,8 +12,12 @@ from .errors import (ConfigError, LindeltaError, OutputError, ParameterError,
                      SimulationError, WorkspaceError)
 from .params import RobotParams
 from .plants import RigidRodPlant
-from .simulation import SensorModel, SimResult, simulate
+from .sensor import SensorModel
+from .simulation import SimResult, simulate
 from .trajectories import Helix, Hold
+from ._jit import kernel
+from .controllers import Controller, law
+from .schema import Field, Schema
 
 try:
     __version__ = _version("lindelta")
@@ -24,5 +28,6 @@ __all__ = [
     "RobotParams", "MassSplitModel", "RigidRodModel", "ComputedTorque", "PID",
     "JointReference", "RigidRodPlant", "Helix", "Hold", "simulate", "SimResult",
     "SensorModel", "LindeltaError", "ConfigError", "ParameterError", "WorkspaceError",
-    "SimulationError", "OutputError", "__version__",
+    "SimulationError", "OutputError", "__version__", "kernel", "law", "Controller", "Field",
+    "Schema",
 ]

@@ -21,18 +21,26 @@ if JIT_ENABLED:
         JIT_ENABLED = False
 
 
-def kernel(fn=None, *, inline: bool = False):
+def kernel(fn=None, *, inline: bool = False, signature=None):
     """Compile ``fn`` with numba (nopython, cached) unless JIT is disabled.
 
     ``@kernel(inline=True)`` inlines the function into its compiled callers
     (numba ``inline="always"``): for small functions called once per tick
     with many array arguments, whose call overhead (argument copies and
     reference counting) would exceed their work.
+
+    ``@kernel(signature=SIG)`` compiles eagerly for one numba signature. A
+    function with a fixed signature can be passed to other compiled code as
+    a first-class function (a function pointer): that is how a control law
+    or a plant step reaches :func:`lindelta.simulation.run_ticks`, which is
+    then compiled (and cached) once for every law and plant.
     """
     if fn is None:
-        return lambda f: kernel(f, inline=inline)
+        return lambda f: kernel(f, inline=inline, signature=signature)
     if not JIT_ENABLED:
         fn.py_func = fn
         return fn
     opts = {"inline": "always"} if inline else {}
+    if signature is not None:
+        return numba.njit(signature, cache=True, fastmath=False, nogil=True, **opts)(fn)
     return numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)

@@ -47,218 +47,17 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ._util import NotJSONError, is_real as _is_real, jsonable, nearest as _nearest, \
-    read_toml, show as _show, suggest as _suggest
+from ._util import nearest as _nearest, read_toml, show as _show, suggest as _suggest
 from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experiment",
            "paper_experiment", "SCHEMA"]
 
-_REQUIRED = object()  # sentinel: a key without a default
 
 
-# --------------------------------------------------------------------------- #
-# Value checks. Each returns the normalised value or raises _Bad(what is wrong).
-class _Bad(Exception):
-    pass
-
-
-def _finite_real(v, what="a number") -> float:
-    if not _is_real(v):
-        raise _Bad(f"must be {what}, got {type(v).__name__} {_show(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        raise _Bad(f"must be a finite number, got an integer of {len(str(abs(v)))} digits") from None
-    if not math.isfinite(x):
-        raise _Bad(f"must be a finite number, got {_show(v)}")
-    return x
-
-
-def real(positive=False, nonneg=False, lo=None, hi=None, hi_open=False):
-    """A finite real number (TOML integer or float), optionally bounded."""
-    def check(v):
-        x = _finite_real(v)
-        if positive and x <= 0:
-            raise _Bad(f"must be > 0, got {_show(v)}")
-        if nonneg and x < 0:
-            raise _Bad(f"must be >= 0, got {_show(v)}")
-        if lo is not None and x < lo or hi is not None and (x >= hi if hi_open else x > hi):
-            raise _Bad(f"must be in [{lo}, {hi}{')' if hi_open else ']'}, got {_show(v)}")
-        return x
-    check.kind = ("number > 0" if positive else "number >= 0" if nonneg else
-                  f"number in [{lo}, {hi}{')' if hi_open else ']'}" if lo is not None else "number")
-    return check
-
-
-def integer(nonneg=True):
-    def check(v):
-        if isinstance(v, bool) or not isinstance(v, int):
-            if isinstance(v, float) and math.isfinite(v) and v.is_integer():
-                v = int(v)
-            else:
-                raise _Bad(f"must be an integer, got {type(v).__name__} {_show(v)}")
-        if nonneg and v < 0:
-            raise _Bad(f"must be an integer >= 0, got {v}")
-        return int(v)
-    check.kind = "integer >= 0" if nonneg else "integer"
-    return check
-
-
-def choice(*options):
-    def check(v):
-        if not isinstance(v, str):
-            raise _Bad(f"must be one of {', '.join(map(repr, options))}, got "
-                       f"{type(v).__name__} {_show(v)}")
-        if v not in options:
-            near = _nearest(v, options)
-            hint = f" (did you mean {near!r}?)" if near else ""
-            raise _Bad(f"must be one of {', '.join(map(repr, options))}, got {v!r}{hint}")
-        return v
-    check.kind = " | ".join(map(repr, options))
-    return check
-
-
-def text():
-    def check(v):
-        if not isinstance(v, str):
-            raise _Bad(f"must be a string, got {type(v).__name__} {_show(v)}")
-        return v
-    check.kind = "string"
-    return check
-
-
-def vec3(positive=False, nonneg=False):
-    def check(v):
-        if not isinstance(v, (list, tuple)) or len(v) != 3:
-            raise _Bad(f"must be a list of 3 numbers, got {_show(v)}")
-        out = []
-        for k, x in enumerate(v):
-            try:
-                out.append(real(positive=positive, nonneg=nonneg)(x))
-            except _Bad as exc:
-                raise _Bad(f"element {k} {exc}") from None
-        return out
-    check.kind = "list of 3 numbers" + (" > 0" if positive else " >= 0" if nonneg else "")
-    return check
-
-
-def scalar_or_vec3(positive=False, nonneg=False):
-    """One number (the same for the three actuators) or a list of 3."""
-    one, three = real(positive=positive, nonneg=nonneg), vec3(positive=positive, nonneg=nonneg)
-
-    def check(v):
-        if isinstance(v, (list, tuple)):
-            return three(v)
-        if not _is_real(v):
-            raise _Bad(f"must be a number or a list of 3 numbers, got {type(v).__name__} "
-                       f"{_show(v)}")
-        return one(v)
-    check.kind = "number or list of 3 numbers" + (" > 0" if positive else
-                                                   " >= 0" if nonneg else "")
-    return check
-
-
-def gain(allow_zero=False):
-    """A gain: a number, a list of 3 (diagonal) or a 3x3 list, symmetric
-    positive definite (semi-definite with ``allow_zero``)."""
-    from .controllers import as_gain
-
-    def check(v):
-        if isinstance(v, (list, tuple)) and v and all(isinstance(r, (list, tuple)) for r in v):
-            if len(v) != 3 or any(len(r) != 3 for r in v):
-                raise _Bad(f"a matrix gain must be 3x3, got {_show(v)}")
-            val = []
-            for i, r in enumerate(v):
-                row = []
-                for j, x in enumerate(r):
-                    try:
-                        row.append(_finite_real(x))
-                    except _Bad as exc:
-                        raise _Bad(f"element [{i}][{j}] {exc}") from None
-                val.append(row)
-        elif isinstance(v, (list, tuple)):
-            if len(v) != 3:
-                raise _Bad(f"must be a number, a list of 3 numbers or a 3x3 list, got {_show(v)}")
-            val = vec3()(v)
-        elif _is_real(v):
-            val = _finite_real(v)
-        else:
-            raise _Bad(f"must be a number, a list of 3 numbers or a 3x3 list, got "
-                       f"{type(v).__name__} {_show(v)}")
-        G = np.diag(val) if isinstance(val, list) and not isinstance(val[0], list) else \
-            np.eye(3) * val if isinstance(val, float) else np.array(val)
-        if not np.allclose(G, G.T, rtol=1e-12, atol=1e-12):
-            raise _Bad(f"must be symmetric, got {_show(v)}")
-        eig = np.linalg.eigvalsh(G)
-        if allow_zero and eig.min() < 0:
-            raise _Bad(f"must be positive semi-definite (eigenvalues >= 0), got {_show(v)}"
-                       + ("" if _is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
-        if not allow_zero and eig.min() <= 0:
-            raise _Bad(f"must be positive definite (eigenvalues > 0), got {_show(v)}"
-                       + ("" if _is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
-        as_gain(val, "gain", allow_zero=allow_zero)  # the controller's own check agrees
-        return val
-    check.kind = ("number, list of 3 or 3x3 list, positive " +
-                  ("semi-definite" if allow_zero else "definite"))
-    return check
-
-
-def optional(check_fn):
-    """None (TOML: key omitted) or a value that passes ``check_fn``."""
-    def check(v):
-        return None if v is None else check_fn(v)
-    check.kind = check_fn.kind + " (omit for none)"
-    return check
-
-
-def start_value():
-    mode = choice("paper", "reference")
-    point = vec3()
-
-    def check(v):
-        if isinstance(v, str):
-            return mode(v)
-        if isinstance(v, (list, tuple)):
-            return point(v)
-        raise _Bad(f"must be 'paper', 'reference' or a point [x, y, z] in m, got "
-                   f"{type(v).__name__} {_show(v)}")
-    check.kind = "'paper' | 'reference' | [x, y, z]"
-    return check
-
-
-def any_value():
-    """A value passed through to a plant option that this module does not know."""
-    def check(v):
-        def walk(x):
-            if isinstance(x, float) and not math.isfinite(x):
-                raise _Bad(f"must be finite, got {_show(v)}")
-            if isinstance(x, (list, tuple)):
-                for y in x:
-                    walk(y)
-            elif isinstance(x, dict):
-                raise _Bad(f"must be a number, string, boolean or list, got a table {_show(v)}")
-        walk(v)
-        return copy.deepcopy(v)
-    check.kind = "passed to the plant"
-    return check
-
-
-# --------------------------------------------------------------------------- #
-@dataclass(frozen=True)
-class Key:
-    """One key of the schema: its check, default, unit and meaning."""
-
-    check: Callable
-    default: Any = _REQUIRED
-    unit: str = ""
-    doc: str = ""
-
-    @property
-    def required(self) -> bool:
-        return self.default is _REQUIRED
-
+from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, choice, real, \
+    optional, scalar_or_vec3, start_value, text, vec3
 
 def _robot_keys() -> dict:
     d = RobotParams.paper()
@@ -287,110 +86,96 @@ def _robot_keys() -> dict:
     return keys
 
 
-def _sensor_keys() -> dict:
+def _registry_schema() -> dict:
+    """The schema: table -> {"common": keys, "by_type": {type: keys}}, taken
+    from the registered classes (each declares its own fields)."""
+    from .controllers import CONTROLLERS
+    from .plants import COMMON, PLANTS
+    from .plants import mujoco as _mujoco  # noqa: F401  (registers the MuJoCo plant)
+    from .sensor import SensorModel
+    from .simulation import DEFAULT_MAX_TRACKING_ERROR
+    from .trajectories import TRAJECTORIES
+
+    def kinds(reg):
+        return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
+                         for n, c in reg.items())
+
     return {
-        "position_noise": Key(real(nonneg=True), 0.0, "m", "std of white Gaussian noise on q"),
-        "velocity_noise": Key(real(nonneg=True), 0.0, "m/s", "std of white Gaussian noise on qd"),
-        "quantization": Key(real(nonneg=True), 0.0, "m",
-                            "encoder resolution; q is rounded to it (0: none)"),
-        "delay": Key(integer(), 0, "control periods", "measurement delay"),
-        "dropout": Key(real(lo=0.0, hi=1.0, hi_open=True), 0.0, "",
-                       "probability that a sample is lost (the last one is held)"),
-        "seed": Key(integer(), 0, "", "seed of the noise and dropout streams"),
+        "robot": {"common": _robot_keys()},
+        "trajectory": {
+            "common": {"type": Key(choice(*TRAJECTORIES), "helix", "",
+                                   "kind of reference path (" + kinds(TRAJECTORIES) + ")")},
+            "by_type": {n: dict(c.schema.fields) for n, c in TRAJECTORIES.items()},
+        },
+        "controller": {
+            "common": {"type": Key(choice(*CONTROLLERS), _REQUIRED, "",
+                                   "the controller (" + kinds(CONTROLLERS) + ")")},
+            "by_type": {n: dict(c.schema.fields) for n, c in CONTROLLERS.items()},
+            "subtables": {"model_robot": "robot"},
+        },
+        "plant": {
+            "common": {"type": Key(choice(*PLANTS), "mujoco", "", "the simulated robot"),
+                       **COMMON.fields},
+            "by_type": {n: {k: f for k, f in c.schema.items() if k not in COMMON}
+                        for n, c in PLANTS.items()},
+        },
+        "simulation": {
+            "common": {
+                "duration": Key(real(positive=True), 10.0, "s",
+                                "length of the run; a whole number of control periods"),
+                "control_rate": Key(real(positive=True), 1000.0, "Hz", "controller sample rate"),
+                "start": Key(start_value(), "paper", "m",
+                             "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
+                             "[x, y, z]: at rest there"),
+                "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
+                                   "actuator saturation of the applied force"),
+                "engine": Key(choice("auto", "python", "compiled"), "auto", "",
+                              "simulation loop: compiled when the controller's law is compiled"),
+                "max_tracking_error": Key(real(positive=True), DEFAULT_MAX_TRACKING_ERROR, "m",
+                                          "the run stops, incomplete, when |p_ref - p| exceeds "
+                                          "this plus the error at t = 0"),
+            },
+        },
+        "sensor": {"common": dict(SensorModel.schema.fields)},
     }
 
 
-#: The schema: table -> {"common": keys, "by_type": {type: keys}}.
-SCHEMA: dict = {
-    "robot": {"common": _robot_keys()},
-    "trajectory": {
-        "common": {"type": Key(choice("helix", "hold"), "helix", "", "kind of reference path")},
-        "by_type": {
-            "helix": {
-                "r0": Key(real(nonneg=True), 0.025, "m", "helix radius"),
-                "a": Key(real(), 2.0, "rad/s", "frequency of x = x_c + r0 sin(a t)"),
-                "b": Key(real(), 2.0, "rad/s", "frequency of y = y_c + r0 cos(b t)"),
-                "z0": Key(real(), 0.3411, "m", "height at t = 0"),
-                "v": Key(real(), 0.02, "m/s", "climb speed along Z"),
-                "x_c": Key(real(), 0.0, "m", "centre of the helix in X"),
-                "y_c": Key(real(), 0.0, "m", "centre of the helix in Y"),
-            },
-            "hold": {"point": Key(vec3(), _REQUIRED, "m", "platform position to hold")},
-        },
-    },
-    "controller": {
-        "common": {
-            "type": Key(choice("ctc", "pid"), _REQUIRED, "",
-                        "computed torque (eq. 8) or joint-space PID"),
-            "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
-                               "clip the controller's command to +-limit (PID: with "
-                               "anti-windup)"),
-        },
-        "by_type": {
-            "ctc": {
-                "model": Key(choice("mass-split", "rigid-rod"), "mass-split", "",
-                             "the controller's own dynamic model"),
-                "w": Key(real(lo=0.0, hi=1.0), 0.5, "",
-                         "mass proportion ratio of the mass-split model"),
-                "kp": Key(gain(), _REQUIRED, "1/s^2", "proportional gain Kp"),
-                "kv": Key(gain(), _REQUIRED, "1/s", "derivative gain Kv"),
-            },
-            "pid": {
-                "kp": Key(gain(), _REQUIRED, "N/m", "proportional gain"),
-                "ki": Key(gain(allow_zero=True), _REQUIRED, "N/(m s)", "integral gain"),
-                "kd": Key(gain(allow_zero=True), _REQUIRED, "N s/m", "derivative gain"),
-            },
-        },
-        "subtables": {"model_robot": "robot"},
-    },
-    "plant": {
-        "common": {
-            "type": Key(choice("mujoco", "rigid-rod"), "mujoco", "", "the simulated robot"),
-            "physics_dt": Key(real(positive=True), 1e-3, "s",
-                              "physics step; must divide the control period"),
-            "viscous": Key(scalar_or_vec3(nonneg=True), 0.0, "N s/m",
-                           "viscous friction on each rail"),
-            "coulomb": Key(scalar_or_vec3(nonneg=True), 0.0, "N",
-                           "Coulomb friction on each rail"),
-        },
-        "by_type": {
-            "rigid-rod": {
-                "coulomb_velocity": Key(real(positive=True), 1e-3, "m/s",
-                                        "smoothing velocity of the Coulomb friction"),
-            },
-            "mujoco": {
-                "residual_limit": Key(real(positive=True), None, "m",
-                                      "largest allowed rod-end gap before the run stops"),
-                "tilt_limit": Key(real(positive=True), None, "rad",
-                                  "largest allowed platform tilt before the run stops"),
-            },
-        },
-    },
-    "simulation": {
-        "common": {
-            "duration": Key(real(positive=True), 10.0, "s",
-                            "length of the run; a whole number of control periods"),
-            "control_rate": Key(real(positive=True), 1000.0, "Hz", "controller sample rate"),
-            "start": Key(start_value(), "paper", "m",
-                         "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
-                         "[x, y, z]: at rest there"),
-            "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
-                               "actuator saturation of the applied force"),
-            "engine": Key(choice("auto", "python", "compiled"), "auto", "",
-                          "simulation loop: compiled when plant and controller allow"),
-        },
-    },
-    "sensor": {"common": _sensor_keys()},
-}
+class _Schema(dict):
+    """``SCHEMA``: the registry schema, rebuilt on each access (a plug-in
+    registered later is seen)."""
+
+    def _get(self):
+        return _registry_schema()
+
+    def __getitem__(self, k):
+        return self._get()[k]
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __contains__(self, k):
+        return k in self._get()
+
+    def __len__(self):
+        return len(self._get())
+
+    def keys(self):
+        return self._get().keys()
+
+    def items(self):
+        return self._get().items()
+
+    def get(self, k, default=None):
+        return self._get().get(k, default)
+
+
+SCHEMA = _Schema()
+_TABLES = ("robot", "trajectory", "controller", "plant", "simulation", "sensor")
 
 #: Longest run, in control periods (each logged sample takes about 200 bytes).
 MAX_TICKS = 10_000_000
 
-#: Largest physics step each plant accepts, s.
-_PHYSICS_DT_MAX = {"mujoco": 0.01, "rigid-rod": 0.1}
-
 _TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
-_TABLES = tuple(SCHEMA)
 
 
 # --------------------------------------------------------------------------- #
@@ -415,42 +200,11 @@ class _Ctx:
                            source=self.source, table=table, key=key, reason=msg)
 
 
-def _plant_signature_keys(plant_type: str) -> tuple[dict, bool]:
-    """Keyword options of the plant class (name -> default) and whether it
-    takes further ``**options``; ({}, False) if the plant is not installed."""
-    try:
-        if plant_type == "rigid-rod":
-            from .plants.rigid_rod import RigidRodPlant as cls
-        else:
-            from .plants.mujoco import MujocoPlant as cls
-    except ImportError:
-        return {}, False
-    out, var_kw = {}, False
-    for name, par in list(inspect.signature(cls.__init__).parameters.items())[1:]:
-        if par.kind == par.VAR_KEYWORD:
-            var_kw = True
-        if name == "robot" or par.kind in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
-            continue
-        out[name] = par.default
-    return out, var_kw
-
-
-def _json_default(v):
-    """A plant signature default as a plain value, or the sentinel if not representable."""
-    try:
-        return jsonable(v, nonfinite="raise", unknown="raise")
-    except NotJSONError:
-        return _REQUIRED
-
-
 def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
-                subtables: dict | None = None, extra_keys: Callable | None = None,
-                passthrough: bool = False):
+                subtables: dict | None = None):
     """Validate one table; return (resolved dict, raw subtables).
 
-    ``extra_keys(type)`` gives further allowed keys (name -> default) whose
-    values are passed on unchecked; with ``passthrough`` any other key is
-    passed on too (the receiver, a plant taking ``**options``, checks it)."""
+    """
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
@@ -472,15 +226,14 @@ def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict
         else:
             tname = tkey.default
         keys.update(keys_by_type[tname])
-    extra = extra_keys(tname) if extra_keys else {}
     subtables = subtables or {}
-    allowed = list(keys) + [k for k in extra if k not in keys] + list(subtables)
+    allowed = list(keys) + list(subtables)
     sub_raw = {}
     for k in raw:
         if k in subtables:
             sub_raw[k] = raw[k]
             continue
-        if k in keys or k in extra or passthrough:
+        if k in keys:
             continue
         other = [t for t, kt in (keys_by_type or {}).items() if k in kt and t != tname]
         if other:
@@ -499,29 +252,8 @@ def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict
                             f"; [{name}]" + (f" type = {tname!r}" if tname else "")
                             + f" requires: {', '.join(m for m, s in keys.items() if s.required and m != 'type')}"
                             + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
-        elif spec.default is None and k not in ("force_limit",):
-            continue  # an optional key without a default of ours: the plant's own default
         else:
             out[k] = copy.deepcopy(spec.default)
-    for k, dflt in extra.items():
-        if k in keys:
-            continue
-        if k in raw:
-            try:
-                out[k] = any_value()(raw[k])
-            except _Bad as exc:
-                raise ctx.error(name, k, str(exc)) from None
-        else:
-            v = _json_default(dflt)
-            if v is not _REQUIRED:
-                out[k] = v
-    if passthrough:
-        for k in raw:
-            if k not in out and k not in sub_raw:
-                try:
-                    out[k] = any_value()(raw[k])
-                except _Bad as exc:
-                    raise ctx.error(name, k, str(exc)) from None
     return out, sub_raw
 
 
@@ -669,9 +401,10 @@ class Experiment:
         ``None`` stands for an omitted optional value (``force_limit``).
         Raises ConfigError naming ``source``, the table and the key.
         """
-        from .simulation import SensorModel, substeps
-        from .trajectories import Helix, Hold
         from .kinematics import check_point
+        from .sensor import SensorModel
+        from .simulation import substeps
+        from .trajectories import make_trajectory
 
         ctx = _Ctx(str(source))
         res = _check_top(ctx, d)
@@ -688,25 +421,26 @@ class Experiment:
         tr, _ = _read_table(ctx, "trajectory", d.get("trajectory"),
                             SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
         try:
-            if tr["type"] == "helix":
-                traj = Helix(**{k: v for k, v in tr.items() if k != "type"})
-            else:
-                traj = Hold(point=tuple(tr["point"]))
+            traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
         except ParameterError as exc:
-            raise ctx.error("trajectory", None, str(exc)) from None
-        res["trajectory"] = tr
+            raise ctx.error("trajectory", ", ".join(exc.keys) or None, exc.reason) from None
+        res["trajectory"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                             for k, v in tr.items()}
 
         # [controller] and [controller.model_robot]
+        from .controllers import CONTROLLERS
         cs = SCHEMA["controller"]
         ctl, subs = _read_table(ctx, "controller", d.get("controller"), cs["common"],
                                 cs["by_type"], subtables=cs["subtables"])
+        ccls = CONTROLLERS[ctl["type"]]
+        given = set(d.get("controller") or {})
+        if hasattr(ccls, "check_config"):
+            try:
+                ctl = ccls.check_config(ctl, given)
+            except ParameterError as exc:
+                raise ctx.error("controller", ", ".join(exc.keys) or None, exc.reason) from None
         model_robot = None
-        if ctl["type"] == "ctc":
-            if ctl["model"] == "rigid-rod" and "w" in (d.get("controller") or {}):
-                raise ctx.error("controller", "w", "applies only to model = 'mass-split' "
-                                                   "(the rigid-rod model has no mass split)")
-            if ctl["model"] == "rigid-rod":
-                ctl.pop("w")
+        if ccls.has_model:
             mr_raw = subs.get("model_robot")
             if mr_raw is None:
                 mr_raw = {}
@@ -727,37 +461,32 @@ class Experiment:
             ctl["model_robot"] = over
         elif "model_robot" in subs:
             raise ctx.error("controller", "model_robot",
-                            "applies only to type = 'ctc' (a PID controller has no model)")
+                            f"applies only to controllers with a model of their own; "
+                            f"type = {ctl['type']!r} has none")
+        try:  # cross-field checks of the controller (a build costs microseconds)
+            ccls.from_config({k: v for k, v in ctl.items() if k not in ("type", "model_robot")},
+                             robot, model_robot or robot)
+        except ParameterError as exc:
+            raise ctx.error("controller", ", ".join(exc.keys) or None, exc.reason) from None
         res["controller"] = ctl
 
         # [plant]
+        from .plants import PLANTS
         ps = SCHEMA["plant"]
-        pl_raw = d.get("plant")
-        ptype = (pl_raw or {}).get("type", ps["common"]["type"].default) \
-            if isinstance(pl_raw, dict) else None
-        sig, var_kw = {}, False
-        if ptype in ("mujoco", "rigid-rod"):
-            sig, var_kw = _plant_signature_keys(ptype)
-
-        def extra(tname, sig=sig):
-            return dict(sig)
-
-        pl, _ = _read_table(ctx, "plant", pl_raw, ps["common"], ps["by_type"], extra_keys=extra,
-                            passthrough=var_kw)
-        for k in ("residual_limit", "tilt_limit"):
-            if k not in pl and k in sig:
-                v = _json_default(sig[k])
-                if v is not _REQUIRED:
-                    pl[k] = v
-        dt_max = _PHYSICS_DT_MAX.get(pl["type"])
-        if dt_max is not None and pl["physics_dt"] > dt_max:
+        pl, _ = _read_table(ctx, "plant", d.get("plant"), ps["common"], ps["by_type"])
+        pcls = PLANTS[pl["type"]]
+        dt_max = pcls.max_physics_dt
+        if pl["physics_dt"] > dt_max:
             raise ctx.error("plant", "physics_dt", f"must be in (0, {dt_max:g}] s for type = "
                                                    f"{pl['type']!r}, got {pl['physics_dt']:g}")
-        known = set(ps["common"]) | set(ps["by_type"][pl["type"]])
-        if any(k not in known for k in (pl_raw or {})):
-            # options this module does not check itself: let the plant check
-            # them now (costs one plant construction, only when such keys are used)
-            _make_plant(ctx, pl, robot)
+        if hasattr(pcls, "validate"):
+            try:
+                pcls.validate(robot, {k: v for k, v in pl.items() if k != "type"})
+            except ParameterError as exc:
+                table = "robot" if exc.keys and exc.keys[0] in RobotParams.field_names() \
+                    and exc.keys[0] not in pl else "plant"
+                raise ctx.error(table, ", ".join(exc.keys) or None,
+                                f"plant {pl['type']!r}: {exc.reason}") from None
         res["plant"] = pl
 
         # [simulation]
@@ -793,7 +522,7 @@ class Experiment:
         try:
             sensor = SensorModel(**sen)
         except ParameterError as exc:
-            raise ctx.error("sensor", None, str(exc)) from None
+            raise ctx.error("sensor", ", ".join(exc.keys) or None, exc.reason) from None
         if sen["delay"] > n_ticks:
             raise ctx.error("sensor", "delay", f"must be at most the run's {n_ticks} control "
                                                f"periods, got {sen['delay']}")
@@ -925,25 +654,11 @@ def _make_plant(ctx: _Ctx, plant_table: dict, robot: RobotParams):
 
     pl = dict(plant_table)
     ptype = pl.pop("type")
-    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in pl.items()}
     try:
-        return make_plant(ptype, robot, **opts)
-    except ModuleNotFoundError as exc:
-        raise ctx.error("plant", "type", f"plant {ptype!r} is not available in this "
-                                         f"installation ({exc}); use type = 'rigid-rod'") from None
+        return make_plant(ptype, robot, **pl)
     except ParameterError as exc:
-        msg = str(exc)
-        m = re.search(r"no option '(\w+)'", msg)
-        if m:
-            key = m.group(1)
-            opts_m = re.search(r"options are (.*)$", msg)
-            if opts_m:
-                msg += _suggest(key, [o.strip() for o in opts_m.group(1).split(",")])
-        else:
-            key = next((k for k in opts if re.search(rf"\b{re.escape(k)}\b", msg)), None)
-        raise ctx.error("plant", key, f"plant {ptype!r} cannot be built: {msg}") from None
-    except TypeError as exc:
-        raise ctx.error("plant", None, f"plant {ptype!r} rejected its options: {exc}") from None
+        raise ctx.error("plant", ", ".join(exc.keys) or None,
+                        f"plant {ptype!r} cannot be built: {exc.reason}") from None
 
 
 def build(experiment: Experiment):
@@ -953,26 +668,24 @@ def build(experiment: Experiment):
     The trajectory was already checked when the experiment was loaded, so
     ``simulate_kwargs`` has ``check_workspace=False``.
     """
-    from .controllers import PID, ComputedTorque
-    from .dynamics import make_model
+    from .controllers import CONTROLLERS
 
     r = experiment._resolved
     ctx = _Ctx(experiment.source)
     plant = _make_plant(ctx, r["plant"], experiment.robot)
-    c = r["controller"]
+    c = dict(r["controller"])
+    cls = CONTROLLERS[c.pop("type")]
+    c.pop("model_robot", None)
     try:
-        if c["type"] == "ctc":
-            model = make_model(c["model"], experiment.model_robot, c.get("w", 0.5))
-            controller = ComputedTorque(model, c["kp"], c["kv"], force_limit=c["force_limit"])
-        else:
-            controller = PID(c["kp"], c["ki"], c["kd"], force_limit=c["force_limit"])
+        controller = cls.from_config(c, experiment.robot, experiment.model_robot or experiment.robot)
     except ParameterError as exc:
-        raise ctx.error("controller", None, str(exc)) from None
+        raise ctx.error("controller", ", ".join(exc.keys) or None, exc.reason) from None
     s = r["simulation"]
     kwargs = {"duration": s["duration"], "control_rate": s["control_rate"],
               "start": s["start"] if isinstance(s["start"], str) else np.array(s["start"]),
               "sensor": experiment.sensor, "force_limit": s["force_limit"],
-              "engine": s["engine"], "check_workspace": False}
+              "engine": s["engine"], "check_workspace": False,
+              "max_tracking_error": s["max_tracking_error"]}
     return plant, controller, experiment.trajectory, kwargs
 
 

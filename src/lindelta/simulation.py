@@ -3,111 +3,57 @@
 Timing (one place owns it): the controller runs at ``control_rate``; at tick
 k (t_k = k / control_rate, k = 0..N with N = duration * control_rate) the loop
 
-1. reads the plant (q, qd, p) and logs it,
-2. passes it through the sensor model (delay, dropout, noise, quantisation),
-3. asks the controller for f_k with the reference at t_k,
-4. clips f_k to the actuator limit and holds it for ``n_sub`` physics steps,
-   where ``n_sub = physics_dt`` divides the control period exactly
-   (a period that the physics step does not divide is refused).
+1. reads the plant (q, qd, p and its diagnostics) and logs it,
+2. stops the run if the platform left the workspace or the tracking error
+   exceeds the run's bound,
+3. passes the state through the sensor model (delay, dropout, noise,
+   quantisation),
+4. asks the controller's law for f_k with the reference at t_k,
+5. clips f_k to the actuator limit and holds it for ``n_sub`` physics steps,
+   where the physics step divides the control period exactly (a period that
+   it does not divide is refused); the force logged is the one the plant
+   applied.
 
 The sample at t_N is logged and its force computed but not applied.
 
-Two engines run this same loop: a Python loop that works with any plant and
-controller, and a compiled loop (numba) for the analytic plant with the
-built-in controllers. Both call the same per-sample kernels
-(:mod:`lindelta._kernels`); ``tests/test_simulation.py`` checks that they
-agree to 1e-12.
+There is one loop, :func:`run_ticks`. The control law and the plant's read
+and step reach it as function pointers of fixed signatures
+(:data:`lindelta.controllers.LAW_SIG`, :data:`lindelta.plants.READ_SIG`,
+:data:`~lindelta.plants.STEP_SIG`), so it is compiled, and cached on disk,
+once for every controller and plant. A controller that is a plain Python
+callable runs the very same loop as Python code (``run_ticks.py_func``),
+with identical results. The loop runs in chunks of ticks; between chunks it
+looks for Ctrl-C (the run then stops, "interrupted at t = ...", its samples
+kept and marked incomplete) and for failures an engine reports outside its
+step.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _kernels as K
-from ._jit import kernel
-from .controllers import PID, ComputedTorque, JointReference, as_force_limit
+from . import status as S
+from ._jit import JIT_ENABLED, kernel
+from .controllers.base import LAW_SIG, Controller, JointReference, as_force_limit
 from .errors import ParameterError, SimulationError
 from .kinematics import inverse
+from .plants.base import READ_SIG, STEP_SIG
+from .sensor import SensorModel, sense
 from .trajectories import check_points, joint_reference_points
 
-
-# --------------------------------------------------------------------------- #
-@dataclass(frozen=True)
-class SensorModel:
-    """What the controller measures instead of the true joint state.
-
-    Parameters
-    ----------
-    position_noise : float, m       std of white Gaussian noise on q
-    velocity_noise : float, m/s     std of white Gaussian noise on qd
-    quantization : float, m         encoder resolution (0: none); q is rounded to it
-    delay : int                     measurement delay in control periods
-    dropout : float in [0, 1)       probability that a sample is lost (the
-                                    last measurement is held)
-    seed : int                      seed of the noise and dropout streams
-    """
-
-    position_noise: float = 0.0
-    velocity_noise: float = 0.0
-    quantization: float = 0.0
-    delay: int = 0
-    dropout: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self):
-        for name in ("position_noise", "velocity_noise", "quantization"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"sensor.{name} must be a finite number >= 0, got {v!r}")
-        if isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0:
-            raise ParameterError(f"sensor.delay must be an integer >= 0 (control periods), "
-                                 f"got {self.delay!r}")
-        if not (isinstance(self.dropout, (int, float)) and 0 <= self.dropout < 1):
-            raise ParameterError(f"sensor.dropout must be a probability in [0, 1), got {self.dropout!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError(f"sensor.seed must be an integer >= 0, got {self.seed!r}")
-
-    @property
-    def ideal(self) -> bool:
-        return (self.position_noise == 0 and self.velocity_noise == 0 and self.quantization == 0
-                and self.delay == 0 and self.dropout == 0)
-
-    def streams(self, n: int):
-        """Pre-drawn noise (n, 6) and dropout mask (n,) for n samples."""
-        rng = np.random.default_rng(self.seed)
-        noise = np.zeros((n, 6))
-        if self.position_noise > 0:
-            noise[:, :3] = rng.normal(0.0, self.position_noise, (n, 3))
-        if self.velocity_noise > 0:
-            noise[:, 3:] = rng.normal(0.0, self.velocity_noise, (n, 3))
-        drop = np.zeros(n, dtype=np.bool_)
-        if self.dropout > 0:
-            drop = rng.random(n) < self.dropout
-            drop[0] = False
-        return noise, drop
+__all__ = ["simulate", "SimResult", "SensorModel", "SimulationInterrupted", "run_ticks",
+           "substeps", "start_state", "warm_up", "MAX_TICKS", "MAX_SUBSTEPS",
+           "DEFAULT_MAX_TRACKING_ERROR"]
 
 
-@kernel(inline=True)
-def sense(q_log, qd_log, k, delay, drop, noise, quant, prev):
-    """Measured (q, qd) at tick k from the logged true states (k - delay).
-
-    ``prev`` (6,) holds the last measurement and is updated in place."""
-    if drop[k] and k > 0:
-        return prev[:3].copy(), prev[3:].copy()
-    j = k - delay
-    if j < 0:
-        j = 0
-    q = q_log[j] + noise[k, :3]
-    qd = qd_log[j] + noise[k, 3:]
-    if quant > 0.0:
-        for i in range(3):
-            q[i] = np.round(q[i] / quant) * quant
-    prev[:3] = q
-    prev[3:] = qd
-    return q, qd
+class SimulationInterrupted(SimulationError):
+    """The user interrupted a run (Ctrl-C); ``result`` holds the samples so far."""
 
 
 # --------------------------------------------------------------------------- #
@@ -164,6 +110,13 @@ class SimResult:
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
 MAX_TICKS = 10_000_000
+#: Default bound on the platform's tracking error |p_ref - p| beyond its
+#: error at t = 0, m: far above any controller's error on a task it can do,
+#: far below the errors of a run that has lost the robot.
+DEFAULT_MAX_TRACKING_ERROR = 0.05
+#: Margin around [z_min, z_max] before the platform counts as out of the
+#: workspace, as a fraction of z_max - z_min (room for overshoot).
+WORKSPACE_MARGIN = 0.02
 
 
 def substeps(control_rate: float, physics_dt: float) -> int:
@@ -208,16 +161,144 @@ def start_state(robot, start, q_ref0, qd_ref0):
     return inverse(robot, p0), np.zeros(3)
 
 
+# --------------------------------------------------------------------------- #
+# the one loop
+
+if JIT_ENABLED:
+    from numba import types as _t
+
+    _A = _t.float64[::1]
+    _A2 = _t.float64[:, ::1]
+    _RUN_SIG = _t.UniTuple(_t.int64, 2)(
+        _t.FunctionType(LAW_SIG), _A, _A,
+        _t.FunctionType(READ_SIG), _t.FunctionType(STEP_SIG), _A, _t.int64[::1],
+        _A, _A2, _A2, _A2, _A2,
+        _A2, _t.boolean[::1], _t.float64, _t.int64, _A,
+        _A2, _A2, _A2, _A2, _A2,
+        _A, _A, _A, _t.int64, _t.int64, _t.int64)
+else:  # pragma: no cover
+    _RUN_SIG = None
+
+#: law status a Python controller adapter returns when the controller's
+#: output is not 3 numbers
+PY_BAD_SHAPE = -(10 ** 6)
+
+
+@kernel(signature=_RUN_SIG)
+def run_ticks(law, cparams, cstate, read, step, pf, pi,
+              t, q_ref, qd_ref, qdd_ref, p_ref,
+              noise, drop, quant, delay, sprev,
+              q_log, qd_log, p_log, f_log, diag_log,
+              fmax_act, bounds, info, k0, k1, n_sub):
+    """Control ticks k0..k1-1 of a run (the module docstring says what a
+    tick does). ``bounds`` = (tracking bound, z low, z high), m.
+
+    Returns (next tick, status): on a failure while reading the plant the
+    failing sample is not part of the run (next tick = k); after the force
+    is computed it is (k + 1)."""
+    n = q_log.shape[0]
+    f = np.empty(3)
+    for k in range(k0, k1):
+        st = read(pf, pi, q_log[k], qd_log[k], p_log[k], diag_log[k], info)
+        if st != 0:
+            return k, st
+        pz = p_log[k, 2]
+        if not (pz >= bounds[1] and pz <= bounds[2]):
+            info[0] = pz
+            info[1] = bounds[1]
+            info[2] = bounds[2]
+            return k, S.WORKSPACE
+        ex = p_ref[k, 0] - p_log[k, 0]
+        ey = p_ref[k, 1] - p_log[k, 1]
+        ez = p_ref[k, 2] - p_log[k, 2]
+        err = np.sqrt(ex * ex + ey * ey + ez * ez)
+        if not err <= bounds[0]:
+            info[0] = err
+            info[1] = bounds[0]
+            return k, S.TRACKING
+        qm, qdm = sense(q_log, qd_log, k, delay, drop, noise, quant, sprev)
+        st = law(t[k], qm, qdm, q_ref[k], qd_ref[k], qdd_ref[k], cparams, cstate, f)
+        if st != 0:
+            for i in range(3):
+                f_log[k, i] = np.nan
+            info[0] = st
+            return k + 1, S.LAW_FAILED
+        finite = True
+        for i in range(3):
+            if not np.isfinite(f[i]):
+                finite = False
+        if not finite:
+            for i in range(3):
+                f_log[k, i] = f[i]
+            return k + 1, S.NAN_FORCE
+        fs = K.saturate(f, fmax_act)
+        if k == n - 1:
+            for i in range(3):
+                f_log[k, i] = fs[i]
+            return n, S.OK
+        st = step(pf, pi, fs, n_sub, f_log[k], info)
+        if st != 0:
+            return k + 1, st
+    return k1, S.OK
+
+
+def _python_law(controller):
+    """A law with the signature of :data:`LAW_SIG` around any Python callable
+    ``f = controller(t, q, qd, ref)``: runs in ``run_ticks.py_func``."""
+    def law(t, q, qd, qr, qdr, qddr, params, state, f):
+        try:
+            out = np.asarray(controller(t, q.copy(), qd.copy(),
+                                        JointReference(qr.copy(), qdr.copy(), qddr.copy())),
+                             dtype=float)
+        except (TypeError, ValueError):
+            return PY_BAD_SHAPE
+        if out.shape != (3,):
+            law.bad = out.shape
+            return PY_BAD_SHAPE
+        f[:] = out
+        return 0
+    law.bad = None
+    return law
+
+
+class _InterruptFlag:
+    """SIGINT handler for the length of a run (main thread only): Ctrl-C
+    sets a flag that the loop reads between chunks."""
+
+    def __init__(self):
+        self.hit = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            try:
+                self._old = signal.signal(signal.SIGINT, self._handler)
+            except (ValueError, OSError):  # pragma: no cover
+                self._old = None
+        return self
+
+    def _handler(self, signum, frame):
+        self.hit = True
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+# --------------------------------------------------------------------------- #
 def simulate(plant, controller, trajectory, duration: float, control_rate: float = 1000.0,
              start="paper", sensor: SensorModel | None = None, force_limit=None,
              check_workspace: bool = True, engine: str = "auto",
-             on_failure: str = "raise") -> SimResult:
+             on_failure: str = "raise",
+             max_tracking_error: float = DEFAULT_MAX_TRACKING_ERROR) -> SimResult:
     """Run ``controller`` on ``plant`` along ``trajectory`` for ``duration`` s.
 
     Parameters
     ----------
-    plant : a plant (see :mod:`lindelta.plants`)
-    controller : callable ``(t, q, qd, ref) -> f`` with ``reset()``
+    plant : a plant (:class:`lindelta.plants.Plant`)
+    controller : a :class:`lindelta.controllers.Controller`, or any callable
+        ``(t, q, qd, ref) -> f`` with ``reset()``
     trajectory : object with ``evaluate(t) -> (p, pd, pdd)``
     duration : float, s, > 0 and a whole number of control periods
     control_rate : float, Hz
@@ -225,43 +306,61 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     sensor : SensorModel or None (ideal measurement)
     force_limit : None, float or (3,), N: actuator saturation of the applied force
     check_workspace : check the whole reference path before simulating
-    engine : "auto" (compiled when plant and controller allow), "python", "compiled"
+    engine : "auto" (compiled when the controller's law is compiled),
+        "python", "compiled"
     on_failure : "raise" (SimulationError carrying the partial result) or "return"
+    max_tracking_error : float, m
+        The run stops, incomplete, when |p_ref - p| exceeds this bound plus
+        the error at t = 0 (``inf`` disables the check).
 
     Returns
     -------
     SimResult
+        ``complete`` is True only when the run did what was asked: every
+        tick ran, no plant limit was hit, the platform stayed in the
+        workspace and within the tracking bound.
     """
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"duration must be a number (s), got {duration!r}") from None
+        raise ParameterError(f"duration must be a number (s), got {duration!r}",
+                             keys="duration") from None
     if not (math.isfinite(duration) and duration > 0):
-        raise ParameterError(f"duration must be > 0 s, got {duration!r}")
+        raise ParameterError(f"duration must be > 0 s, got {duration!r}", keys="duration")
     if engine not in ("auto", "python", "compiled"):
-        raise ParameterError(f"engine must be 'auto', 'python' or 'compiled', got {engine!r}")
+        raise ParameterError(f"engine must be 'auto', 'python' or 'compiled', got {engine!r}",
+                             keys="engine")
     if on_failure not in ("raise", "return"):
         raise ParameterError(f"on_failure must be 'raise' or 'return', got {on_failure!r}")
+    try:
+        max_err = float(max_tracking_error)
+    except (TypeError, ValueError, OverflowError):
+        max_err = float("nan")
+    if not max_err > 0:
+        raise ParameterError(f"max_tracking_error must be > 0 m (inf: no bound), got "
+                             f"{max_tracking_error!r}", keys="max_tracking_error")
     n_sub = substeps(control_rate, plant.physics_dt)
     period = 1.0 / float(control_rate)
     if not duration / period <= MAX_TICKS:
         raise ParameterError(f"duration {duration} s is {duration / period:.3g} control periods; "
                              f"at most {MAX_TICKS:,} allowed in one run (the time series is "
-                             f"kept in memory)")
+                             f"kept in memory)", keys="duration")
     n_ticks = int(round(duration / period))
     if n_ticks < 1 or abs(n_ticks * period - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration {duration} s is not a whole number of control periods "
-                             f"({period:.9g} s)")
+                             f"({period:.9g} s)", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
     robot = plant.robot
 
     n = n_ticks + 1
     t = np.arange(n) * period
-    p_ref, pd_ref, pdd_ref = trajectory.evaluate(t)
+    p_ref, pd_ref, pdd_ref = (np.ascontiguousarray(a, dtype=float)
+                              for a in trajectory.evaluate(t))
     if check_workspace:
         check_points(robot, t, p_ref)
     q_ref, qd_ref, qdd_ref = joint_reference_points(robot, t, p_ref, pd_ref, pdd_ref)
+    q_ref, qd_ref, qdd_ref = (np.ascontiguousarray(a) for a in (q_ref, qd_ref, qdd_ref))
     q0, qd0 = start_state(robot, start, q_ref[0], qd_ref[0])
     noise, drop = sensor.streams(n)
 
@@ -272,198 +371,127 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
                 "control_rate_hz": float(control_rate), "physics_dt_s": plant.physics_dt,
                 "substeps": n_sub, "duration_s": n_ticks * period,
                 "start": start if isinstance(start, str) else list(map(float, start)),
-                "sensor": sensor.__dict__.copy(),
-                "force_limit_n": None if force_limit is None else fmax_act.tolist()}
+                "sensor": sensor.config(),
+                "force_limit_n": None if force_limit is None else fmax_act.tolist(),
+                "max_tracking_error_m": max_err}
 
-    compiled_ok = (hasattr(plant, "_compiled_loop") and getattr(plant, "compiled_available", True)
-                   and type(controller) in (ComputedTorque, PID))
-    if engine == "compiled" and not compiled_ok:
-        raise ParameterError("engine='compiled' needs a plant with a compiled loop (rigid-rod, "
-                             "mujoco) and a built-in ComputedTorque or PID controller")
-    use_compiled = compiled_ok and engine != "python"
+    compiled_law = isinstance(controller, Controller) and controller.compiled
+    if engine == "compiled" and not (compiled_law and plant.compiled):
+        raise ParameterError("engine='compiled' needs a controller with a compiled law (a "
+                             "lindelta.controllers.Controller) and a plant with compiled read "
+                             "and step", keys="engine")
+    use_compiled = compiled_law and plant.compiled and engine != "python" and JIT_ENABLED
     res.meta["engine"] = "compiled" if use_compiled else "python"
 
     controller.reset()
-    if use_compiled:
-        ctx = LoopContext.build(controller, res, sensor, noise, drop, fmax_act)
-        plant.reset(q0, qd0)
-        k_done, message, extra = plant._compiled_loop(ctx, n_sub)
-        res.extra.update(extra)
-        ctx.write_back(controller, res, k_done)
-    else:
-        k_done, message = _run_python(plant, controller, res, q0, qd0, n_sub, sensor,
-                                      noise, drop, fmax_act)
-    res.meta["plant_summary"] = plant.summary()
-    if message:
-        out = res.head(k_done)
-        out.complete = False
-        out.message = message
-        if on_failure == "raise":
-            raise SimulationError(message, result=out)
-        return out
-    return res
-
-
-# status codes of the loops
-ST_OK, ST_NAN_FORCE, ST_DIVERGED = 0, 1, 2
-
-
-def _status_message(status, res, k):
-    if status == ST_OK:
-        return ""
-    tk = res.t[min(k, len(res.t) - 1)]
-    if status == ST_NAN_FORCE:
-        return (f"controller returned a non-finite force at t = {tk:.6g} s "
-                f"(f = {res.f[k].tolist() if k < len(res.f) else 'nan'}); run stopped")
-    return (f"plant diverged at t = {tk:.6g} s: the state left the workspace (no forward "
-            f"kinematics, singular Jacobian or non-finite state); run stopped")
-
-
-def _run_python(plant, controller, res, q0, qd0, n_sub, sensor, noise, drop, fmax_act):
     plant.reset(q0, qd0)
-    prev = np.zeros(6)
-    n = res.t.size
-    quant = float(sensor.quantization)
-    delay = int(sensor.delay)
-    for k in range(n):
-        q, qd, p = plant.measure()
-        res.q[k], res.qd[k], res.p[k] = q, qd, p
-        diag = plant.sample_diagnostics()
-        for key, val in diag.items():
-            if key not in res.extra:
-                res.extra[key] = np.full(n, np.nan)
-            res.extra[key][k] = val
-        if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(p).all()):
-            return k, _status_message(ST_DIVERGED, res, k)
-        qm, qdm = sense(res.q, res.qd, k, delay, drop, noise, quant, prev)
-        ref = JointReference(res.q_ref[k], res.qd_ref[k], res.qdd_ref[k])
-        f = np.asarray(controller(res.t[k], qm, qdm, ref), dtype=float)
-        if f.shape != (3,) or not np.isfinite(f).all():
-            res.f[k] = f if f.shape == (3,) else np.nan
-            return k + 1, _status_message(ST_NAN_FORCE, res, k)
-        f = K.saturate(f, fmax_act)
-        res.f[k] = f
-        if k == n - 1:
-            break
-        failure = plant.step(f, n_sub)
-        if failure:
-            tk = res.t[k + 1]
-            return k + 1, f"plant failed at t = {tk:.6g} s: {failure}; run stopped"
-    return n, ""
-
-
-def _readonly_zeros(n):
-    z = np.zeros(n)
-    z.setflags(write=False)
-    return z
-
-
-# placeholders with the numba types of a model's packed robot and coefficients
-# (read-only arrays), so CTC and PID share one compiled loop
-_RO_ZEROS_17, _RO_ZEROS_5 = _readonly_zeros(17), _readonly_zeros(5)
-
-
-class LoopContext:
-    """Everything the compiled loops need besides the plant, as plain arrays.
-
-    ``ctrl`` is (kind, rp, coef, g1, g2, g3, fmax_c): kind 0 is computed torque
-    with g1 = Kp, g2 = Kv; kind 1 is PID with g1, g2, g3 = Kp, Ki, Kd.
-    ``state`` (10,) holds the sensor's last measurement (0:6), the PID
-    integral (6:9) and the time of the previous control call (9).
-    """
-
-    def __init__(self, ctrl, refs, sensor, logs, fmax_act, state):
-        self.ctrl, self.refs, self.sensor, self.logs = ctrl, refs, sensor, logs
-        self.fmax_act, self.state = fmax_act, state
-
-    @classmethod
-    def build(cls, controller, res, sensor, noise, drop, fmax_act):
-        if isinstance(controller, ComputedTorque):
-            ctrl = (0, controller._rp, controller._coef, controller.kp, controller.kv,
-                    np.zeros((3, 3)), controller.force_limit)
-        else:
-            ctrl = (1, _RO_ZEROS_17, _RO_ZEROS_5, controller.kp, controller.ki, controller.kd,
-                    controller.force_limit)
-        refs = (res.t, res.q_ref, res.qd_ref, res.qdd_ref)
-        sens = (noise, drop, float(sensor.quantization), int(sensor.delay))
-        logs = (res.q, res.qd, res.p, res.f)
-        return cls(ctrl, refs, sens, logs, fmax_act, np.zeros(10))
-
-    def write_back(self, controller, res, k_done):
-        if isinstance(controller, PID):
-            controller.integral = self.state[6:9].copy()
-            controller._t_prev = float(res.t[max(k_done - 1, 0)])
-
-
-@kernel(inline=True)
-def control_tick(k, ctrl, refs, sens, logs, fmax_act, state):
-    """One control tick of the compiled loops, after the true state of tick k
-    has been logged: sensor model, control law, saturation, force log.
-    Returns (f, status)."""
-    kind, rp_c, coef_c, g1, g2, g3, fmax_c = ctrl
-    t, q_ref, qd_ref, qdd_ref = refs
-    noise, drop, quant, delay = sens
-    q_log, qd_log, p_log, f_log = logs
-    prev = state[0:6]
-    qm, qdm = sense(q_log, qd_log, k, delay, drop, noise, quant, prev)
-    if kind == 0:
-        f = K.ctc_command(rp_c, coef_c, g1, g2, fmax_c, qm, qdm, q_ref[k], qd_ref[k], qdd_ref[k])
+    if isinstance(controller, Controller):
+        law, cparams, cstate = type(controller).law, controller.params, controller.state
     else:
-        dtc = 0.0 if k == 0 else t[k] - state[9]
-        f, new = K.pid_command(g1, g2, g3, fmax_c, qm, qdm, q_ref[k], qd_ref[k], state[6:9], dtc)
-        state[6:9] = new
-    state[9] = t[k]
-    if not np.all(np.isfinite(f)):
-        f_log[k] = f
-        return f, ST_NAN_FORCE
-    f = K.saturate(f, fmax_act)
-    f_log[k] = f
-    return f, ST_OK
+        law, cparams, cstate = _python_law(controller), np.zeros(1), np.zeros(1)
+    loop = run_ticks if use_compiled else getattr(run_ticks, "py_func", run_ticks)
 
-
-@kernel
-def closed_loop_rigid(plant_args, dt, n_sub, q0, qd0, ctrl, refs, sens, logs, fmax_act, state):
-    """The loop of :func:`simulate`, compiled, on the analytic plant.
-    Returns (number of samples done, status, final q, final qd)."""
-    rp_pl, coef_pl, visc, coul, veps = plant_args
-    q_log, qd_log, p_log, f_log = logs
-    n = q_log.shape[0]
-    q = q0.copy()
-    qd = qd0.copy()
-    for k in range(n):
-        p, st = K.fk(rp_pl, q)
-        q_log[k] = q
-        qd_log[k] = qd
-        p_log[k] = p
-        if st != K.OK or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return k, ST_DIVERGED, q, qd
-        f, st = control_tick(k, ctrl, refs, sens, logs, fmax_act, state)
-        if st != ST_OK:
-            return k + 1, st, q, qd
-        if k == n - 1:
-            break
-        qn, qdn, st = K.rk4_steps(rp_pl, coef_pl, q, qd, f, dt, n_sub, visc, coul, veps)
-        if st != K.OK:
-            return k + 1, ST_DIVERGED, q, qd
-        q, qd = qn, qdn
-    return n, ST_OK, q, qd
+    # the platform at t = 0, for the tracking bound
+    q_0, qd_0, p_0 = plant.measure()
+    e0 = float(np.linalg.norm(p_ref[0] - p_0)) if np.isfinite(p_0).all() else 0.0
+    zr = robot.z_max - robot.z_min
+    bounds = np.array([max_err + e0, robot.z_min - WORKSPACE_MARGIN * zr,
+                       robot.z_max + WORKSPACE_MARGIN * zr])
+    diag_names = tuple(plant.diagnostics)
+    diag_log = np.full((n, max(1, len(diag_names))), np.nan)
+    info = np.zeros(6)
+    sprev = np.zeros(6)
+    chunk = max(1, int(plant.chunk_ticks))
+    k, st, message = 0, S.OK, ""
+    with _InterruptFlag() as intr:
+        while k < n:
+            k1 = min(n, k + chunk)
+            k_next, st = loop(law, cparams, cstate, type(plant).read, type(plant).step_fn,
+                              plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
+                              noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
+                              res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
+                              k, k1, n_sub)
+            failed = plant.check_chunk(float(t[k]), float(t[k1 - 1]))
+            if failed:
+                message = (f"{S.message(S.ENGINE_UNSTABLE, t[k1 - 1], t0=f'{t[k]:.6g}')}"
+                           f" ({failed})")
+                st, k_next = S.ENGINE_UNSTABLE, k
+                break
+            k = k_next
+            if st != S.OK:
+                break
+            if intr.hit and k < n:
+                st = S.INTERRUPTED
+                break
+    for i, name in enumerate(diag_names):
+        res.extra[name] = diag_log[:, i]
+    res.meta["plant_summary"] = plant.summary({nm: diag_log[:k, i]
+                                               for i, nm in enumerate(diag_names)})
+    res.meta["status"] = S.name(st)
+    if st == S.OK:
+        return res
+    if not message:
+        tk = t[min(k, n - 1)]
+        if st == S.LAW_FAILED and info[0] == PY_BAD_SHAPE:
+            bad = getattr(law, "bad", None)
+            message = S.message(S.BAD_SHAPE, tk, got=(f"an array of shape {bad}" if bad
+                                                      else "something that is not numbers"))
+        elif st == S.NAN_FORCE:
+            message = S.message(st, t[max(k - 1, 0)], f=str(res.f[max(k - 1, 0)].tolist()))
+        elif st == S.LAW_FAILED:
+            message = S.message(st, t[max(k - 1, 0)], info)
+        else:
+            message = S.message(st, tk, info)
+    out = res.head(k)
+    out.complete = False
+    out.message = message
+    out.meta["status"] = S.name(st)
+    if st == S.INTERRUPTED:
+        if on_failure == "raise":
+            raise SimulationInterrupted(message, result=out)
+        return out
+    if on_failure == "raise":
+        raise SimulationError(message, result=out)
+    return out
 
 
 def warm_up(plants=("rigid-rod",)) -> None:
-    """Compile (or load from numba's on-disk cache) the kernels of the
-    compiled loops with the built-in controllers, by a 10-ms run of each.
+    """Compile (or load from numba's on-disk cache) the loop and the built-in
+    controllers' laws, by a 10-ms run of each registered controller on each
+    plant named.
 
     Call it in a parent process before starting worker processes: the workers
     then load the cached code instead of each compiling it, and never write
     the cache at the same time.
     """
-    from .dynamics import MassSplitModel
+    from .controllers import CONTROLLERS, make_controller
     from .params import RobotParams
     from .plants import make_plant
     from .trajectories import Helix
 
     robot = RobotParams.paper()
     for name in plants:
-        for ctrl in (ComputedTorque(MassSplitModel(robot), 1500.0, 200.0),
-                     PID(2500.0, 200.0, 350.0)):
-            simulate(make_plant(name, robot), ctrl, Helix.paper(), 0.01)
+        plant = make_plant(name, robot)
+        for cname, cls in CONTROLLERS.items():
+            if not cls.__module__.startswith("lindelta."):
+                continue
+            ctrl = _example(cname, robot)
+            if ctrl is not None:
+                simulate(plant, ctrl, Helix.paper(), 0.01, on_failure="return")
+
+
+def _example(name, robot):
+    """A built-in controller with its example gains, for warm-up."""
+    from .controllers import CONTROLLERS
+
+    cls = CONTROLLERS[name]
+    ex = getattr(cls, "example", None)
+    if ex is not None:
+        return ex(robot)
+    from .controllers import PID, ComputedTorque
+    from .dynamics import MassSplitModel
+    if cls is ComputedTorque:
+        return ComputedTorque(MassSplitModel(robot), 1500.0, 200.0)
+    if cls is PID:
+        return PID(2500.0, 200.0, 350.0)
+    return None

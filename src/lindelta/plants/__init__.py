@@ -1,38 +1,18 @@
-"""Plants: the simulated robot, behind one small interface.
+"""Plants: the simulated robot, each one module, registered by defining it.
 
-A plant owns its physics engine and state. The simulation loop talks to it
-only through::
-
-    plant.name            str, e.g. "rigid-rod"
-    plant.robot           RobotParams of the simulated robot
-    plant.physics_dt      float, s
-    plant.reset(q, qd)    put the robot at rest or moving at joint state (q, qd)
-    plant.step(f, n)      advance n physics steps with actuator forces f (3,) N
-                          held constant; returns None or a failure message
-    plant.measure()       (q, qd, p): slider positions and velocities, and
-                          the platform position as the engine sees it
-    plant.sample_diagnostics()  dict of floats for this sample (may be empty)
-    plant.summary()       dict of run-level diagnostics (maxima etc.)
-    plant.settings()      dict describing the plant for results.json
-
-Controllers never see a plant.
+See :mod:`lindelta.plants.base` for what a plant declares. The MuJoCo plant
+is imported on first use (``make_plant("mujoco", ...)``), so importing
+lindelta does not load MuJoCo.
 """
 
+from .base import COMMON, PLANTS, READ_SIG, STEP_SIG, Plant, make_plant
 from .rigid_rod import RigidRodPlant
 
-__all__ = ["RigidRodPlant", "make_plant", "PLANTS"]
-
-PLANTS = ("mujoco", "rigid-rod")
+__all__ = ["Plant", "PLANTS", "RigidRodPlant", "make_plant", "READ_SIG", "STEP_SIG", "COMMON"]
 
 
-def make_plant(name: str, robot, **options):
-    """Plant by name: ``"rigid-rod"`` or ``"mujoco"``."""
-    from ..errors import ParameterError
-
-    if name == "rigid-rod":
-        return RigidRodPlant(robot, **options)
-    if name == "mujoco":
+def __getattr__(name):
+    if name == "MujocoPlant":
         from .mujoco import MujocoPlant
-
-        return MujocoPlant(robot, **options)
-    raise ParameterError(f"unknown plant {name!r}; allowed: {', '.join(PLANTS)}")
+        return MujocoPlant
+    raise AttributeError(name)

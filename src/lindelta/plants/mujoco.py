@@ -32,22 +32,29 @@ from pathlib import Path
 import numpy as np
 
 from .. import _kernels as K
+from .. import status as S
+from .._ffi import call_void2, carray, f8_ptr
 from .._jit import kernel
 from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
+from ..schema import Field, Invalid, Schema, array, choice, optional, real
+from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state, three
 
 try:  # MuJoCo is a hard dependency, but keep the import error readable
     import mujoco
 except ImportError as exc:  # pragma: no cover
     raise LindeltaError(f"the MuJoCo plant needs the 'mujoco' package: {exc}") from exc
 
-from ..simulation import ST_OK, _status_message, control_tick
+
+_C_ADDR = None
 
 
-def _c_functions():
-    """mj_step and mj_kinematics of the MuJoCo library that the Python bindings
-    themselves load, as ctypes functions, for the compiled closed loop; None if
-    the library cannot be found (the loop then runs in Python)."""
+def _c_addresses():
+    """Addresses of mj_step and mj_kinematics in the MuJoCo library that the
+    Python bindings themselves load (found on first use, then kept)."""
+    global _C_ADDR
+    if _C_ADDR is not None:
+        return _C_ADDR
     import ctypes
     import glob
 
@@ -61,41 +68,38 @@ def _c_functions():
             lib = ctypes.CDLL(path)
         except OSError:
             continue
-        fns = []
-        for name in ("mj_step", "mj_kinematics"):
-            fn = getattr(lib, name)
-            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-            fn.restype = None
-            fns.append(fn)
-        return tuple(fns)
-    return None
+        _C_ADDR = tuple(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value
+                        for n in ("mj_step", "mj_kinematics"))
+        return _C_ADDR
+    raise LindeltaError("the MuJoCo plant cannot find the MuJoCo C library (libmujoco) beside "
+                        "the mujoco Python package; reinstall mujoco")
 
 
-_C_FUNCS = _c_functions()
-#: status codes of the compiled loop beyond lindelta.simulation's
-ST_RESIDUAL, ST_TILT, ST_BADCTRL = 3, 4, 5
-#: MuJoCo's own bound on a control value (mjMAXVAL); beyond it mj_step warns
-#: "huge value in CTRL" and ignores the force
-_MJ_MAXVAL = 1e10
+_WARNINGS_ROUTED = False
 
 
 def _route_mujoco_warnings():
     """Send MuJoCo's warnings to the "lindelta.mujoco" logger instead of a
     MUJOCO_LOG.TXT file in the working directory, unless the user installed a
-    handler of their own. The plant also reads MuJoCo's warning counters and
-    stops a run with a clear message (see MujocoPlant.step)."""
+    handler of their own. Done when the first plant is built, not at import."""
+    global _WARNINGS_ROUTED
     import logging
 
-    if mujoco.get_mju_user_warning() is None:
+    if not _WARNINGS_ROUTED and mujoco.get_mju_user_warning() is None:
         log = logging.getLogger("lindelta.mujoco")
         mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg))
+    _WARNINGS_ROUTED = True
 
 
-_route_mujoco_warnings()
-#: ticks between two looks at MuJoCo's warning counters
-_SEGMENT = 250
+#: MuJoCo's own bound on a control value (mjMAXVAL); beyond it mj_step warns
+#: "huge value in CTRL" and ignores the force
+_MJ_MAXVAL = 1e10
+#: Smallest body mass the plant accepts, kg: MuJoCo refuses moving bodies
+#: whose mass is at or below mjMINVAL (1e-15) and is ill-conditioned long
+#: before; the rigid-rod plant takes massless rods.
+MIN_BODY_MASS = 1e-6
 
-__all__ = ["build_mjcf", "export_mjcf", "MujocoPlant", "view", "slider_ranges",
+__all__ = ["build_mjcf", "export_mjcf", "MujocoPlant", "slider_ranges",
            "DEFAULT_SOLIMP", "DEFAULT_RESIDUAL_LIMIT", "DEFAULT_TILT_LIMIT"]
 
 #: Equality-constraint impedance. MuJoCo's default (0.9 0.95 ...) makes the
@@ -423,190 +427,239 @@ def export_mjcf(robot: RobotParams, path, **options) -> Path:
 
 # --------------------------------------------------------------------------- #
 # the plant
+#
+# pi: m, d, mj_step, mj_kinematics, qpos, qvel, ctrl, site_xpos (addresses),
+#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim)
+# pf: residual limit, tilt limit, ctrl limit, lim lo/hi (2 nlim)
+_PI_QA, _PI_VA, _PI_PQ, _PI_S1, _PI_S2, _PI_NLIM = 11, 14, 17, 18, 24, 30
 
 
-@kernel
-def _gap_tilt(site_xpos, s1, s2, qpos, pq):
-    """Largest rod-end gap |site1 - site2| (m) over the connects, and the
-    platform's rotation angle 2 acos|q_w| (rad) from its free-joint quaternion."""
+@kernel(signature=READ_SIG)
+def mujoco_read(pf, pi, q, qd, p, diag, info):
+    qpos = carray(f8_ptr(pi[4]), pi[8])
+    qvel = carray(f8_ptr(pi[5]), pi[9])
+    sx = carray(f8_ptr(pi[7]), 3 * pi[10])
+    pq = pi[_PI_PQ]
+    for i in range(3):
+        q[i] = qpos[pi[_PI_QA + i]]
+        qd[i] = qvel[pi[_PI_VA + i]]
+        p[i] = qpos[pq + i]
+    call_void2(pi[3], pi[0], pi[1])  # mj_kinematics: site positions of this qpos
     best = 0.0
-    for k in range(s1.shape[0]):
-        a = s1[k]
-        b = s2[k]
-        dx = site_xpos[a, 0] - site_xpos[b, 0]
-        dy = site_xpos[a, 1] - site_xpos[b, 1]
-        dz = site_xpos[a, 2] - site_xpos[b, 2]
+    for k in range(6):
+        a = 3 * pi[_PI_S1 + k]
+        b = 3 * pi[_PI_S2 + k]
+        dx = sx[a] - sx[b]
+        dy = sx[a + 1] - sx[b + 1]
+        dz = sx[a + 2] - sx[b + 2]
         v = dx * dx + dy * dy + dz * dz
         if not v <= best:  # also propagates NaN
             best = v
+    gap = np.sqrt(best)
     w = abs(qpos[pq + 3])
     if w > 1.0:
         w = 1.0
-    return np.sqrt(best), 2.0 * np.arccos(w)
+    tilt = 2.0 * np.arccos(w)
+    diag[0] = gap
+    diag[1] = tilt
+    if not (np.isfinite(gap) and np.isfinite(tilt)):
+        return S.DIVERGED
+    for i in range(3):
+        if not (np.isfinite(q[i]) and np.isfinite(qd[i]) and np.isfinite(p[i])):
+            return S.DIVERGED
+    if gap > pf[0]:
+        info[0] = gap
+        info[1] = pf[0]
+        return S.CONSTRAINT_GAP
+    if tilt > pf[1]:
+        info[0] = tilt
+        info[1] = pf[1]
+        return S.TILT
+    nlim = pi[_PI_NLIM]
+    for j in range(nlim):
+        x = qpos[pi[_PI_NLIM + 1 + j]]
+        if x < pf[3 + 2 * j] or x > pf[4 + 2 * j]:
+            info[0] = j
+            info[1] = x
+            return S.JOINT_LIMIT
+    return S.OK
 
 
-@kernel
-def closed_loop_mujoco(mj_step, mj_kin, mp, dp, k0, k1, n_sub, views, adr, limits, diag,
-                       ctrl, refs, sens, logs, fmax_act, state):
-    """The loop of :func:`lindelta.simulation.simulate`, compiled, on the MuJoCo
-    plant, for ticks k0..k1-1: the same control tick as the analytic plant's
-    loop, with ``mj_step`` called through the MuJoCo C library on the very
-    MjData the bindings own (``views`` are numpy views of its arrays).
-    Returns (next tick, status)."""
-    qpos, qvel, mjctrl, site_xpos = views
-    qa, va, pq, s1, s2 = adr
-    res_lim, tilt_lim = limits
-    res_log, tilt_log = diag
-    q_log, qd_log, p_log, f_log = logs
-    n = q_log.shape[0]
-    for k in range(k0, k1):
-        for i in range(3):
-            q_log[k, i] = qpos[qa[i]]
-            qd_log[k, i] = qvel[va[i]]
-            p_log[k, i] = qpos[pq + i]
-        mj_kin(mp, dp)
-        res, tilt = _gap_tilt(site_xpos, s1, s2, qpos, pq)
-        res_log[k] = res
-        tilt_log[k] = tilt
-        if not (np.isfinite(res) and np.isfinite(tilt) and np.all(np.isfinite(q_log[k]))
-                and np.all(np.isfinite(qd_log[k]))):
-            return k, 2
-        if k > 0 and res > res_lim:
-            return k, ST_RESIDUAL
-        if k > 0 and tilt > tilt_lim:
-            return k, ST_TILT
-        f, st = control_tick(k, ctrl, refs, sens, logs, fmax_act, state)
-        if st != 0:
-            return k + 1, st
-        if k == n - 1:
-            return n, 0
-        for i in range(3):
-            if abs(f[i]) > _MJ_MAXVAL:  # MuJoCo would refuse it and warn
-                return k + 1, ST_BADCTRL
-            mjctrl[i] = f[i]
-        for _ in range(n_sub):
-            mj_step(mp, dp)
-    return k1, 0
+@kernel(signature=STEP_SIG)
+def mujoco_step(pf, pi, f, n, f_applied, info):
+    ctrl = carray(f8_ptr(pi[6]), 3)
+    lim = pf[2]
+    for i in range(3):
+        x = f[i]
+        if not abs(x) <= _MJ_MAXVAL:  # MuJoCo would refuse it and warn
+            return S.BAD_CTRL
+        if x > lim:
+            x = lim
+        elif x < -lim:
+            x = -lim
+        f_applied[i] = x
+        ctrl[i] = x
+    for _ in range(n):
+        call_void2(pi[2], pi[0], pi[1])
+    return S.OK
 
 
-class MujocoPlant:
-    """The robot as a MuJoCo multibody system, behind the plant interface
-    (:mod:`lindelta.plants`).
+def _solimp(v):
+    vals = array(5)(v)
+    d0, d1, width, mid, power = vals
+    if not (0 < d0 < 1 and 0 < d1 < 1):
+        raise Invalid(f"dmin and dmax (elements 0, 1) must be in (0, 1), got {vals.tolist()}")
+    if not (width > 0 and 0 < mid < 1 and power >= 1):
+        raise Invalid(f"needs width > 0, midpoint in (0, 1) and power >= 1 (elements 2-4), got "
+                      f"{vals.tolist()}")
+    return tuple(float(x) for x in vals)
 
-    Parameters
-    ----------
-    robot : RobotParams
-    physics_dt : float, s
-        MuJoCo timestep (RK4).
-    viscous, coulomb : float or (3,)
-        Rail friction, N s/m and N (joint ``damping`` and ``frictionloss``).
-    residual_limit : float, m
-        Largest allowed rod-end gap (equality-constraint residual); the run
-        stops with a failure message beyond it.
-    tilt_limit : float, rad
-        Largest allowed rotation of the platform from its assembled
-        orientation.
-    rod_radius : float or None, m
-        Overrides ``robot.rod_radius`` (e.g. 1e-4 to approach slender rods).
-    **mjcf_options
-        Passed to :func:`build_mjcf` (solref, solimp, integrator, ...).
+
+_solimp.kind = "list of 5 numbers (dmin, dmax in (0, 1), width > 0, midpoint in (0, 1), power >= 1)"
+
+
+def _solref(v):
+    vals = array(2, positive=True)(v)
+    return tuple(float(x) for x in vals)
+
+
+_solref.kind = "list of 2 numbers > 0 (time constant s, damping ratio)"
+
+
+class MujocoPlant(Plant):
+    """The robot as a MuJoCo multibody system (21 DOF, 18 constraint rows),
+    generated from its RobotParams (``docs/mujoco.md``).
+
+    Each sample logs the largest rod-end gap and the platform tilt; a run
+    stops, incomplete, when either exceeds its bound, when a joint reaches
+    its range (the robot is then no longer the modelled one), or when MuJoCo
+    reports an unstable simulation.
     """
 
     name = "mujoco"
+    summary_text = "MuJoCo multibody model: two rods per limb, universal joints, loop closures"
+    read = mujoco_read
+    step_fn = mujoco_step
+    diagnostics = ("constraint_residual_m", "platform_tilt_rad")
+    max_physics_dt = 0.01
+    chunk_ticks = 250
+    schema = COMMON | Schema(
+        residual_limit=Field(real(positive=True), DEFAULT_RESIDUAL_LIMIT, "m",
+                             "largest allowed rod-end gap before the run stops"),
+        tilt_limit=Field(real(positive=True), DEFAULT_TILT_LIMIT, "rad",
+                         "largest allowed platform tilt before the run stops"),
+        rod_radius=Field(optional(real(nonneg=True)), None, "m",
+                         "overrides robot.rod_radius (e.g. 1e-4 for slender rods)"),
+        integrator=Field(choice("RK4", "Euler", "implicit", "implicitfast"), "RK4", "",
+                         "MuJoCo integrator"),
+        solref=Field(optional(_solref), None, "s, -",
+                     "equality-constraint reference; default (2 physics_dt, 1)"),
+        solimp=Field(_solimp, DEFAULT_SOLIMP, "", "equality-constraint impedance"),
+        ctrlrange=Field(optional(real(positive=True, hi=1e10)), None, "N",
+                        "the engine's own actuator limit (forces are clipped to +-ctrlrange)"),
+        xy_radius=Field(optional(real(positive=True)), None, "m",
+                        "radius of the XY disc the joint ranges are sized for (default: the "
+                        "disc where cond(J) <= 10)"),
+        slider_margin=Field(real(nonneg=True, hi=1.0), 0.01, "m",
+                            "margin of the slider ranges beyond the workspace"),
+        hinge_margin_deg=Field(real(nonneg=True, hi=45.0), 3.0, "deg",
+                               "margin of the universal-joint ranges beyond the workspace"),
+        platform_thickness=Field(optional(real(lo=1e-5, hi=1.0)), None, "m",
+                                 "thickness of the platform disc (default a fifth of its radius)"),
+    )
 
-    def __init__(self, robot: RobotParams, physics_dt: float = 1e-3, viscous=0.0, coulomb=0.0,
-                 residual_limit: float = DEFAULT_RESIDUAL_LIMIT,
-                 tilt_limit: float = DEFAULT_TILT_LIMIT, rod_radius: float | None = None,
-                 **mjcf_options):
-        if not isinstance(robot, RobotParams):
-            raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
-        allowed = {"integrator", "solref", "solimp", "ctrlrange", "xy_radius", "slider_margin",
-                   "hinge_margin_deg", "platform_thickness"}
-        bad = sorted(set(mjcf_options) - allowed)
-        if bad:
-            raise ParameterError(f"MujocoPlant has no option {bad[0]!r}; options are "
-                                 f"physics_dt, viscous, coulomb, residual_limit, tilt_limit, "
-                                 f"rod_radius, {', '.join(sorted(allowed))}")
-        try:
-            physics_dt = float(physics_dt)
-            residual_limit = float(residual_limit)
-            tilt_limit = float(tilt_limit)
-        except (TypeError, ValueError, OverflowError):
-            raise ParameterError("physics_dt, residual_limit and tilt_limit must be numbers") from None
-        if not (math.isfinite(physics_dt) and 0 < physics_dt <= 0.01):
-            raise ParameterError(f"physics_dt must be in (0, 0.01] s, got {physics_dt!r}")
-        if not residual_limit > 0 or not tilt_limit > 0:
-            raise ParameterError(f"residual_limit and tilt_limit must be > 0, got "
-                                 f"{residual_limit!r}, {tilt_limit!r}")
-        if rod_radius is not None:
-            robot = robot.replace(rod_radius=rod_radius)
+    @classmethod
+    def validate(cls, robot: RobotParams, options: dict) -> None:
+        """The checks that need no engine (run by the config loader)."""
+        for name, m in (("m_l", robot.m_l), ("m_s", robot.m_s),
+                        ("m_p", robot.m_p + robot.m_load)):
+            if not m >= MIN_BODY_MASS:
+                key = name
+                raise ParameterError(
+                    f"the MuJoCo plant needs every body heavier than {MIN_BODY_MASS:g} kg "
+                    f"(MuJoCo refuses lighter moving bodies); robot.{key} gives {m:g} kg: use "
+                    f"at least {MIN_BODY_MASS:g} kg, or plant type = 'rigid-rod', which takes "
+                    f"massless rods", keys=key)
+        if not robot.parallelogram_width > 0:
+            raise ParameterError(
+                "RobotParams.parallelogram_width must be > 0 for the multibody plant: with the "
+                "two rods of a limb coincident nothing holds the platform's orientation",
+                keys="parallelogram_width")
+        rr = options.get("rod_radius")
+        if rr is not None and not rr < 0.25 * robot.L:
+            raise ParameterError(f"rod_radius = {rr} m is not slender: it must be < L/4 = "
+                                 f"{0.25 * robot.L:g} m", keys="rod_radius",
+                                 reason=f"must be < L/4 = {0.25 * robot.L:g} m, got {rr}")
+
+    def _build(self):
+        o = self.options
+        self.validate(self.robot, o)
+        _route_mujoco_warnings()
+        step_addr, kin_addr = _c_addresses()
+        robot = self.robot if o["rod_radius"] is None else self.robot.replace(
+            rod_radius=o["rod_radius"])
         self.robot = robot
-        self.physics_dt = physics_dt
-        self.residual_limit = residual_limit
-        self.tilt_limit = tilt_limit
-        self.viscous = _three(viscous, "viscous")
-        self.coulomb = _three(coulomb, "coulomb")
-        self._mjcf_options = dict(mjcf_options)
-        self.xml = build_mjcf(robot, timestep=physics_dt, viscous=self.viscous,
-                              coulomb=self.coulomb, **mjcf_options)
-        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(m)
-        self._rp = robot.packed
+        self.residual_limit = float(o["residual_limit"])
+        self.tilt_limit = float(o["tilt_limit"])
+        mjcf = {k: o[k] for k in ("integrator", "solref", "solimp", "ctrlrange", "xy_radius",
+                                  "slider_margin", "hinge_margin_deg", "platform_thickness")}
+        self._mjcf_options = {k: v for k, v in mjcf.items() if v is not None}
+        self.xml = build_mjcf(robot, timestep=self.physics_dt, viscous=self.viscous,
+                              coulomb=self.coulomb, **self._mjcf_options)
+        try:
+            self.model = m = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:
+            raise ParameterError(f"MuJoCo cannot build this robot: {exc}") from None
+        self.data = d = mujoco.MjData(m)
 
         jid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
         self._qa = np.array([m.jnt_qposadr[jid(f"slide{i + 1}")] for i in range(3)])
         self._va = np.array([m.jnt_dofadr[jid(f"slide{i + 1}")] for i in range(3)])
-        self._hq = np.array([[m.jnt_qposadr[jid(f"rod{i + 1}{ab}_u{h}")] for h in (1, 2)]
-                             for i in range(3) for ab in "ab"])
-        self._hv = np.array([[m.jnt_dofadr[jid(f"rod{i + 1}{ab}_u{h}")] for h in (1, 2)]
-                             for i in range(3) for ab in "ab"])
+        hinges = [f"rod{i + 1}{ab}_u{h}" for i in range(3) for ab in "ab" for h in (1, 2)]
+        self._hq = np.array([m.jnt_qposadr[jid(n)] for n in hinges]).reshape(6, 2)
+        self._hv = np.array([m.jnt_dofadr[jid(n)] for n in hinges]).reshape(6, 2)
         fj = jid("platform_free")
         self._pq = int(m.jnt_qposadr[fj])
         self._pv = int(m.jnt_dofadr[fj])
         sid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)  # noqa: E731
         tags = [f"{i + 1}{ab}" for i in range(3) for ab in "ab"]
-        self._s1 = np.array([sid(f"rod{t}_end") for t in tags], dtype=np.int64)
-        self._s2 = np.array([sid(f"plat{t}") for t in tags], dtype=np.int64)
+        s1 = [sid(f"rod{t}_end") for t in tags]
+        s2 = [sid(f"plat{t}") for t in tags]
         self.q_range = np.array(m.jnt_range[jid("slide1")])
+        # limited joints: the sliders, then the hinges (status.JOINT_LIMIT names them)
+        lim_names = [f"slide{i + 1}" for i in range(3)] + hinges
+        lim = [(int(m.jnt_qposadr[jid(n)]), *m.jnt_range[jid(n)]) for n in lim_names]
+        self._lim_names = lim_names
         p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
-        q0, _ = K.ik(self._rp, p0)
+        q0, _ = K.ik(robot.packed, p0)
         self._R0 = _rod_rest_frames(robot, p0, q0)
         self._e = robot.e
         self._solref = tuple(float(v) for v in m.eq_solref[0])
         self._solimp = tuple(float(v) for v in m.eq_solimp[0])
-        # views into MjData (kept: MjData arrays are stable for the model's life)
-        self._ctrl = self.data.ctrl
-        self._qpos = self.data.qpos
-        self._qvel = self.data.qvel
-        self._sx = self.data.site_xpos
-        self._bad_qacc = self.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
-        self._bad_ctrl = self.data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]
-        self._reset_stats()
+        ctrl_lim = float(o["ctrlrange"]) if o["ctrlrange"] is not None else np.inf
+        self.pf = np.array([self.residual_limit, self.tilt_limit, ctrl_lim]
+                           + [x for _, lo, hi in lim for x in (lo, hi)], dtype=float)
+        self.pi = np.array([m._address, d._address, step_addr, kin_addr,
+                            d.qpos.ctypes.data, d.qvel.ctypes.data, d.ctrl.ctypes.data,
+                            d.site_xpos.ctypes.data, m.nq, m.nv, m.nsite,
+                            *self._qa, *self._va, self._pq, *s1, *s2, len(lim),
+                            *[a for a, _, _ in lim]], dtype=np.int64)
+        self._warn = [d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)],
+                      d.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]]
+        self._warn0 = [w.number for w in self._warn]
         self.reset(q0, np.zeros(3))
-
-    # ------------------------------------------------------------------ #
-    def _reset_stats(self):
-        self._max_res = 0.0
-        self._max_tilt = 0.0
-        self._n_steps = 0
-        self._res = 0.0
-        self._tilt = 0.0
 
     def reset(self, q, qd):
         """Assemble the mechanism at slider state (q, qd) (m, m/s): platform at
         forward kinematics of q with velocity J^-1 qd, rods along D_i - C_i
         with the hinge rates that keep the rod ends on the platform."""
-        q = np.array(q, dtype=float).reshape(3)
-        qd = np.array(qd, dtype=float).reshape(3)
-        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
-            raise WorkspaceError(f"reset state must be finite, got q = {q.tolist()}, "
-                                 f"qd = {qd.tolist()}")
+        q, qd = check_reset_state(q, qd)
         lo, hi = self.q_range
         if q.min() < lo or q.max() > hi:
             raise WorkspaceError(
                 f"q = {q.tolist()} leaves the model's slider range [{lo:.4g}, {hi:.4g}] m "
                 f"(the workspace z in [{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
-        rp = self._rp
+        rp = self.robot.packed
         p, st = K.fk(rp, q)
         if st != K.OK:
             raise WorkspaceError(f"q = {q.tolist()} has no forward-kinematics solution")
@@ -636,64 +689,23 @@ class MujocoPlant:
                 qpos[self._hq[k]] = (th1, th2)
                 qvel[self._hv[k]] = (th1d, th2d)
         mujoco.mj_forward(m, d)
-        self._reset_stats()
-        self._update_diag()
+        self._warn0 = [w.number for w in self._warn]
 
-    def _update_diag(self):
-        """Rod-end gap and platform tilt of the current qpos (one
-        mj_kinematics: after mj_step the derived quantities describe the
-        state before the step)."""
-        mujoco.mj_kinematics(self.model, self.data)
-        res, tilt = _gap_tilt(self._sx, self._s1, self._s2, self._qpos, self._pq)
-        self._res, self._tilt = res, tilt
-        if res > self._max_res:
-            self._max_res = res
-        if tilt > self._max_tilt:
-            self._max_tilt = tilt
-        return res, tilt
-
-    def step(self, f, n=1):
-        """n MuJoCo steps with slider forces f (3,) N held. Returns None or a
-        failure message (constraint residual or tilt beyond its bound,
-        unstable or non-finite state)."""
-        self._ctrl[:] = f
-        bad0 = self._bad_qacc.number
-        badc = self._bad_ctrl.number
-        mujoco.mj_step(self.model, self.data, n)
-        self._n_steps += n
-        if self._bad_ctrl.number != badc:
-            return (f"MuJoCo refused the actuator force f = {list(map(float, f))} N "
-                    f"(non-finite or beyond 1e10 N)")
-        if self._bad_qacc.number != bad0:
-            return ("MuJoCo found a non-finite or huge acceleration (the simulation became "
-                    "unstable) and reset its state")
-        res, tilt = self._update_diag()
-        if not (math.isfinite(res) and math.isfinite(tilt)):
-            return "the MuJoCo state became non-finite"
-        if res > self.residual_limit:
-            return (f"constraint residual (rod-end gap) {res:.3g} m exceeds the bound "
-                    f"{self.residual_limit:.3g} m: the multibody model is no longer a "
-                    f"closed mechanism")
-        if tilt > self.tilt_limit:
-            return (f"platform tilt {tilt:.3g} rad exceeds the bound {self.tilt_limit:.3g} rad")
+    def check_chunk(self, t0, t1):
+        now = [w.number for w in self._warn]
+        if now != self._warn0:
+            self._warn0 = now
+            return "MuJoCo warning: " + ("bad acceleration" if now[0] else "bad control")
         return None
 
-    def measure(self):
-        """(q, qd, p): slider positions (3,) m and velocities (3,) m/s, and the
-        engine's platform position (3,) m."""
-        qpos = self._qpos
-        return (qpos[self._qa], self._qvel[self._va],
-                qpos[self._pq:self._pq + 3].copy())
-
-    def sample_diagnostics(self):
-        return {"constraint_residual_m": self._res, "platform_tilt_rad": self._tilt}
-
-    def summary(self):
-        return {"max_constraint_residual_m": self._max_res,
-                "max_platform_tilt_rad": self._max_tilt,
-                "residual_limit_m": self.residual_limit,
-                "tilt_limit_rad": self.tilt_limit,
-                "physics_steps": self._n_steps}
+    def summary(self, extra=None):
+        extra = extra or {}
+        gap = np.asarray(extra.get("constraint_residual_m", []))
+        tilt = np.asarray(extra.get("platform_tilt_rad", []))
+        return {"max_constraint_residual_m": float(np.nanmax(gap)) if gap.size else 0.0,
+                "max_platform_tilt_rad": float(np.nanmax(tilt)) if tilt.size else 0.0,
+                "residual_limit_m": self.residual_limit, "tilt_limit_rad": self.tilt_limit,
+                "physics_steps": None}
 
     def settings(self):
         m = self.model
@@ -712,76 +724,11 @@ class MujocoPlant:
                                  for k, v in self._mjcf_options.items()},
                 "robot": self.robot.to_dict()}
 
-    # compiled closed loop (lindelta.simulation.simulate, engine "compiled")
-    @property
-    def compiled_available(self) -> bool:
-        """Whether the MuJoCo C library was found for the compiled loop
-        (otherwise simulate() runs the same loop in Python)."""
-        return _C_FUNCS is not None
-
-    def _compiled_loop(self, ctx, n_sub):
-        if _C_FUNCS is None:  # pragma: no cover - library not found
-            raise ParameterError("the compiled MuJoCo loop cannot find libmujoco; use "
-                                 "engine='python'")
-        mj_step, mj_kin = _C_FUNCS
-        m, d = self.model, self.data
-        n = ctx.logs[0].shape[0]
-        res_log = np.full(n, np.nan)
-        tilt_log = np.full(n, np.nan)
-        views = (self._qpos, self._qvel, self._ctrl, self._sx)
-        adr = (self._qa.astype(np.int64), self._va.astype(np.int64), self._pq, self._s1, self._s2)
-        limits = (self.residual_limit, self.tilt_limit)
-        k, st, message = 0, ST_OK, ""
-        while k < n:
-            bad0, badc = self._bad_qacc.number, self._bad_ctrl.number
-            k_end = min(n, k + _SEGMENT)
-            k_next, st = closed_loop_mujoco(mj_step, mj_kin, m._address, d._address, k, k_end,
-                                            n_sub, views, adr, limits, (res_log, tilt_log),
-                                            ctx.ctrl, ctx.refs, ctx.sensor, ctx.logs,
-                                            ctx.fmax_act, ctx.state)
-            steps = max(0, min(k_next, n - 1) - k) * n_sub
-            self._n_steps += steps
-            if self._bad_qacc.number != bad0 or self._bad_ctrl.number != badc:
-                # MuJoCo reset its state somewhere in this segment: keep what came before
-                t0, t1 = ctx.refs[0][k], ctx.refs[0][k_end - 1]
-                message = (f"plant failed between t = {t0:.6g} s and t = {t1:.6g} s: MuJoCo found "
-                           f"a non-finite or huge acceleration or force (the simulation became "
-                           f"unstable) and reset its state; run stopped")
-                k_next = k
-                break
-            k = k_next
-            if st != ST_OK:
-                break
-        done = k_next
-        valid = res_log[:done]
-        if done:
-            self._max_res = max(self._max_res, float(np.nanmax(valid)))
-            self._max_tilt = max(self._max_tilt, float(np.nanmax(tilt_log[:done])))
-        if not message and st != ST_OK:
-            tk = ctx.refs[0][min(done, n - 1)]
-            if st == ST_RESIDUAL:
-                message = (f"plant failed at t = {tk:.6g} s: constraint residual (rod-end gap) "
-                           f"{res_log[done]:.3g} m exceeds the bound {self.residual_limit:.3g} m: "
-                           f"the multibody model is no longer a closed mechanism; run stopped")
-            elif st == ST_BADCTRL:
-                f = ctx.logs[3][done - 1]
-                message = (f"plant failed at t = {tk:.6g} s: MuJoCo refused the actuator force "
-                           f"f = {list(map(float, f))} N (non-finite or beyond 1e10 N); "
-                           f"run stopped")
-            elif st == ST_TILT:
-                message = (f"plant failed at t = {tk:.6g} s: platform tilt {tilt_log[done]:.3g} rad "
-                           f"exceeds the bound {self.tilt_limit:.3g} rad; run stopped")
-            else:
-                from ..plants.rigid_rod import _TimeView
-
-                message = _status_message(st, _TimeView(ctx), done)
-        return done, message, {"constraint_residual_m": res_log, "platform_tilt_rad": tilt_log}
-
     # helpers used by tests and the viewer ----------------------------------
     def slider_accel(self, f):
         """Slider accelerations (3,) m/s^2 at the current state under forces f
         (one mj_forward; the state is not advanced)."""
-        self._ctrl[:] = f
+        self.data.ctrl[:] = f
         mujoco.mj_forward(self.model, self.data)
         return self.data.qacc[self._va].copy()
 

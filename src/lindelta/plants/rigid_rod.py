@@ -1,110 +1,153 @@
-"""Analytic plant: the rigid-rod model integrated with classical RK4."""
+"""Analytic plant: the exact rigid-rod model integrated with classical RK4.
+
+Rail friction f_fric = -b qd - Fc tanh(qd / v_c) (Coulomb smoothed over v_c).
+Near qd = 0 the smoothed friction is a damper of rate (b + Fc / v_c) / m, so
+classical RK4 is stable only while ``physics_dt * (b + Fc / v_c) / m_min <=
+2.785`` (the real-axis limit of RK4's stability region), with m_min the
+smallest eigenvalue of the mass matrix over the workspace. Beyond it RK4
+adds energy (a run with Fc = 1e5 N once left the workspace at 46 m/s and
+was reported complete); such a plant is refused before anything runs, with
+the largest step and the smallest smoothing velocity that would work.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .. import _kernels as K
+from .. import status as S
+from .._jit import kernel
 from ..dynamics import RigidRodModel
 from ..errors import ParameterError
-from ..params import RobotParams
+from ..schema import Field, Schema, real
+from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
+
+#: real-axis stability limit of classical RK4, |lambda dt| <= 2.785
+RK4_REAL_LIMIT = 2.785
+
+# pf layout: rp (17) | coef (5) | visc (3) | coul (3) | v_c | dt | q (3) | qd (3)
+_RP, _CO, _VI, _CU, _VC, _DT, _Q, _QD, _N = 0, 17, 22, 25, 28, 29, 30, 33, 36
 
 
-def _nonneg3(value, name):
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
-    if not np.isfinite(arr).all() or (arr < 0).any():
-        raise ParameterError(f"{name} must be >= 0 and finite (one value or three), got {value!r}")
-    return arr
+@kernel(signature=READ_SIG)
+def rigid_read(pf, pi, q, qd, p, diag, info):
+    for i in range(3):
+        q[i] = pf[_Q + i]
+        qd[i] = pf[_QD + i]
+    pp, st = K.fk(pf[_RP:_CO], q)
+    for i in range(3):
+        p[i] = pp[i]
+    if st != K.OK:
+        return S.DIVERGED
+    for i in range(3):
+        if not (np.isfinite(q[i]) and np.isfinite(qd[i])):
+            return S.DIVERGED
+    return S.OK
 
 
-class RigidRodPlant:
+@kernel(signature=STEP_SIG)
+def rigid_step(pf, pi, f, n, f_applied, info):
+    for i in range(3):
+        f_applied[i] = f[i]
+    q, qd, st = K.rk4_steps(pf[_RP:_CO], pf[_CO:_VI], pf[_Q:_QD], pf[_QD:_N], f, pf[_DT], n,
+                            pf[_VI:_CU], pf[_CU:_VC], pf[_VC])
+    if st != K.OK:
+        return S.DIVERGED
+    for i in range(3):
+        pf[_Q + i] = q[i]
+        pf[_QD + i] = qd[i]
+    return S.OK
+
+
+def min_mass_eigenvalue(model, n_z: int = 6, n_ang: int = 12) -> float:
+    """Smallest eigenvalue of M (kg) over a grid of the workspace (reachable
+    points of radii 0..R/2 at heights z_min..z_max)."""
+    r = model.robot
+    lo = np.inf
+    for z in np.linspace(r.z_min, r.z_max, n_z):
+        for rad in (0.0, 0.25 * r.R, 0.5 * r.R):
+            for a in np.linspace(0.0, 2 * np.pi, n_ang, endpoint=False):
+                q, st = K.ik(r.packed, np.array([rad * np.cos(a), rad * np.sin(a), z]))
+                if st != K.OK:
+                    continue
+                M, _, _, _, _, st = K.terms(r.packed, model.coef, q, np.zeros(3))
+                if st == K.OK:
+                    lo = min(lo, float(np.linalg.eigvalsh(M)[0]))
+    return lo
+
+
+class RigidRodPlant(Plant):
     """The exact slender-rod dynamics (:class:`~lindelta.dynamics.RigidRodModel`)
     of ``robot``, integrated in joint space with fixed-step RK4.
 
-    Parameters
-    ----------
-    robot : RobotParams
-        The simulated robot (its m_load is the real payload).
-    physics_dt : float, s
-        RK4 step. 1 ms gives trajectory errors far below the controller effects.
-    viscous : float or (3,), N s/m
-        Viscous friction on each rail.
-    coulomb : float or (3,), N
-        Coulomb friction on each rail, smoothed as Fc tanh(qd / coulomb_velocity).
-    coulomb_velocity : float, m/s
-        Smoothing velocity of the Coulomb friction.
+    Options (``schema``): physics_dt (s), viscous (N s/m), coulomb (N),
+    coulomb_velocity (m/s).
     """
 
     name = "rigid-rod"
+    summary_text = "the exact rigid-rod model, RK4"
+    read = rigid_read
+    step_fn = rigid_step
+    max_physics_dt = 0.1
+    chunk_ticks = 2000
+    schema = COMMON | Schema(
+        coulomb_velocity=Field(real(positive=True), 1e-3, "m/s",
+                               "smoothing velocity of the Coulomb friction"),
+    )
 
-    def __init__(self, robot: RobotParams, physics_dt: float = 1e-3, viscous=0.0,
-                 coulomb=0.0, coulomb_velocity: float = 1e-3):
-        if not isinstance(robot, RobotParams):
-            raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
-        try:
-            physics_dt = float(physics_dt)
-        except (TypeError, ValueError, OverflowError):
-            raise ParameterError(f"physics_dt must be a number, got {physics_dt!r}") from None
-        if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.1):
-            raise ParameterError(f"physics_dt must be in (0, 0.1] s, got {physics_dt!r}")
-        if not (np.isfinite(coulomb_velocity) and coulomb_velocity > 0):
-            raise ParameterError(f"coulomb_velocity must be > 0, got {coulomb_velocity!r}")
-        self.robot = robot
-        self.model = RigidRodModel(robot)
-        self.physics_dt = physics_dt
-        self.viscous = _nonneg3(viscous, "viscous")
-        self.coulomb = _nonneg3(coulomb, "coulomb")
-        self.coulomb_velocity = float(coulomb_velocity)
-        self._rp = robot.packed
-        self._coef = np.ascontiguousarray(self.model.coef)
-        self.q = np.zeros(3)
-        self.qd = np.zeros(3)
+    @classmethod
+    def validate(cls, robot, options: dict) -> None:
+        """Refuse rail friction too stiff for RK4 at this step (module docstring)."""
+        viscous = np.broadcast_to(np.asarray(options.get("viscous", 0.0), float), (3,))
+        coulomb = np.broadcast_to(np.asarray(options.get("coulomb", 0.0), float), (3,))
+        v_c = float(options.get("coulomb_velocity", 1e-3))
+        dt = float(options.get("physics_dt", 1e-3))
+        damping = float(np.max(viscous + coulomb / v_c))
+        if damping > 0:
+            m_min = min_mass_eigenvalue(RigidRodModel(robot))
+            if damping * dt / m_min > RK4_REAL_LIMIT:
+                dt_max = RK4_REAL_LIMIT * m_min / damping
+                fc = float(np.max(coulomb))
+                vmin = fc * dt / (RK4_REAL_LIMIT * m_min - float(np.max(viscous)) * dt) \
+                    if RK4_REAL_LIMIT * m_min > float(np.max(viscous)) * dt else np.inf
+                hint = (f"use physics_dt <= {dt_max:.3g} s" +
+                        (f" or coulomb_velocity >= {vmin:.3g} m/s" if fc > 0 and np.isfinite(vmin)
+                         else ""))
+                reason = (f"rail friction too stiff for RK4 at physics_dt = {dt:g} s: "
+                          f"(viscous + coulomb / coulomb_velocity) / m_min * dt = "
+                          f"{damping * dt / m_min:.3g} exceeds RK4's stability limit "
+                          f"{RK4_REAL_LIMIT} (m_min = {m_min:.3g} kg, the smallest mass "
+                          f"eigenvalue over the workspace); {hint}")
+                raise ParameterError(f"plant rigid-rod: {reason}",
+                                     keys=("coulomb" if fc > 0 else "viscous", "physics_dt"),
+                                     reason=reason)
+
+    def _build(self):
+        self.validate(self.robot, self.options)
+        self.model = RigidRodModel(self.robot)
+        self.coulomb_velocity = float(self.options["coulomb_velocity"])
+        self.pf = np.zeros(_N)
+        self.pf[_RP:_CO] = self.robot.packed
+        self.pf[_CO:_VI] = self.model.coef
+        self.pf[_VI:_CU] = self.viscous
+        self.pf[_CU:_VC] = self.coulomb
+        self.pf[_VC] = self.coulomb_velocity
+        self.pf[_DT] = self.physics_dt
+        self.pi = np.zeros(1, dtype=np.int64)
 
     def reset(self, q, qd):
-        self.q = np.array(q, dtype=float).reshape(3)
-        self.qd = np.array(qd, dtype=float).reshape(3)
+        q, qd = check_reset_state(q, qd)
+        self.pf[_Q:_QD] = q
+        self.pf[_QD:_N] = qd
 
-    def step(self, f, n=1):
-        q, qd, st = K.rk4_steps(self._rp, self._coef, self.q, self.qd,
-                                np.asarray(f, dtype=float), self.physics_dt, int(n),
-                                self.viscous, self.coulomb, self.coulomb_velocity)
-        self.q, self.qd = q, qd
-        if st != K.OK:
-            return ("plant diverged: the state left the workspace (no forward kinematics or "
-                    "singular Jacobian)")
-        return None
+    @property
+    def q(self):
+        return self.pf[_Q:_QD].copy()
 
-    def measure(self):
-        p, st = K.fk(self._rp, self.q)
-        return self.q.copy(), self.qd.copy(), p
-
-    def sample_diagnostics(self):
-        return {}
-
-    def summary(self):
-        return {}
+    @property
+    def qd(self):
+        return self.pf[_QD:_N].copy()
 
     def settings(self):
-        return {"name": self.name, "integrator": "rk4", "physics_dt": self.physics_dt,
-                "viscous_n_s_per_m": self.viscous.tolist(), "coulomb_n": self.coulomb.tolist(),
-                "coulomb_velocity_m_s": self.coulomb_velocity,
-                "robot": self.robot.to_dict()}
-
-    def _compiled_loop(self, ctx, n_sub):
-        """Run :func:`lindelta.simulation.closed_loop_rigid` from the current state."""
-        from ..simulation import _status_message, closed_loop_rigid
-
-        k, st, q, qd = closed_loop_rigid(
-            (self._rp, self._coef, self.viscous, self.coulomb, self.coulomb_velocity),
-            self.physics_dt, n_sub, self.q, self.qd, ctx.ctrl, ctx.refs, ctx.sensor, ctx.logs,
-            ctx.fmax_act, ctx.state)
-        self.q, self.qd = q, qd
-        return k, _status_message(st, _TimeView(ctx), k), {}
-
-
-class _TimeView:
-    """The two fields of a SimResult that the status messages read."""
-
-    def __init__(self, ctx):
-        self.t = ctx.refs[0]
-        self.f = ctx.logs[3]
+        return {**super().settings(), "integrator": "rk4",
+                "coulomb_velocity_m_s": self.coulomb_velocity}

@@ -1,23 +1,37 @@
-"""Task-space reference trajectories and their joint-space images.
+"""What a trajectory is, the registry that knows them all, and the joint
+references of a task-space path.
 
-A trajectory is any object with ``evaluate(t) -> (p, pd, pdd)`` for an array
-of times t (shape (N,)), returning three arrays of shape (N, 3) in m, m/s,
-m/s^2. :class:`Helix` is the paper's eq. (9); :class:`Hold` keeps a point.
-:func:`joint_reference` maps a trajectory to (q_d, qd_d, qdd_d) by inverse
-kinematics: q_d = IK(p), qd_d = J pd, qdd_d = J pdd + h.
+A trajectory is one module: a subclass of :class:`Trajectory` that declares
+
+* ``name``: its config name (``[trajectory] type = "..."``); defining the
+  class registers it;
+* ``schema``: its parameters, with units, defaults and bounds (array-valued
+  fields too: waypoints, recorded paths);
+* ``evaluate(t) -> (p, pd, pdd)``: platform position (m), velocity (m/s) and
+  acceleration (m/s^2), each (N, 3), at times t (N,) s, vectorised;
+* optionally ``validate()`` for checks across fields, and
+  ``duration_hint`` (s), the natural length of the motion (None: endless).
+
+Instances are immutable; their fields are the schema's keys, set by keyword
+(or positionally, in schema order). :func:`joint_reference` maps a
+trajectory to (q_d, qd_d, qdd_d) by inverse kinematics: q_d = IK(p),
+qd_d = J pd, qdd_d = J pdd + h.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from . import _kernels as K
-from ._util import real_number
-from .errors import ParameterError, WorkspaceError
-from .kinematics import COND_MAX, check_point
-from .params import RobotParams
+from .. import _kernels as K
+from ..errors import ParameterError, WorkspaceError
+from ..kinematics import COND_MAX, check_point
+from ..params import RobotParams
+from ..schema import Configurable, Schema
+
+#: name -> Trajectory subclass, filled by defining the classes
+TRAJECTORIES: dict = {}
 
 
 def _point_text(p) -> str:
@@ -26,66 +40,42 @@ def _point_text(p) -> str:
     return "[" + ", ".join(f"{float(x):.6g}" for x in p) + "]"
 
 
-_num = real_number
+class Trajectory(Configurable):
+    """Base class of the task-space references (see the module docstring)."""
+
+    name: ClassVar[str | None] = None
+    schema: ClassVar[Schema] = Schema()
+    summary: ClassVar[str] = ""
+    duration_hint: ClassVar[float | None] = None
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("name")
+        if name is None:
+            return
+        old = TRAJECTORIES.get(name)
+        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                      cls.__qualname__):
+            raise TypeError(f"trajectory name {name!r} is taken by {old.__module__}."
+                            f"{old.__qualname__}")
+        TRAJECTORIES[name] = cls
+
+    def evaluate(self, t):  # pragma: no cover - abstract
+        raise NotImplementedError
 
 
-@dataclass(frozen=True)
-class Helix:
-    """Helix of eq. (9): x = x_c + r0 sin(a t), y = y_c + r0 cos(b t), z = z0 + v t.
-
-    Parameters
-    ----------
-    r0 : float, m          helix radius
-    a, b : float, rad/s    frequencies of x and y
-    z0 : float, m          height at t = 0
-    v : float, m/s         climb speed along Z
-    x_c, y_c : float, m    centre of the helix in X and Y (0 in the paper)
-    """
-
-    r0: float = 0.025
-    a: float = 2.0
-    b: float = 2.0
-    z0: float = 0.3411
-    v: float = 0.02
-    x_c: float = 0.0
-    y_c: float = 0.0
-
-    def __post_init__(self):
-        for name in ("a", "b", "z0", "v", "x_c", "y_c"):
-            object.__setattr__(self, name, _num(f"Helix.{name}", getattr(self, name)))
-        object.__setattr__(self, "r0", _num("Helix.r0", self.r0, nonneg=True))
-
-    @classmethod
-    def paper(cls) -> "Helix":
-        """Table II: r0 = 0.025 m, a = b = 2 rad/s, z0 = 0.3411 m, v = 0.02 m/s."""
-        return cls()
-
-    @property
-    def packed(self) -> np.ndarray:
-        return np.array([self.r0, self.a, self.b, self.z0, self.v, self.x_c, self.y_c])
-
-    def evaluate(self, t):
-        """(p, pd, pdd), each (N, 3), at times t (N,) s."""
-        t = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
-        return K.helix_batch(self.packed, t)
+def as_times(t) -> np.ndarray:
+    """Times as a C-contiguous float64 (N,) array."""
+    return np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
 
 
-@dataclass(frozen=True)
-class Hold:
-    """Stay at one platform position (a regulation task)."""
-
-    point: tuple = (0.0, 0.0, 0.4)
-
-    def __post_init__(self):
-        pt = tuple(_num(f"Hold.point[{k}]", v) for k, v in enumerate(self.point))
-        if len(pt) != 3:
-            raise ParameterError(f"Hold.point must have 3 values, got {len(pt)}")
-        object.__setattr__(self, "point", pt)
-
-    def evaluate(self, t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        p = np.tile(np.asarray(self.point, dtype=float), (t.size, 1))
-        return p, np.zeros_like(p), np.zeros_like(p)
+def make_trajectory(name: str, values: dict) -> Trajectory:
+    cls = TRAJECTORIES.get(name)
+    if cls is None:
+        from .._util import suggest
+        raise ParameterError(f"unknown trajectory {name!r}{suggest(name, TRAJECTORIES) or ';'} "
+                             f"known: {', '.join(TRAJECTORIES)}", keys="type")
+    return cls(**values)
 
 
 def joint_reference(robot: RobotParams, trajectory, t):

@@ -1,0 +1,211 @@
+"""What a controller is, and the registry that knows them all.
+
+A controller is one module: a subclass of :class:`Controller` that declares
+
+* ``name``: its config name (``[controller] type = "..."``); defining the
+  class registers it;
+* ``schema``: its parameters, with units, defaults and bounds
+  (:class:`lindelta.schema.Schema`);
+* ``state_size``: the length of its state vector, and ``initial_state()``;
+* ``law``: its compiled law, a function with the fixed signature
+  :data:`LAW_SIG` (decorate it with :func:`law`)::
+
+      status = law(t, q, qd, qr, qdr, qddr, params, state, f)
+
+  ``t`` (s), measured ``q`` (3,) m and ``qd`` (3,) m/s, reference ``qr``,
+  ``qdr``, ``qddr`` (3,), ``params`` its packed parameters (n,), ``state``
+  (state_size,) updated in place, ``f`` (3,) the output force (N), written in
+  place; it returns 0, or a non-zero code of its own to stop the run;
+* ``pack()``: its parameters as one float64 vector for ``params``.
+
+Because every law has the same signature, the compiled loop takes it as a
+function pointer: one loop, compiled and cached once, runs every controller,
+including a user's own, written in their own file (see
+``docs/architecture.md``). Any other callable ``f = controller(t, q, qd,
+ref)`` with ``reset()`` runs in the same loop in Python.
+
+Gains may be a scalar, a 3-vector (a diagonal) or a 3x3 matrix; they must be
+symmetric positive definite (positive semi-definite for integral gains).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from .._jit import JIT_ENABLED, kernel
+from ..errors import ParameterError
+from ..schema import Field, Invalid, Schema, gain, optional, scalar_or_vec3
+
+if JIT_ENABLED:
+    from numba import types as _t
+
+    _A = _t.float64[::1]
+    #: numba signature of every control law
+    LAW_SIG = _t.int64(_t.float64, _A, _A, _A, _A, _A, _A, _A, _A)
+else:  # pragma: no cover - plain Python
+    LAW_SIG = None
+
+
+def law(fn):
+    """Decorator: compile a control law with the fixed signature :data:`LAW_SIG`."""
+    return kernel(fn, signature=LAW_SIG)
+
+
+class JointReference(NamedTuple):
+    """Joint reference at one instant: q (3,) m, qd (3,) m/s, qdd (3,) m/s^2."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+def gain_matrix(value) -> np.ndarray:
+    """A checked gain value (number, 3 numbers or 3x3 rows) as a 3x3 matrix."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.eye(3) * float(arr)
+    if arr.shape == (3,):
+        return np.diag(arr)
+    return np.ascontiguousarray(arr.copy())
+
+
+def as_gain(value, name: str, allow_zero: bool = False) -> np.ndarray:
+    """A 3x3 symmetric positive (semi-)definite gain matrix from a scalar,
+    3-vector or 3x3 matrix; ParameterError naming ``name`` otherwise."""
+    try:
+        return gain_matrix(gain(allow_zero)(value))
+    except Invalid as exc:
+        raise ParameterError(f"gain {name} {exc}", keys=name, reason=str(exc)) from None
+
+
+def as_force_limit(value, name: str = "force_limit") -> np.ndarray:
+    """Per-actuator force limits (3,), N; None means unlimited (inf)."""
+    if value is None:
+        return np.full(3, np.inf)
+    try:
+        v = scalar_or_vec3(positive=True)(value)
+    except Invalid as exc:
+        raise ParameterError(f"{name} {exc} (N; a positive number or 3 positive numbers)",
+                             keys=name, reason=str(exc)) from None
+    return np.broadcast_to(np.asarray(v, dtype=float), (3,)).copy()
+
+
+def gain_text(G: np.ndarray) -> str:
+    """A gain as its diagonal when it is diagonal, else the full matrix."""
+    if np.count_nonzero(G - np.diag(np.diag(G))) == 0:
+        return str(np.diag(G).tolist())
+    return str(G.tolist())
+
+
+def f64(x):
+    # cheap pass-through for float64 C arrays (the hot path), conversion otherwise
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+#: the parameter every built-in controller shares
+FORCE_LIMIT = Field(optional(scalar_or_vec3(positive=True)), None, "N",
+                    "clip the controller's command to +-limit")
+
+#: name -> Controller subclass, filled by defining the classes
+CONTROLLERS: dict = {}
+
+
+class Controller:
+    """Base class of compiled controllers (see the module docstring)."""
+
+    name: ClassVar[str | None] = None
+    schema: ClassVar[Schema] = Schema()
+    state_size: ClassVar[int] = 0
+    law: ClassVar = None
+    #: whether the controller has a dynamic model of its own, built from
+    #: ``[controller.model_robot]`` (the robot as the controller believes it)
+    has_model: ClassVar[bool] = False
+    #: one line for ``lindelta --help`` and docs
+    summary: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("name")
+        if name is None:
+            return
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"{cls.__qualname__}.name must be a non-empty string")
+        old = CONTROLLERS.get(name)
+        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                      cls.__qualname__):
+            raise TypeError(f"controller name {name!r} is taken by {old.__module__}."
+                            f"{old.__qualname__}")
+        if cls.__dict__.get("law") is None:
+            raise TypeError(f"controller {cls.__qualname__} declares no law")
+        CONTROLLERS[name] = cls
+
+    # -- what a subclass provides ------------------------------------------ #
+    def pack(self) -> np.ndarray:  # pragma: no cover - abstract
+        """The parameters as one float64 vector, as the law reads them."""
+        raise NotImplementedError
+
+    def initial_state(self) -> np.ndarray:
+        """The state at reset (zeros by default), shape (state_size,)."""
+        return np.zeros(self.state_size)
+
+    @classmethod
+    def from_config(cls, values: dict, robot, model_robot):
+        """An instance from resolved config values (``schema.resolve``).
+
+        ``robot`` is the simulated robot's parameters and ``model_robot`` the
+        robot as the controller believes it (``[controller.model_robot]``).
+        """
+        return cls(**values)
+
+    # -- shared machinery ---------------------------------------------------- #
+    @property
+    def params(self) -> np.ndarray:
+        p = self.__dict__.get("_params")
+        if p is None:
+            p = np.ascontiguousarray(self.pack(), dtype=np.float64)
+            self.__dict__["_params"] = p
+        return p
+
+    @property
+    def state(self) -> np.ndarray:
+        s = self.__dict__.get("_state")
+        if s is None:
+            s = np.ascontiguousarray(self.initial_state(), dtype=np.float64).copy()
+            if s.shape != (self.state_size,):
+                raise TypeError(f"{type(self).__name__}.initial_state() has shape {s.shape}, "
+                                f"state_size is {self.state_size}")
+            self.__dict__["_state"] = s
+        return s
+
+    def reset(self) -> None:
+        """Back to the initial state."""
+        self.state[:] = self.initial_state()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the law is compiled (runs in the compiled loop)."""
+        return hasattr(type(self).law, "signatures")
+
+    def __call__(self, t, q, qd, ref) -> np.ndarray:
+        """f (3,) N for measured (q, qd) and ref = (q, qd, qdd) at time t (s)."""
+        f = np.empty(3)
+        st = type(self).law(float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]),
+                            self.params, self.state, f)
+        if st != 0:
+            f[:] = np.nan
+        return f
+
+
+def make_controller(name: str, values: dict, robot, model_robot=None) -> Controller:
+    """A registered controller from config values (checked by its schema)."""
+    cls = CONTROLLERS.get(name)
+    if cls is None:
+        from .._util import suggest
+        raise ParameterError(f"unknown controller {name!r}{suggest(name, CONTROLLERS) or ';'} "
+                             f"known: {', '.join(CONTROLLERS)}", keys="type")
+    vals = cls.schema.resolve(values, owner="controller")
+    return cls.from_config(vals, robot, model_robot if model_robot is not None else robot)

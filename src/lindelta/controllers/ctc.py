@@ -1,0 +1,95 @@
+"""Computed-torque control, the paper's eq. (8), in joint space.
+
+    f = M(q) [qdd_d + Kv (qd_d - qd) + Kp (q_d - q)] + c(q, qd) + G(q)
+
+with M, c, G of the controller's own model at the measured state (p by
+forward kinematics of q, pd = J^-1 qd). On a plant equal to its model the
+joint error obeys e'' + Kv e' + Kp e = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels as K
+from ..dynamics import DynamicModel, make_model
+from ..errors import ParameterError
+from ..schema import REQUIRED, Field, Schema, choice, gain, real
+from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+
+# layout of the packed parameters: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
+_RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
+
+
+@law
+def ctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    rp = params[_RP:_CO]
+    coef = params[_CO:_KP]
+    Kp = params[_KP:_KV].reshape((3, 3))
+    Kv = params[_KV:_FM].reshape((3, 3))
+    out = K.ctc_command(rp, coef, Kp, Kv, params[_FM:_N], q, qd, qr, qdr, qddr)
+    for i in range(3):
+        f[i] = out[i]
+    return 0
+
+
+class ComputedTorque(Controller):
+    """Computed-torque control, eq. (8), with M, c, G of ``model`` at the
+    measured state.
+
+    Parameters
+    ----------
+    model : DynamicModel
+        The controller's own model (model mismatch with the plant is the
+        user's choice).
+    kp, kv : scalar, (3,) or (3, 3)
+        Proportional (1/s^2) and derivative (1/s) gains.
+    force_limit : None, float or (3,), N
+        Command saturation (the output is clipped to +-limit).
+    """
+
+    name = "ctc"
+    summary = "computed torque in joint space, the paper's eq. (8)"
+    has_model = True
+    law = ctc_law
+    schema = Schema(
+        model=Field(choice("mass-split", "rigid-rod"), "mass-split", "",
+                    "the controller's own dynamic model"),
+        w=Field(real(lo=0.0, hi=1.0), 0.5, "", "mass proportion ratio of the mass-split model "
+                                                "(only with model = 'mass-split')"),
+        kp=Field(gain(), REQUIRED, "1/s^2", "proportional gain Kp"),
+        kv=Field(gain(), REQUIRED, "1/s", "derivative gain Kv"),
+        force_limit=FORCE_LIMIT,
+    )
+
+    def __init__(self, model: DynamicModel, kp, kv, force_limit=None):
+        if not isinstance(model, DynamicModel):
+            raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
+                                 keys="model")
+        self.model = model
+        self.kp = as_gain(kp, "kp")
+        self.kv = as_gain(kv, "kv")
+        self.force_limit = as_force_limit(force_limit)
+
+    @classmethod
+    def check_config(cls, values: dict, given: set) -> dict:
+        """w belongs to the mass-split model only."""
+        if values["model"] == "rigid-rod":
+            if "w" in given:
+                reason = "applies only to model = 'mass-split' (the rigid-rod model has no mass split)"
+                raise ParameterError(f"w {reason}", keys="w", reason=reason)
+            values = {k: v for k, v in values.items() if k != "w"}
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values["kp"], values["kv"], force_limit=values["force_limit"])
+
+    def pack(self):
+        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
+                               self.kv.ravel(), self.force_limit])
+
+    def __repr__(self):
+        return (f"ComputedTorque({self.model!r}, kp={gain_text(self.kp)}, "
+                f"kv={gain_text(self.kv)}, force_limit={self.force_limit.tolist()})")

@@ -1,0 +1,412 @@
+"""The configuration schema, declared by the classes it configures.
+
+A controller, plant, trajectory or sensor model declares its parameters once,
+as a :class:`Schema` of :class:`Field` (check, default, unit, meaning) in the
+module that defines it. The same schema validates keyword arguments from
+Python and tables from a TOML file, and ``docs/configuration.md`` lists it.
+Errors carry the offending field as data (``ParameterError.keys``), so the
+configuration layer reports file, table and key without reading messages.
+
+Why not pydantic: every value check here was written for its message (what
+is wrong, what is allowed, a suggestion for a typo), and those messages are
+tested; pydantic's own messages would have to be translated back into them
+key by key. The whole mechanism is this module (about 300 lines), has no
+dependency, and yields plain floats, lists and numpy arrays that the
+compiled kernels take as they are.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ._util import is_real, nearest, show, suggest
+from .errors import ParameterError
+
+REQUIRED = object()  #: sentinel: a field without a default
+
+
+# --------------------------------------------------------------------------- #
+# Value checks. Each returns the normalised value or raises Invalid(what is wrong).
+class Invalid(Exception):
+    """A value failed a check; the message says what is wrong and what is allowed."""
+
+
+def finite_real(v, what="a number") -> float:
+    if not is_real(v):
+        raise Invalid(f"must be {what}, got {type(v).__name__} {show(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise Invalid(f"must be a finite number, got an integer of {len(str(abs(v)))} digits") from None
+    if not math.isfinite(x):
+        raise Invalid(f"must be a finite number, got {show(v)}")
+    return x
+
+
+def real(positive=False, nonneg=False, lo=None, hi=None, hi_open=False):
+    """A finite real number (TOML integer or float), optionally bounded."""
+    def check(v):
+        x = finite_real(v)
+        if positive and x <= 0:
+            raise Invalid(f"must be > 0, got {show(v)}")
+        if nonneg and x < 0:
+            raise Invalid(f"must be >= 0, got {show(v)}")
+        if lo is not None and x < lo or hi is not None and (x >= hi if hi_open else x > hi):
+            raise Invalid(f"must be in [{lo}, {hi}{')' if hi_open else ']'}, got {show(v)}")
+        return x
+    check.kind = ("number > 0" if positive else "number >= 0" if nonneg else
+                  f"number in [{lo}, {hi}{')' if hi_open else ']'}" if lo is not None else "number")
+    return check
+
+
+def integer(nonneg=True):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, int):
+            if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+                v = int(v)
+            else:
+                raise Invalid(f"must be an integer, got {type(v).__name__} {show(v)}")
+        if nonneg and v < 0:
+            raise Invalid(f"must be an integer >= 0, got {v}")
+        return int(v)
+    check.kind = "integer >= 0" if nonneg else "integer"
+    return check
+
+
+def choice(*options):
+    def check(v):
+        if not isinstance(v, str):
+            raise Invalid(f"must be one of {', '.join(map(repr, options))}, got "
+                       f"{type(v).__name__} {show(v)}")
+        if v not in options:
+            near = nearest(v, options)
+            hint = f" (did you mean {near!r}?)" if near else ""
+            raise Invalid(f"must be one of {', '.join(map(repr, options))}, got {v!r}{hint}")
+        return v
+    check.kind = " | ".join(map(repr, options))
+    return check
+
+
+def text():
+    def check(v):
+        if not isinstance(v, str):
+            raise Invalid(f"must be a string, got {type(v).__name__} {show(v)}")
+        return v
+    check.kind = "string"
+    return check
+
+
+def vec3(positive=False, nonneg=False):
+    def check(v):
+        if not isinstance(v, (list, tuple)) or len(v) != 3:
+            raise Invalid(f"must be a list of 3 numbers, got {show(v)}")
+        out = []
+        for k, x in enumerate(v):
+            try:
+                out.append(real(positive=positive, nonneg=nonneg)(x))
+            except Invalid as exc:
+                raise Invalid(f"element {k} {exc}") from None
+        return out
+    check.kind = "list of 3 numbers" + (" > 0" if positive else " >= 0" if nonneg else "")
+    return check
+
+
+def scalar_or_vec3(positive=False, nonneg=False):
+    """One number (the same for the three actuators) or a list of 3."""
+    one, three = real(positive=positive, nonneg=nonneg), vec3(positive=positive, nonneg=nonneg)
+
+    def check(v):
+        if isinstance(v, (list, tuple)):
+            return three(v)
+        if not is_real(v):
+            raise Invalid(f"must be a number or a list of 3 numbers, got {type(v).__name__} "
+                       f"{show(v)}")
+        return one(v)
+    check.kind = "number or list of 3 numbers" + (" > 0" if positive else
+                                                   " >= 0" if nonneg else "")
+    return check
+
+
+def gain(allow_zero=False):
+    """A gain: a number, a list of 3 (diagonal) or a 3x3 list, symmetric
+    positive definite (semi-definite with ``allow_zero``)."""
+    def check(v):
+        if isinstance(v, (list, tuple)) and v and all(isinstance(r, (list, tuple)) for r in v):
+            if len(v) != 3 or any(len(r) != 3 for r in v):
+                raise Invalid(f"a matrix gain must be 3x3, got {show(v)}")
+            val = []
+            for i, r in enumerate(v):
+                row = []
+                for j, x in enumerate(r):
+                    try:
+                        row.append(finite_real(x))
+                    except Invalid as exc:
+                        raise Invalid(f"element [{i}][{j}] {exc}") from None
+                val.append(row)
+        elif isinstance(v, (list, tuple)):
+            if len(v) != 3:
+                raise Invalid(f"must be a number, a list of 3 numbers or a 3x3 list, got {show(v)}")
+            val = vec3()(v)
+        elif is_real(v):
+            val = finite_real(v)
+        else:
+            raise Invalid(f"must be a number, a list of 3 numbers or a 3x3 list, got "
+                       f"{type(v).__name__} {show(v)}")
+        G = np.diag(val) if isinstance(val, list) and not isinstance(val[0], list) else \
+            np.eye(3) * val if isinstance(val, float) else np.array(val)
+        if not np.allclose(G, G.T, rtol=1e-12, atol=1e-12):
+            raise Invalid(f"must be symmetric, got {show(v)}")
+        eig = np.linalg.eigvalsh(G)
+        if allow_zero and eig.min() < 0:
+            raise Invalid(f"must be positive semi-definite (eigenvalues >= 0), got {show(v)}"
+                       + ("" if is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
+        if not allow_zero and eig.min() <= 0:
+            raise Invalid(f"must be positive definite (eigenvalues > 0), got {show(v)}"
+                       + ("" if is_real(v) else f" (eigenvalues {np.round(eig, 6).tolist()})"))
+        return val
+    check.kind = ("number, list of 3 or 3x3 list, positive " +
+                  ("semi-definite" if allow_zero else "definite"))
+    return check
+
+
+def optional(check_fn):
+    """None (TOML: key omitted) or a value that passes ``check_fn``."""
+    def check(v):
+        return None if v is None else check_fn(v)
+    check.kind = check_fn.kind + " (omit for none)"
+    return check
+
+
+def start_value():
+    mode = choice("paper", "reference")
+    point = vec3()
+
+    def check(v):
+        if isinstance(v, str):
+            return mode(v)
+        if isinstance(v, (list, tuple)):
+            return point(v)
+        raise Invalid(f"must be 'paper', 'reference' or a point [x, y, z] in m, got "
+                   f"{type(v).__name__} {show(v)}")
+    check.kind = "'paper' | 'reference' | [x, y, z]"
+    return check
+
+
+def boolean():
+    def check(v):
+        if not isinstance(v, bool):
+            raise Invalid(f"must be true or false, got {type(v).__name__} {show(v)}")
+        return v
+    check.kind = "true | false"
+    return check
+
+
+def points(min_rows: int = 1, cols: int = 3):
+    """An array of shape (N, cols), N >= min_rows, of finite numbers (a TOML
+    list of lists, or a numpy array), e.g. waypoints or a recorded path."""
+    def check(v):
+        if isinstance(v, np.ndarray):
+            rows = v.tolist()
+        elif isinstance(v, (list, tuple)):
+            rows = list(v)
+        else:
+            raise Invalid(f"must be a list of [{', '.join('xyzabc'[:cols])}] lists, got "
+                          f"{type(v).__name__} {show(v)}")
+        if len(rows) < min_rows:
+            raise Invalid(f"must have at least {min_rows} rows, got {len(rows)}")
+        out = np.empty((len(rows), cols))
+        for i, r in enumerate(rows):
+            if not isinstance(r, (list, tuple)) or len(r) != cols:
+                raise Invalid(f"row {i} must be a list of {cols} numbers, got {show(r)}")
+            for j, x in enumerate(r):
+                try:
+                    out[i, j] = finite_real(x)
+                except Invalid as exc:
+                    raise Invalid(f"row {i} element {j} {exc}") from None
+        return out
+    check.kind = f"list of [{', '.join('xyzabc'[:cols])}] rows (at least {min_rows})"
+    return check
+
+
+def array(shape=None, positive=False, nonneg=False):
+    """A float array of a given number of elements (1-D), finite."""
+    def check(v):
+        seq = v.tolist() if isinstance(v, np.ndarray) else v
+        if not isinstance(seq, (list, tuple)):
+            raise Invalid(f"must be a list of numbers, got {type(v).__name__} {show(v)}")
+        if shape is not None and len(seq) != shape:
+            raise Invalid(f"must be a list of {shape} numbers, got {len(seq)}")
+        out = []
+        for k, x in enumerate(seq):
+            try:
+                out.append(real(positive=positive, nonneg=nonneg)(x))
+            except Invalid as exc:
+                raise Invalid(f"element {k} {exc}") from None
+        return np.array(out)
+    check.kind = "list of numbers" if shape is None else f"list of {shape} numbers"
+    return check
+
+
+# --------------------------------------------------------------------------- #
+@dataclass(frozen=True)
+class Field:
+    """One parameter: its check, default, unit and meaning.
+
+    ``default=REQUIRED`` makes it required; ``default=None`` with an
+    ``optional(...)`` check makes "omitted" mean "none".
+    """
+
+    check: Callable
+    default: Any = REQUIRED
+    unit: str = ""
+    doc: str = ""
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    @property
+    def kind(self) -> str:
+        return getattr(self.check, "kind", "value")
+
+
+class Schema:
+    """An ordered set of named :class:`Field`.
+
+    ``Schema(kp=Field(gain(), REQUIRED, "1/s^2", "..."), ...)``
+    """
+
+    def __init__(self, **fields: Field):
+        for k, f in fields.items():
+            if not isinstance(f, Field):
+                raise TypeError(f"schema field {k!r} must be a Field, got {type(f).__name__}")
+        self.fields = dict(fields)
+
+    def __iter__(self):
+        return iter(self.fields)
+
+    def __contains__(self, key):
+        return key in self.fields
+
+    def __getitem__(self, key) -> Field:
+        return self.fields[key]
+
+    def items(self):
+        return self.fields.items()
+
+    def __or__(self, other: "Schema") -> "Schema":
+        return Schema(**self.fields, **{k: v for k, v in other.fields.items()
+                                        if k not in self.fields})
+
+    def required(self) -> list:
+        return [k for k, f in self.fields.items() if f.required]
+
+    def defaults(self) -> dict:
+        return {k: copy.deepcopy(f.default) for k, f in self.fields.items() if not f.required}
+
+    def check(self, key: str, value, owner: str = ""):
+        """One value checked against its field; ParameterError(keys=key) if bad."""
+        try:
+            return self.fields[key].check(value)
+        except Invalid as exc:
+            where = f"{owner}.{key}" if owner else key
+            raise ParameterError(f"{where} {exc}", keys=key, reason=str(exc)) from None
+
+    def resolve(self, values: dict, owner: str = "", ignore=()) -> dict:
+        """All fields from ``values`` (checked) and the defaults.
+
+        Raises ParameterError naming the key: an unknown key (with the
+        nearest known one suggested), a missing required key, or a bad value.
+        ``ignore`` lists keys that are allowed but not part of this schema.
+        """
+        allowed = list(self.fields) + [k for k in ignore if k not in self.fields]
+        for k in values:
+            if k not in self.fields and k not in ignore:
+                hint = suggest(k, allowed)
+                reason = f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}"
+                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
+                                     reason=reason)
+        out = {}
+        for k, f in self.fields.items():
+            if k in values:
+                out[k] = self.check(k, values[k], owner)
+            elif f.required:
+                missing = [m for m in self.required() if m not in values]
+                reason = (f"missing required key ({f.kind}, {f.unit or '-'}); requires: "
+                          f"{', '.join(self.required())}"
+                          + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
+                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
+                                     reason=reason)
+            else:
+                out[k] = copy.deepcopy(f.default)
+        return out
+
+    def markdown(self) -> str:
+        """The schema as a Markdown table (key, allowed, default, unit, meaning)."""
+        rows = ["| key | allowed | default | unit | meaning |", "|---|---|---|---|---|"]
+        for k, f in self.fields.items():
+            d = "required" if f.required else ("none" if f.default is None else show(f.default))
+            rows.append(f"| `{k}` | {f.kind} | {d} | {f.unit or '-'} | {f.doc} |")
+        return "\n".join(rows)
+
+
+# --------------------------------------------------------------------------- #
+def _plain(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return list(v)
+    return v
+
+
+class Configurable:
+    """An immutable object whose fields are its class's ``schema``: set by
+    keyword (or positionally, in schema order), checked, defaults filled;
+    ``config()`` gives them back as plain values."""
+
+    schema: Schema = Schema()
+
+    def __init__(self, *args, **values):
+        names = list(self.schema)
+        if len(args) > len(names):
+            raise ParameterError(f"{type(self).__name__} takes at most {len(names)} positional "
+                                 f"values ({', '.join(names)}), got {len(args)}")
+        for k, v in zip(names, args):
+            if k in values:
+                raise ParameterError(f"{type(self).__name__}: {k} given twice", keys=k)
+            values[k] = v
+        vals = self.schema.resolve(values, owner=type(self).__name__)
+        for k, v in vals.items():
+            if isinstance(v, np.ndarray):
+                v = v.copy()
+                v.setflags(write=False)
+            object.__setattr__(self, k, v)
+        self.validate()
+
+    def __setattr__(self, key, value):
+        raise AttributeError(f"{type(self).__name__} is immutable; build a new one")
+
+    def validate(self) -> None:
+        """Checks across fields (override); raise ParameterError(keys=...)."""
+
+    def config(self) -> dict:
+        """The fields as plain values (with ``type`` where the class has a
+        registered name): what a config file holds."""
+        vals = {k: _plain(getattr(self, k)) for k in self.schema}
+        name = getattr(type(self), "name", None)
+        return {"type": name, **vals} if isinstance(name, str) else vals
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self.config() == other.config()
+
+    def __hash__(self):
+        return hash(repr(self))
+
+    def __repr__(self):
+        vals = ", ".join(f"{k}={_plain(getattr(self, k))!r}" for k in self.schema)
+        return f"{type(self).__name__}({vals})"
