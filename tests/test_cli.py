@@ -186,7 +186,7 @@ def test_failed_run_keeps_partial_results(tmp_path, capsys):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert "tracking error" in err and "at t = " in err and "incomplete" in err
     doc = json.loads((out / "results.json").read_text())
-    assert doc["complete"] is False and "diverged" in doc["message"]
+    assert doc["complete"] is False and "tracking error" in doc["message"]
     rows = [ln for ln in (out / "timeseries.csv").read_text().splitlines()
             if not ln.startswith("#")]
     assert 2 < len(rows) - 1 < 1001  # some samples, fewer than a full run

@@ -53,7 +53,10 @@ def test_force_limit_never_exceeded_and_pid_integral_bounded():
     # 4.3 N, so slider 3 stays saturated and an unprotected integral winds up
     limit = 3.5
     pid = Recorder(ld.PID(2500, 200, 350, force_limit=limit))
-    res = ld.simulate(ld.RigidRodPlant(ROBOT), pid, HELIX, 3.0, force_limit=limit)
+    # the 3.5 N robot cannot hold its platform: it sags far from the path, which
+    # is what this test studies, so the tracking bound is lifted
+    res = ld.simulate(ld.RigidRodPlant(ROBOT), pid, HELIX, 3.0, force_limit=limit,
+                      max_tracking_error=np.inf)
     assert np.abs(res.f).max() <= limit + 1e-12
     # it does saturate (otherwise the test shows nothing)
     assert (np.abs(res.f) >= limit - 1e-9).mean() > 0.05

@@ -94,7 +94,7 @@ def test_slider_range_covers_the_workspace(plant):
 
 
 def test_bad_options_are_refused():
-    with pytest.raises(ParameterError, match="no option"):
+    with pytest.raises(ParameterError, match="unknown key"):
         MujocoPlant(ROBOT, stiffness=3)
     with pytest.raises(ParameterError):
         MujocoPlant(ROBOT, physics_dt=0.0)
@@ -306,7 +306,8 @@ def test_unforced_robot_stays_in_its_assembly_mode():
     pl.reset(kin.inverse(ROBOT, np.array([0.1, -0.05, 0.4])), np.zeros(3))
     min_lz = 1.0
     for _ in range(200):
-        assert pl.step(np.zeros(3), 10) is None
+        msg = pl.step(np.zeros(3), 10)  # the fall ends in the joint ranges, which it reports
+        assert msg is None or "reached its range" in msg
         q, _, p = pl.measure()
         min_lz = min(min_lz, float((p[2] - q).min()) / ROBOT.L)
     pf, st = K.fk(ROBOT.packed, q)

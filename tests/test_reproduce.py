@@ -175,7 +175,7 @@ def test_failed_run_is_saved_marked_incomplete_and_reraised(tmp_path, monkeypatc
 
     def failing(plant, controller, *args, **kwargs):
         res = real(plant, controller, *args, **kwargs)
-        if controller.kind == "pid":
+        if controller.name == "pid":
             part = res.head(1234)
             part.complete = False
             part.message = "injected failure at t = 1.234 s"

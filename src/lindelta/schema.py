@@ -103,6 +103,8 @@ def text():
 
 def vec3(positive=False, nonneg=False):
     def check(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
         if not isinstance(v, (list, tuple)) or len(v) != 3:
             raise Invalid(f"must be a list of 3 numbers, got {show(v)}")
         out = []
@@ -121,6 +123,10 @@ def scalar_or_vec3(positive=False, nonneg=False):
     one, three = real(positive=positive, nonneg=nonneg), vec3(positive=positive, nonneg=nonneg)
 
     def check(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.generic):
+            v = v.item()
         if isinstance(v, (list, tuple)):
             return three(v)
         if not is_real(v):
@@ -136,6 +142,10 @@ def gain(allow_zero=False):
     """A gain: a number, a list of 3 (diagonal) or a 3x3 list, symmetric
     positive definite (semi-definite with ``allow_zero``)."""
     def check(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.generic):
+            v = v.item()
         if isinstance(v, (list, tuple)) and v and all(isinstance(r, (list, tuple)) for r in v):
             if len(v) != 3 or any(len(r) != 3 for r in v):
                 raise Invalid(f"a matrix gain must be 3x3, got {show(v)}")

@@ -170,6 +170,10 @@ class Plant:
         fa = np.empty(3)
         st = type(self).step_fn(self.pf, self.pi, np.ascontiguousarray(f, dtype=float), int(n),
                                 fa, self.info)
+        if st == S.OK:  # the state reached must be a valid one too
+            q, qd, p = np.empty(3), np.empty(3), np.empty(3)
+            diag = np.empty(max(1, len(self.diagnostics)))
+            st = type(self).read(self.pf, self.pi, q, qd, p, diag, self.info)
         if st != S.OK:
             return S.message(st, float("nan"), self.info).replace(" at t = nan s", "")
         return None
