@@ -103,18 +103,18 @@ def _registry_schema() -> dict:
     return {
         "robot": {"common": _robot_keys()},
         "trajectory": {
-            "common": {"type": Key(choice(*TRAJECTORIES), "helix", "",
+            "common": {"type": Key(choice(*sorted(TRAJECTORIES)), "helix", "",
                                    "kind of reference path (" + kinds(TRAJECTORIES) + ")")},
             "by_type": {n: dict(c.schema.fields) for n, c in TRAJECTORIES.items()},
         },
         "controller": {
-            "common": {"type": Key(choice(*CONTROLLERS), _REQUIRED, "",
+            "common": {"type": Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
                                    "the controller (" + kinds(CONTROLLERS) + ")")},
             "by_type": {n: dict(c.schema.fields) for n, c in CONTROLLERS.items()},
             "subtables": {"model_robot": "robot"},
         },
         "plant": {
-            "common": {"type": Key(choice(*PLANTS), "mujoco", "", "the simulated robot"),
+            "common": {"type": Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
                        **COMMON.fields},
             "by_type": {n: {k: f for k, f in c.schema.items() if k not in COMMON}
                         for n, c in PLANTS.items()},
@@ -164,6 +164,9 @@ class _Schema(dict):
 
     def items(self):
         return self._get().items()
+
+    def values(self):
+        return self._get().values()
 
     def get(self, k, default=None):
         return self._get().get(k, default)

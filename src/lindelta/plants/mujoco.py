@@ -512,7 +512,7 @@ def _solimp(v):
     if not (width > 0 and 0 < mid < 1 and power >= 1):
         raise Invalid(f"needs width > 0, midpoint in (0, 1) and power >= 1 (elements 2-4), got "
                       f"{vals.tolist()}")
-    return tuple(float(x) for x in vals)
+    return [float(x) for x in vals]
 
 
 _solimp.kind = "list of 5 numbers (dmin, dmax in (0, 1), width > 0, midpoint in (0, 1), power >= 1)"
@@ -520,7 +520,7 @@ _solimp.kind = "list of 5 numbers (dmin, dmax in (0, 1), width > 0, midpoint in 
 
 def _solref(v):
     vals = array(2, positive=True)(v)
-    return tuple(float(x) for x in vals)
+    return [float(x) for x in vals]
 
 
 _solref.kind = "list of 2 numbers > 0 (time constant s, damping ratio)"
@@ -554,7 +554,7 @@ class MujocoPlant(Plant):
                          "MuJoCo integrator"),
         solref=Field(optional(_solref), None, "s, -",
                      "equality-constraint reference; default (2 physics_dt, 1)"),
-        solimp=Field(_solimp, DEFAULT_SOLIMP, "", "equality-constraint impedance"),
+        solimp=Field(_solimp, list(DEFAULT_SOLIMP), "", "equality-constraint impedance"),
         ctrlrange=Field(optional(real(positive=True, hi=1e10)), None, "N",
                         "the engine's own actuator limit (forces are clipped to +-ctrlrange)"),
         xy_radius=Field(optional(real(positive=True)), None, "m",

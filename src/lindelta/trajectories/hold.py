@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..schema import Field, Schema, vec3
+from ..schema import REQUIRED, Field, Schema, vec3
 from .base import Trajectory, as_times
 
 
@@ -13,7 +13,7 @@ class Hold(Trajectory):
 
     name = "hold"
     summary = "hold one platform position"
-    schema = Schema(point=Field(vec3(), (0.0, 0.0, 0.4), "m", "platform position to hold"))
+    schema = Schema(point=Field(vec3(), REQUIRED, "m", "platform position to hold"))
 
     def __init__(self, *args, **values):
         super().__init__(*args, **values)
