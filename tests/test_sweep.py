@@ -175,7 +175,7 @@ def test_a_run_that_stops_early_is_recorded_not_fatal(tmp_path):
                                                                        "runs.jsonl")}
     assert (s.n_runs, s.n_complete, s.n_failed) == (2, 1, 1)
     assert recs[1000.0]["complete"] and not recs[1.0]["complete"]
-    assert "plant diverged" in recs[1.0]["message"]
+    assert "tracking error" in recs[1.0]["message"]
     # the samples up to the failure are measured, and the run is not ranked
     assert recs[1.0]["metrics"]["n_samples"] < 1001
     assert s.best[0]["overrides"]["simulation.force_limit"] == 1000.0
@@ -422,7 +422,8 @@ def test_message_and_json_helpers_have_one_home():
     from lindelta import _util, cli, config, sweep
 
     assert config._show is _util.show and sweep._show is _util.show
-    assert config._is_real is _util.is_real and sweep._is_real is _util.is_real
+    from lindelta import schema
+    assert schema.is_real is _util.is_real and sweep._is_real is _util.is_real
     assert config._suggest is _util.suggest
     for mod in (config, sweep, cli):
         src = inspect.getsource(mod)
