@@ -41,6 +41,24 @@ def kernel(fn=None, *, inline: bool = False, signature=None):
         fn.py_func = fn
         return fn
     opts = {"inline": "always"} if inline else {}
+    d = numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)
     if signature is not None:
-        return numba.njit(signature, cache=True, fastmath=False, nogil=True, **opts)(fn)
-    return numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)
+        # compiled (or loaded from the cache) on first use, not at import
+        d._lindelta_signature = signature
+    return d
+
+
+def ready(fn):
+    """``fn`` compiled for its fixed signature (see :func:`kernel`), ready to
+    be passed to compiled code as a function pointer; a no-op for plain
+    Python functions and for kernels without a fixed signature."""
+    sig = getattr(fn, "_lindelta_signature", None)
+    if sig is not None and not getattr(fn, "_lindelta_ready", False):
+        fn.compile(sig)
+        fn._lindelta_ready = True
+    return fn
+
+
+if not JIT_ENABLED:  # pragma: no cover
+    def ready(fn):  # noqa: F811
+        return fn

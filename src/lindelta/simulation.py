@@ -39,7 +39,7 @@ import numpy as np
 
 from . import _kernels as K
 from . import status as S
-from ._jit import JIT_ENABLED, kernel
+from ._jit import JIT_ENABLED, kernel, ready
 from .controllers.base import LAW_SIG, Controller, JointReference, as_force_limit
 from .errors import ParameterError, SimulationError
 from .kinematics import inverse
@@ -389,7 +389,12 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
         law, cparams, cstate = type(controller).law, controller.params, controller.state
     else:
         law, cparams, cstate = _python_law(controller), np.zeros(1), np.zeros(1)
-    loop = run_ticks if use_compiled else getattr(run_ticks, "py_func", run_ticks)
+    if use_compiled:
+        loop = ready(run_ticks)
+        ready(law)
+    else:
+        loop = getattr(run_ticks, "py_func", run_ticks)
+    read_fn, step_fn = ready(type(plant).read), ready(type(plant).step_fn)
 
     # the platform at t = 0, for the tracking bound
     q_0, qd_0, p_0 = plant.measure()
@@ -406,7 +411,7 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     with _InterruptFlag() as intr:
         while k < n:
             k1 = min(n, k + chunk)
-            k_next, st = loop(law, cparams, cstate, type(plant).read, type(plant).step_fn,
+            k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
                               plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
                               noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
                               res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,

@@ -34,7 +34,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from .._jit import JIT_ENABLED, kernel
+from .._jit import JIT_ENABLED, kernel, ready
 from ..errors import ParameterError
 from ..schema import Field, Invalid, Schema, gain, optional, scalar_or_vec3
 
@@ -193,7 +193,7 @@ class Controller:
     def __call__(self, t, q, qd, ref) -> np.ndarray:
         """f (3,) N for measured (q, qd) and ref = (q, qd, qdd) at time t (s)."""
         f = np.empty(3)
-        st = type(self).law(float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]),
+        st = ready(type(self).law)(float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]),
                             self.params, self.state, f)
         if st != 0:
             f[:] = np.nan

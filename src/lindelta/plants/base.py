@@ -37,7 +37,7 @@ from typing import ClassVar
 import numpy as np
 
 from .. import status as S
-from .._jit import JIT_ENABLED
+from .._jit import JIT_ENABLED, ready
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Schema, real, scalar_or_vec3
@@ -153,7 +153,7 @@ class Plant:
         """(q, qd, p): slider positions and velocities (3,), platform position (3,)."""
         q, qd, p = np.empty(3), np.empty(3), np.empty(3)
         diag = np.empty(max(1, len(self.diagnostics)))
-        st = type(self).read(self.pf, self.pi, q, qd, p, diag, self.info)
+        st = ready(type(self).read)(self.pf, self.pi, q, qd, p, diag, self.info)
         if st == S.DIVERGED:
             p[:] = np.nan
         return q, qd, p
@@ -161,19 +161,19 @@ class Plant:
     def sample_diagnostics(self) -> dict:
         q, qd, p = np.empty(3), np.empty(3), np.empty(3)
         diag = np.empty(max(1, len(self.diagnostics)))
-        type(self).read(self.pf, self.pi, q, qd, p, diag, self.info)
+        ready(type(self).read)(self.pf, self.pi, q, qd, p, diag, self.info)
         return {k: float(diag[i]) for i, k in enumerate(self.diagnostics)}
 
     def step(self, f, n: int = 1):
         """n physics steps with forces f (3,) N held. Returns None or a
         failure message."""
         fa = np.empty(3)
-        st = type(self).step_fn(self.pf, self.pi, np.ascontiguousarray(f, dtype=float), int(n),
+        st = ready(type(self).step_fn)(self.pf, self.pi, np.ascontiguousarray(f, dtype=float), int(n),
                                 fa, self.info)
         if st == S.OK:  # the state reached must be a valid one too
             q, qd, p = np.empty(3), np.empty(3), np.empty(3)
             diag = np.empty(max(1, len(self.diagnostics)))
-            st = type(self).read(self.pf, self.pi, q, qd, p, diag, self.info)
+            st = ready(type(self).read)(self.pf, self.pi, q, qd, p, diag, self.info)
         if st != S.OK:
             return S.message(st, float("nan"), self.info).replace(" at t = nan s", "")
         return None
