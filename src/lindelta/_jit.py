@@ -41,7 +41,7 @@ def kernel(fn=None, *, inline: bool = False, signature=None):
         fn.py_func = fn
         return fn
     opts = {"inline": "always"} if inline else {}
-    d = numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)
+    d = numba.njit(cache=True, fastmath=False, **opts)(fn)
     if signature is not None:
         # compiled (or loaded from the cache) on first use, not at import
         d._lindelta_signature = signature
@@ -55,6 +55,10 @@ def ready(fn):
     sig = getattr(fn, "_lindelta_signature", None)
     if sig is not None and not getattr(fn, "_lindelta_ready", False):
         fn.compile(sig)
+        # no other specialisation: a dispatcher passed where the signature
+        # has a function type is then converted to a function pointer, instead
+        # of numba compiling (uncached, per process) a variant for it
+        fn.disable_compile()
         fn._lindelta_ready = True
     return fn
 

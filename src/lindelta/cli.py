@@ -27,6 +27,7 @@ from pathlib import Path
 from . import __version__
 from ._util import jsonable
 from .errors import ConfigError, LindeltaError, OutputError, SimulationError
+from .simulation import SimulationInterrupted
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -86,13 +87,14 @@ def _cmd_simulate(args) -> int:
     # is refused before the simulation runs, not after it
     csv_path, json_path = out.file("timeseries.csv"), out.file("results.json")
     out.start()
-    failure = None
+    failure, interrupted = None, False
     try:
         result = run_experiment(exp)
     except SimulationError as exc:
         if exc.result is None:
             raise
         failure, result = str(exc), exc.result
+        interrupted = isinstance(exc, SimulationInterrupted)
     res = exp.resolved
     doc = {
         "lindelta_version": __version__,
@@ -113,7 +115,7 @@ def _cmd_simulate(args) -> int:
     if failure:
         _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
              f"(\"complete\": false in results.json)")
-        return EXIT_FAILED_RUN
+        return EXIT_INTERRUPTED if interrupted else EXIT_FAILED_RUN
     m = doc["run"].get("rmse_m", {})
     if isinstance(m, dict) and m:
         shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()
@@ -298,7 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run the paper's CTC and PID experiments, write "
                                          "Table III, Figures 4-7 and the time series")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--plant", choices=("mujoco", "rigid-rod"), default="mujoco",
+    p.add_argument("--plant", choices=_plant_names(), default="mujoco",
                    help="simulated plant (default: mujoco)")
     p.add_argument("--force", action="store_true",
                    help="overwrite lindelta's own results in DIR (never other files)")
@@ -352,6 +354,13 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _plant_names():
+    """The registered plants (the CLI's choices come from the registry)."""
+    from .plants import PLANTS
+    from .plants import mujoco  # noqa: F401  (registers itself)
+    return sorted(PLANTS)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
@@ -362,6 +371,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except SimulationInterrupted as exc:
+        _err(exc)
         return EXIT_INTERRUPTED
     except SimulationError as exc:
         _err(exc)

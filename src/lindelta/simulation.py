@@ -319,7 +319,29 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
         ``complete`` is True only when the run did what was asked: every
         tick ran, no plant limit was hit, the platform stayed in the
         workspace and within the tracking bound.
+
+    Ctrl-C during the run stops it at the end of the current chunk of ticks:
+    the result so far, marked incomplete ("interrupted at t = ..."), is
+    raised in :class:`SimulationInterrupted` (or returned).
     """
+    global _INTERRUPT
+    outer = _INTERRUPT
+    with _InterruptFlag() as flag:
+        _INTERRUPT = flag
+        try:
+            return _simulate(plant, controller, trajectory, duration, control_rate, start,
+                             sensor, force_limit, check_workspace, engine, on_failure,
+                             max_tracking_error)
+        finally:
+            _INTERRUPT = outer
+
+
+#: the flag of the run in progress (set by simulate)
+_INTERRUPT = None
+
+
+def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
+              force_limit, check_workspace, engine, on_failure, max_tracking_error):
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
@@ -408,26 +430,25 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     sprev = np.zeros(6)
     chunk = max(1, int(plant.chunk_ticks))
     k, st, message = 0, S.OK, ""
-    with _InterruptFlag() as intr:
-        while k < n:
-            k1 = min(n, k + chunk)
-            k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
-                              plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
-                              noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
-                              res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
-                              k, k1, n_sub)
-            failed = plant.check_chunk(float(t[k]), float(t[k1 - 1]))
-            if failed:
-                message = (f"{S.message(S.ENGINE_UNSTABLE, t[k1 - 1], t0=f'{t[k]:.6g}')}"
-                           f" ({failed})")
-                st, k_next = S.ENGINE_UNSTABLE, k
-                break
-            k = k_next
-            if st != S.OK:
-                break
-            if intr.hit and k < n:
-                st = S.INTERRUPTED
-                break
+    intr = _INTERRUPT
+    if intr.hit:  # Ctrl-C while the run was being prepared
+        st = S.INTERRUPTED
+    while k < n and st == S.OK:
+        k1 = min(n, k + chunk)
+        k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
+                          plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
+                          noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
+                          res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
+                          k, k1, n_sub)
+        failed = plant.check_chunk(float(t[k]), float(t[k1 - 1]))
+        if failed:
+            message = (f"{S.message(S.ENGINE_UNSTABLE, t[k1 - 1], t0=f'{t[k]:.6g}')}"
+                       f" ({failed})")
+            st, k_next = S.ENGINE_UNSTABLE, k
+            break
+        k = k_next
+        if st == S.OK and intr.hit and k < n:
+            st = S.INTERRUPTED
     for i, name in enumerate(diag_names):
         res.extra[name] = diag_log[:, i]
     res.meta["plant_summary"] = plant.summary({nm: diag_log[:k, i]
