@@ -71,6 +71,20 @@ def name(code: int) -> str:
     return "ok" if code == OK else TABLE[int(code)][0]
 
 
+def _distinct(a: float, b: float) -> tuple:
+    """a and b with the fewest significant digits (at least 6) that tell them
+    apart, so that "1e-05 exceeds the bound 1e-05" cannot be printed."""
+    for digits in range(6, 18):
+        sa, sb = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if sa != sb:
+            return sa, sb
+    return f"{a!r}", f"{b!r}"
+
+
+#: codes whose message compares info[0] with the bound info[1] (or [1], [2])
+_COMPARED = {CONSTRAINT_GAP: (0, 1), TILT: (0, 1), TRACKING: (0, 1), WORKSPACE: (0, 1, 2)}
+
+
 def message(code: int, t: float, info=(), **fields) -> str:
     """The user's sentence for ``code`` at time ``t`` (s), ending in "; run
     stopped" (except for OK, which gives "")."""
@@ -78,6 +92,15 @@ def message(code: int, t: float, info=(), **fields) -> str:
         return ""
     info = [float(v) for v in info]
     vals = {f"i{k}": v for k, v in enumerate(info)}
+    tmpl = TABLE[int(code)][1]
+    if int(code) in _COMPARED and len(info) >= len(_COMPARED[int(code)]):
+        idx = _COMPARED[int(code)]
+        shown = [_distinct(info[idx[0]], info[j])[0] for j in idx[1:]]
+        vals["i0s"] = max(shown, key=len)
+        for j in idx[1:]:
+            vals[f"i{j}s"] = _distinct(info[idx[0]], info[j])[1]
+        for j in idx:
+            tmpl = tmpl.replace(f"{{i{j}:.6g}}", f"{{i{j}s}}")
     vals.update({f"i{k}": float("nan") for k in range(len(info), 6)})
     vals.setdefault("joint", _joint_name(info[0]) if info else "joint")
     vals.update(fields)
@@ -87,4 +110,4 @@ def message(code: int, t: float, info=(), **fields) -> str:
     vals.setdefault("t0", vals["t"])
     if "joint" in fields:
         vals["joint"] = fields["joint"]
-    return TABLE[int(code)][1].format(**vals) + "; run stopped"
+    return tmpl.format(**vals) + "; run stopped"
