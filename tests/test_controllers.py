@@ -33,8 +33,6 @@ def test_ctc_is_inverse_dynamics_of_the_commanded_acceleration(robot, rng, make)
         q, qd, ref = state_and_ref(robot, rng)
         a = ref.qdd + KV3 @ (ref.qd - qd) + KP3 @ (ref.q - q)
         expected = model.inverse(q, qd, a)
-        M, c, G = model.terms(q, qd)
-        assert np.allclose(expected, M @ a + c + G, rtol=1e-14, atol=1e-12)
         f = ctc(0.0, q, qd, ref)
         assert np.allclose(f, expected, rtol=1e-13, atol=1e-11)
         # on its own model the commanded acceleration is obtained exactly

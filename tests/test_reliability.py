@@ -177,3 +177,18 @@ def test_ctrl_c_saves_the_samples_and_exits_130(tmp_path, plant, duration):
     assert not (out / "RUNNING").exists()
     lines = (out / "timeseries.csv").read_text().splitlines()
     assert len(lines) > 2
+
+
+# --------------------------------------------------------------------------- #
+# 19: a run too long to keep in memory is refused with what it would need
+def test_a_run_too_long_for_memory_is_refused_with_the_estimate():
+    from lindelta.simulation import BYTES_PER_TICK, MAX_RUN_BYTES, MAX_TICKS
+
+    assert MAX_TICKS * BYTES_PER_TICK <= MAX_RUN_BYTES
+    exp = paper_experiment("ctc", plant="rigid-rod")
+    with pytest.raises(ConfigError) as info:
+        exp.with_overrides({"simulation.duration": 1e4})   # 1e7 periods at 1 kHz
+    msg = str(info.value)
+    assert "[simulation] duration" in msg and "GB of memory" in msg and "9.2 GB" in msg
+    with pytest.raises(ld.ParameterError, match="GB of memory"):
+        ld.simulate(ld.RigidRodPlant(ROBOT), ctc(), ld.Helix.paper(), 1e4)

@@ -175,8 +175,6 @@ class _Schema(dict):
 SCHEMA = _Schema()
 _TABLES = ("robot", "trajectory", "controller", "plant", "simulation", "sensor")
 
-#: Longest run, in control periods (each logged sample takes about 200 bytes).
-MAX_TICKS = 10_000_000
 
 _TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
 
@@ -335,6 +333,10 @@ def _cached_trajectory_check(geometry: tuple, traj, duration: float, dt: float):
     try:
         # an ordinary workspace failure before the first absurd sample comes first
         check_points(robot, t[:k], p[:k])
+        if k > n:  # the whole path is in the workspace: its speed must be sane too
+            from .trajectories import joint_reference_points
+            _, pd, pdd = traj.evaluate(t)
+            joint_reference_points(robot, t, p, pd, pdd)
     except WorkspaceError as exc:
         return str(exc)
     if k <= n:
@@ -406,7 +408,7 @@ class Experiment:
         """
         from .kinematics import check_point
         from .sensor import SensorModel
-        from .simulation import substeps
+        from .simulation import run_length_problem, substeps
         from .trajectories import make_trajectory
 
         ctx = _Ctx(str(source))
@@ -502,12 +504,9 @@ class Experiment:
                             f"{exc} (control_rate = {sim['control_rate']:g} Hz, "
                             f"[plant] physics_dt = {pl['physics_dt']:g} s)") from None
         period = 1.0 / sim["control_rate"]
-        ticks = sim["duration"] * sim["control_rate"]
-        if not ticks <= MAX_TICKS:
-            raise ctx.error("simulation", "duration",
-                            f"a run is limited to {MAX_TICKS:.0e} control periods (its time "
-                            f"series is kept in memory), got duration x control_rate = "
-                            f"{ticks:.3g}")
+        too_long = run_length_problem(sim["duration"], sim["control_rate"])
+        if too_long:
+            raise ctx.error("simulation", "duration", too_long)
         n_ticks = int(round(sim["duration"] / period))
         if n_ticks < 1 or abs(n_ticks * period - sim["duration"]) > 1e-9 * max(1.0, sim["duration"]):
             raise ctx.error("simulation", "duration",
@@ -535,8 +534,10 @@ class Experiment:
         # now, on the control grid, before anything is simulated
         msg = _cached_trajectory_check(_geometry_key(robot), traj, n_ticks * period, period)
         if msg:
-            raise ctx.error("trajectory", None, f"{msg} (type = {tr['type']!r}; checked over "
-                                                f"[0, {n_ticks * period:g}] s before simulating)")
+            shown = ", ".join(f"{k} = {_show(v)}" for k, v in tr.items() if k != "type")
+            raise ctx.error("trajectory", None, f"{msg} (type = {tr['type']!r} with {shown}; "
+                                                f"checked over [0, {n_ticks * period:g}] s "
+                                                f"before simulating)")
         return cls(source=str(source), robot=robot, model_robot=model_robot, trajectory=traj,
                    sensor=sensor, _resolved=res, _config=copy.deepcopy(d))
 

@@ -109,7 +109,26 @@ class SimResult:
 #: Largest number of physics steps per control period, and of control periods
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
-MAX_TICKS = 10_000_000
+#: Memory a run needs per control period, bytes: its time series, sensor
+#: streams and references, and the outputs written from them (measured:
+#: 358 MB more peak RSS for 400,000 more periods of `lindelta simulate`).
+BYTES_PER_TICK = 920
+#: Largest memory one run may need, bytes; the longest run follows from it.
+MAX_RUN_BYTES = 4e9
+MAX_TICKS = int(MAX_RUN_BYTES // BYTES_PER_TICK)
+
+
+def run_length_problem(duration: float, control_rate: float) -> str | None:
+    """Why a run of ``duration`` s at ``control_rate`` Hz is too long to keep in
+    memory, or None."""
+    ticks = duration * control_rate
+    if ticks <= MAX_TICKS:
+        return None
+    return (f"a run of {duration:g} s at {control_rate:g} Hz is {ticks:.3g} control periods and "
+            f"would need about {ticks * BYTES_PER_TICK / 1e9:.3g} GB of memory "
+            f"({BYTES_PER_TICK} bytes per period, its time series and outputs); at most "
+            f"{MAX_RUN_BYTES / 1e9:g} GB ({MAX_TICKS:,} periods) are allowed: shorten the run "
+            f"or lower the control rate")
 #: Default bound on the platform's tracking error |p_ref - p| beyond its
 #: error at t = 0, m: far above any controller's error on a task it can do,
 #: far below the errors of a run that has lost the robot.
@@ -363,10 +382,9 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                              f"{max_tracking_error!r}", keys="max_tracking_error")
     n_sub = substeps(control_rate, plant.physics_dt)
     period = 1.0 / float(control_rate)
-    if not duration / period <= MAX_TICKS:
-        raise ParameterError(f"duration {duration} s is {duration / period:.3g} control periods; "
-                             f"at most {MAX_TICKS:,} allowed in one run (the time series is "
-                             f"kept in memory)", keys="duration")
+    too_long = run_length_problem(duration, float(control_rate))
+    if too_long:
+        raise ParameterError(too_long, keys="duration")
     n_ticks = int(round(duration / period))
     if n_ticks < 1 or abs(n_ticks * period - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration {duration} s is not a whole number of control periods "

@@ -1,0 +1,122 @@
+"""Side by side: this checkout against an earlier commit, in one run.
+
+    python benchmarks/against_commit.py [--base COMMIT] [--rounds N]
+
+The earlier commit is checked out in a temporary git worktree and imported
+from its ``src/`` with the same virtual environment (the dependencies are
+the same). Each measurement runs in a fresh subprocess, alternating between
+the two trees round by round, so that the load of a shared machine falls on
+both alike; medians over the rounds and their ratio are printed as a
+Markdown table (for BENCHMARKS.md).
+
+Measured: the paper's 10-s run on the rigid-rod plant (CTC and PID), the
+MuJoCo closed loop (CTC, 2 s of simulated time), and a sweep of 1,000 10-s
+rigid-rod runs on 2 workers (``--sweep``, slow).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SNIPPET = r"""
+import json, sys, time
+import lindelta as ld
+what = sys.argv[1]
+robot = ld.RobotParams.paper()
+traj = ld.Helix.paper()
+def make(name):
+    if name == "ctc":
+        return ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200)
+    return ld.PID(2500, 200, 350)
+out = {}
+if what in ("ctc", "pid"):
+    plant = ld.RigidRodPlant(robot)
+    c = make(what)
+    ld.simulate(plant, c, traj, 1.0)  # compile / cache load
+    ts = []
+    for _ in range(5):
+        t0 = time.perf_counter(); ld.simulate(plant, c, traj, 10.0); ts.append(time.perf_counter() - t0)
+    out["s"] = sorted(ts)[2]
+elif what == "mujoco":
+    plant = ld.plants.make_plant("mujoco", robot)
+    c = make("ctc")
+    ld.simulate(plant, c, traj, 0.2)
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter(); ld.simulate(plant, c, traj, 2.0); ts.append(time.perf_counter() - t0)
+    out["s"] = sorted(ts)[1]
+elif what == "sweep":
+    import tempfile, pathlib
+    from lindelta.sweep import run_sweep
+    spec = sys.argv[2]
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter(); run_sweep(spec, pathlib.Path(d) / "out", workers=2); out["s"] = time.perf_counter() - t0
+print(json.dumps(out))
+"""
+
+
+def run(src: Path, what: str, *extra) -> float:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    r = subprocess.run([sys.executable, "-c", SNIPPET, what, *extra], env=env,
+                       capture_output=True, text=True, timeout=3600)
+    if r.returncode:
+        raise SystemExit(f"{what} failed under {src}:\n{r.stderr[-2000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])["s"]
+
+
+def sweep_spec(tmp: Path) -> Path:
+    """The 40 x 25 gain grid of examples/sweep_gains.toml: 1,000 10-s runs."""
+    return ROOT / "examples" / "sweep_gains.toml"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--base", default="c69bf19", help="the earlier commit (default: the last "
+                                                       "landing before the plug-in redesign)")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--sweep", action="store_true", help="also the 1,000-run sweep (slow)")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        wt = tmp / "base"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(wt),
+                        args.base], check=True)
+        try:
+            trees = {"before": wt / "src", "after": ROOT / "src"}
+            whats = [("ctc", ()), ("pid", ()), ("mujoco", ())]
+            if args.sweep:
+                whats.append(("sweep", (str(sweep_spec(tmp)),)))
+            res = {(w, k): [] for w, _ in whats for k in trees}
+            for r in range(args.rounds):
+                for w, extra in whats:
+                    if w == "sweep" and r >= 3:
+                        continue
+                    order = list(trees) if r % 2 == 0 else list(trees)[::-1]
+                    for k in order:
+                        res[(w, k)].append(run(trees[k], w, *extra))
+                print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)])
+    names = {"ctc": "10-s paper run, rigid-rod, CTC", "pid": "10-s paper run, rigid-rod, PID",
+             "mujoco": "MuJoCo closed loop, CTC, 2 s simulated",
+             "sweep": "sweep of 1,000 10-s rigid-rod runs, 2 workers"}
+    print(f"| measurement | before ({args.base}) | after | after / before | rounds |")
+    print("|---|---:|---:|---:|---:|")
+    for w, _ in whats:
+        b, a = statistics.median(res[(w, "before")]), statistics.median(res[(w, "after")])
+        print(f"| {names[w]} | {b * 1e3:.0f} ms | {a * 1e3:.0f} ms | {a / b:.2f} | "
+              f"{len(res[(w, 'after')])} |")
+
+
+if __name__ == "__main__":
+    main()
