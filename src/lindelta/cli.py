@@ -8,6 +8,7 @@ Subcommands::
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta calibrate --plan CONFIG.toml --out DIR | MEASUREMENTS.csv --config CONFIG.toml --out DIR
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -349,6 +350,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
+
+    from .calibration.cli import add_parser as _add_calibrate  # lindelta calibrate
+
+    _add_calibrate(sub)
     return ap
 
 

@@ -1,0 +1,212 @@
+"""Measurement CSV formats and their checks.
+
+Full 3-D mode (laser tracker, camera, CMM), one row per pose::
+
+    q1_m,q2_m,q3_m,x_m,y_m,z_m
+    0.1523,0.1611,0.1498,0.0102,-0.0311,0.4012
+
+``q*_m`` the commanded slider positions (the controller's encoder values),
+``x_m, y_m, z_m`` the measured platform position in the robot's base frame.
+
+Probe mode (bed probing, as printers do), one row per probed point::
+
+    x_m,y_m,z_m
+    0.0500,0.0000,0.4498
+
+``x_m, y_m`` the commanded XY of the probed point and ``z_m`` the commanded
+platform z at which the probe triggered, all as the nominal (uncalibrated)
+firmware commanded them; the bed is the plane z = z_bed.
+
+Units are metres. Other columns are ignored; a header such as ``x_mm`` is
+refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import kinematics as kin
+from ..errors import ConfigError, WorkspaceError
+from ..io import atomic_write_text
+from ..params import RobotParams
+
+FULL_COLUMNS = ("q1_m", "q2_m", "q3_m", "x_m", "y_m", "z_m")
+PROBE_COLUMNS = ("x_m", "y_m", "z_m")
+#: tolerance on the workspace limits for measured points (errors move them), m
+WORKSPACE_TOL = 0.005
+#: a measured position this far (m) from the nominal FK of its sliders does
+#: not belong to the robot
+MISMATCH_TOL = 0.02
+
+
+@dataclass
+class Measurements:
+    """Measurements of one mode.
+
+    Attributes
+    ----------
+    mode : "full" or "probe"
+    q : (N, 3) m, commanded sliders (probe: nominal IK of the commanded point)
+    p : (N, 3) m, measured positions (full) or commanded points (probe)
+    source : str
+    """
+
+    mode: str
+    q: np.ndarray
+    p: np.ndarray
+    source: str = "<array>"
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+
+def read_measurements(path, robot: RobotParams, mode: str | None = None,
+                      z_bed: float | None = None) -> Measurements:
+    """Read and check a measurement CSV (module docstring for the formats).
+
+    ``mode`` None: full if the slider columns are present, else probe.
+
+    Raises
+    ------
+    ConfigError
+        unreadable file, missing columns, non-numbers, millimetre values.
+    WorkspaceError
+        points outside the workspace, or positions that do not match their
+        sliders.
+    """
+    path = Path(path)
+    src = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{src}: cannot read the measurements: {exc.strerror}",
+                          source=src) from None
+    rows = list(csv.reader(line for line in text.splitlines() if line.strip()
+                           and not line.lstrip().startswith("#")))
+    if not rows:
+        raise ConfigError(f"{src}: empty measurement file; expected a header row "
+                          f"{','.join(FULL_COLUMNS)} (full) or {','.join(PROBE_COLUMNS)} (probe)",
+                          source=src)
+    header = [h.strip() for h in rows[0]]
+    mm = [h for h in header if h.endswith("_mm")]
+    if mm:
+        raise ConfigError(f"{src}: column {mm[0]!r} is in millimetres; lindelta reads metres "
+                          f"(rename it {mm[0][:-3]}_m and divide the values by 1000)",
+                          source=src, key=mm[0])
+    if mode is None:
+        mode = "full" if all(c in header for c in FULL_COLUMNS[:3]) else "probe"
+    if mode not in ("full", "probe"):
+        raise ConfigError(f"{src}: mode must be 'full' or 'probe', got {mode!r}", source=src)
+    need = FULL_COLUMNS if mode == "full" else PROBE_COLUMNS
+    missing = [c for c in need if c not in header]
+    if missing:
+        raise ConfigError(f"{src}: {mode}-mode measurements need the columns "
+                          f"{','.join(need)}; missing {','.join(missing)} (found "
+                          f"{','.join(header) or 'none'})", source=src, key=missing[0])
+    cols = [header.index(c) for c in need]
+    data = np.empty((len(rows) - 1, len(need)))
+    for k, row in enumerate(rows[1:]):
+        if len(row) < len(header):
+            raise ConfigError(f"{src}: row {k + 2} has {len(row)} values, the header "
+                              f"{len(header)}", source=src)
+        for j, c in enumerate(cols):
+            try:
+                v = float(row[c])
+            except ValueError:
+                raise ConfigError(f"{src}: row {k + 2}, column {need[j]}: {row[c]!r} is not a "
+                                  f"number", source=src, key=need[j]) from None
+            if not math.isfinite(v):
+                raise ConfigError(f"{src}: row {k + 2}, column {need[j]}: {row[c]!r} is not "
+                                  f"finite", source=src, key=need[j])
+            data[k, j] = v
+    if data.shape[0] == 0:
+        raise ConfigError(f"{src}: no measurement rows after the header", source=src)
+    if mode == "full":
+        return check_full(robot, data[:, :3], data[:, 3:], src)
+    return check_probe(robot, data, z_bed, src)
+
+
+def _looks_like_mm(robot: RobotParams, arr, names, src):
+    size = robot.a + robot.L + robot.z_max
+    big = np.abs(arr) > 3.0 * size
+    if big.any():
+        k, j = np.argwhere(big)[0]
+        raise ConfigError(
+            f"{src}: row {k + 2}, column {names[j]} = {arr[k, j]:.6g} is more than 3x the "
+            f"robot's size ({size:.3g} m): it looks like millimetres; lindelta reads metres",
+            source=src, key=names[j])
+
+
+def _check_points(robot, p, src, what):
+    rad = None
+    for k, x in enumerate(p):
+        if not (robot.z_min - WORKSPACE_TOL <= x[2] <= robot.z_max + WORKSPACE_TOL):
+            raise WorkspaceError(
+                f"{src}: row {k + 2}: {what} z = {x[2]:.6g} m is outside the workspace "
+                f"z in [{robot.z_min}, {robot.z_max}] m (+-{WORKSPACE_TOL} m)")
+        xc = x.copy()
+        xc[2] = min(max(x[2], robot.z_min), robot.z_max)
+        chk = kin.check_point(robot, xc, cond_max=kin.COND_MAX)
+        if not chk.ok:
+            raise WorkspaceError(f"{src}: row {k + 2}: {what} {x.tolist()} m is outside the "
+                                 f"workspace: {chk.reason}")
+    return rad
+
+
+def check_full(robot, q, p, src="<array>") -> Measurements:
+    """Check full-mode measurements (q, p each (N, 3) m)."""
+    q = np.asarray(q, dtype=float)
+    p = np.asarray(p, dtype=float)
+    _looks_like_mm(robot, np.column_stack([q, p]), FULL_COLUMNS, src)
+    _check_points(robot, p, src, "measured position")
+    try:
+        p_nom = kin.forward(robot, q)
+    except WorkspaceError:
+        for k in range(q.shape[0]):
+            try:
+                kin.forward(robot, q[k])
+            except WorkspaceError:
+                raise WorkspaceError(f"{src}: row {k + 2}: sliders q = {q[k].tolist()} m have "
+                                     f"no forward kinematics on this robot (outside the "
+                                     f"workspace)") from None
+        raise
+    gap = np.linalg.norm(p_nom - p, axis=1)
+    if gap.max() > MISMATCH_TOL:
+        k = int(np.argmax(gap))
+        raise WorkspaceError(
+            f"{src}: row {k + 2}: the measured position is {gap[k] * 1e3:.3g} mm from where the "
+            f"nominal robot puts sliders q = {q[k].tolist()} m (allowed {MISMATCH_TOL * 1e3:g} "
+            f"mm): the row does not belong to this robot, or the columns are swapped or in "
+            f"another frame")
+    return Measurements("full", q, p, src)
+
+
+def check_probe(robot, xyz, z_bed=None, src="<array>") -> Measurements:
+    """Check probe-mode measurements (xyz (N, 3) m: commanded x, y and trigger z)."""
+    xyz = np.asarray(xyz, dtype=float)
+    _looks_like_mm(robot, xyz, PROBE_COLUMNS, src)
+    _check_points(robot, xyz, src, "probed point")
+    zb = robot.z_max if z_bed is None else z_bed
+    far = np.abs(xyz[:, 2] - zb) > MISMATCH_TOL
+    if far.any():
+        k = int(np.argmax(far))
+        raise WorkspaceError(f"{src}: row {k + 2}: trigger height z = {xyz[k, 2]:.6g} m is more "
+                             f"than {MISMATCH_TOL * 1e3:g} mm from the bed z_bed = {zb:.6g} m; "
+                             f"set --bed-z to the bed's height in the robot frame")
+    return Measurements("probe", kin.inverse(robot, xyz), xyz, src)
+
+
+def write_csv(path, columns, arr, comment: str | None = None) -> Path:
+    lines = []
+    if comment:
+        lines += [f"# {c}" for c in comment.splitlines()]
+    lines.append(",".join(columns))
+    for row in np.atleast_2d(arr):
+        lines.append(",".join(f"{v:.9g}" for v in row))
+    return atomic_write_text(Path(path), "\n".join(lines) + "\n")

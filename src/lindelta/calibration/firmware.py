@@ -1,0 +1,218 @@
+"""The firmware's delta model (Klipper's ``kinematics: delta``), written from
+its documentation, and the lindelta <-> Klipper frame mapping.
+
+Klipper (docs: Config_Reference "delta", Delta_Calibrate) describes a delta
+by ``delta_radius`` (radius of the circle of the three towers, i.e. the
+horizontal distance rail - carriage joint - effector joint minus the joint
+offsets), per stepper ``angle`` (deg), ``arm_length`` and ``position_endstop``
+(distance from nozzle to bed with the nozzle at the centre of the build area
+when the endstop triggers). Z points up, the bed is z = 0, the carriages are
+above the effector. The tower rails are vertical; the tower circle is centred
+on the origin.
+
+Frame mapping (``docs/calibration.md``): a rotation by 180 deg about Y plus a
+shift,
+
+    x_K = -x,   y_K = y,   z_K = z_bed - z,
+
+with ``z_bed`` the lindelta z of Klipper's bed plane. A lindelta tower at
+angle theta is at Klipper angle 180 - theta; lindelta's default towers
+(210, 330, 90) deg land on Klipper's defaults with stepper_a = tower 2,
+stepper_b = tower 1, stepper_c = tower 3 (:data:`STEPPER_OF_TOWER`).
+
+Carriage travel: lindelta's commanded slider coordinate q grows from the base
+(Klipper's top, where the endstops are) towards the platform. A carriage at
+lindelta q is at Klipper carriage height ``h = h_end - (q - q_home)``, with
+``q_home`` the commanded q at the endstop and ``h_end = position_endstop +
+sqrt(arm^2 - delta_radius^2)`` the carriage height at the endstop.
+
+Internally everything is SI (m, rad); :func:`printer_cfg` writes mm and deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError, WorkspaceError
+from ..params import RobotParams
+from .model import trilaterate
+
+#: Klipper stepper section of lindelta tower i (index 0..2).
+STEPPER_OF_TOWER = ("stepper_b", "stepper_a", "stepper_c")
+#: The 6 parameters of the firmware's basic calibration (DELTA_CALIBRATE):
+#: 3 endstops, the radius and 2 tower angles (the angle of lindelta tower 3,
+#: Klipper's stepper_c, is held: a rotation about Z is invisible to the bed).
+FIRMWARE6 = ("endstop_1", "endstop_2", "endstop_3", "delta_radius", "angle_1", "angle_2")
+ALL10 = ("endstop_1", "endstop_2", "endstop_3", "delta_radius", "angle_1", "angle_2",
+         "angle_3", "arm_1", "arm_2", "arm_3")
+
+
+@dataclass(frozen=True)
+class KlipperDelta:
+    """Klipper's delta parameters, SI units, towers in lindelta order.
+
+    Parameters
+    ----------
+    delta_radius : float, m
+    angles : (3,) rad, Klipper-frame tower angles
+    arms : (3,) m, ``arm_length`` per tower
+    endstops : (3,) m, ``position_endstop`` per tower
+    z_bed : float, m, lindelta z of Klipper's z = 0
+    q_home : float, m, lindelta commanded slider coordinate at the endstop
+    """
+
+    delta_radius: float
+    angles: tuple
+    arms: tuple
+    endstops: tuple
+    z_bed: float
+    q_home: float = 0.0
+    _v: dict = field(default=None, init=False, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ #
+    @classmethod
+    def nominal(cls, robot: RobotParams, z_bed: float, q_home: float = 0.0) -> "KlipperDelta":
+        """The Klipper configuration of the nominal (error-free) robot."""
+        ang = tuple(math.radians(180.0 - t) for t in robot.tower_angles_deg)
+        R, L = robot.R, robot.L
+        end = z_bed - q_home - math.sqrt(L * L - R * R)
+        return cls(R, ang, (L, L, L), (end, end, end), float(z_bed), float(q_home))
+
+    def vector(self, names) -> np.ndarray:
+        return np.array([self._get(n) for n in names])
+
+    def _get(self, n):
+        if n == "delta_radius":
+            return self.delta_radius
+        g, i = n.rsplit("_", 1)
+        return {"endstop": self.endstops, "angle": self.angles, "arm": self.arms}[g][int(i) - 1]
+
+    def with_vector(self, names, x) -> "KlipperDelta":
+        d = {"delta_radius": self.delta_radius, "endstop": list(self.endstops),
+             "angle": list(self.angles), "arm": list(self.arms)}
+        for n, v in zip(names, x):
+            if n == "delta_radius":
+                d["delta_radius"] = float(v)
+            else:
+                g, i = n.rsplit("_", 1)
+                d[g][int(i) - 1] = float(v)
+        return KlipperDelta(d["delta_radius"], tuple(d["angle"]), tuple(d["arm"]),
+                            tuple(d["endstop"]), self.z_bed, self.q_home)
+
+    # ------------------------------------------------------------------ #
+    def towers_k(self) -> np.ndarray:
+        """Tower xy in Klipper's frame, (3, 2) m."""
+        a = np.array(self.angles)
+        return self.delta_radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    def _h_end(self) -> np.ndarray:
+        arms = np.array(self.arms)
+        return np.array(self.endstops) + np.sqrt(arms ** 2 - self.delta_radius ** 2)
+
+    def to_klipper(self, p) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(p, dtype=float))
+        return np.column_stack([-p[:, 0], p[:, 1], self.z_bed - p[:, 2]])
+
+    def from_klipper(self, pk) -> np.ndarray:
+        pk = np.atleast_2d(np.asarray(pk, dtype=float))
+        return np.column_stack([-pk[:, 0], pk[:, 1], self.z_bed - pk[:, 2]])
+
+    def inverse(self, p) -> np.ndarray:
+        """Commanded lindelta slider positions q (N, 3) m that the firmware
+        sends for lindelta platform targets p (N, 3) m."""
+        pk = self.to_klipper(p)
+        T = self.towers_k()
+        arms = np.array(self.arms)
+        dx = T[None, :, 0] - pk[:, 0:1]
+        dy = T[None, :, 1] - pk[:, 1:2]
+        disc = arms[None] ** 2 - dx ** 2 - dy ** 2
+        if not (disc > 0).all():
+            raise WorkspaceError("a target is out of reach of the firmware model's arms")
+        h = pk[:, 2:3] + np.sqrt(disc)
+        return self.q_home + self._h_end()[None] - h
+
+    def forward(self, q) -> np.ndarray:
+        """Lindelta platform positions (N, 3) m that the firmware believes the
+        commanded slider positions q (N, 3) m reach."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        h = self._h_end()[None] - (q - self.q_home)
+        T = self.towers_k()
+        S = np.empty((q.shape[0], 3, 3))
+        S[:, :, 0] = T[None, :, 0]
+        S[:, :, 1] = T[None, :, 1]
+        S[:, :, 2] = h
+        pk = trilaterate(S, np.array(self.arms), np.array([0.0, 0.0, -1.0]))
+        return self.from_klipper(pk)
+
+    def mapped_tower(self, i: int) -> str:
+        return STEPPER_OF_TOWER[i]
+
+
+# --------------------------------------------------------------------------- #
+def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz"):
+    """Least-squares fit of Klipper parameters ``names``.
+
+    Residual: ``forward(q) - target`` (rows "xyz"), or only its z (rows "z"):
+    the firmware's own calibration makes the probed points' z equal the bed.
+
+    Returns (KlipperDelta, scipy OptimizeResult).
+    """
+    from scipy.optimize import least_squares
+
+    names = tuple(names)
+    sel = slice(None) if rows == "xyz" else slice(2, 3)
+    x0 = start.vector(names)
+    scale = np.array([math.radians(0.5) if n.startswith("angle") else 1e-3 for n in names])
+
+    def fun(x):
+        k = start.with_vector(names, x)
+        r = k.forward(q) - target
+        r = r[:, sel].ravel()
+        return np.where(np.isfinite(r), r, 1.0)
+
+    res = least_squares(fun, x0, x_scale=scale, method="lm", xtol=1e-14, ftol=1e-14,
+                        gtol=1e-14, max_nfev=2000)
+    return start.with_vector(names, res.x), res
+
+
+def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0):
+    """The Klipper configuration (all 10 parameters) that best reproduces the
+    robot with errors ``geometry`` over the platform positions ``grid``
+    (N, 3) m: fitted to that model's forward kinematics of the nominal
+    commanded sliders. Returns (KlipperDelta, remaining position error per
+    grid point (N,) m)."""
+    start = KlipperDelta.nominal(geometry.robot, z_bed, q_home)
+    q = start.inverse(grid)
+    p_true = geometry.forward(q)
+    k, _ = fit_klipper(start, ALL10, q, p_true)
+    err = np.linalg.norm(geometry.forward(k.inverse(grid)) - grid, axis=1)
+    return k, err
+
+
+def printer_cfg(k: KlipperDelta, comments=()) -> str:
+    """A Klipper ``printer.cfg`` fragment (mm, deg) of ``k``."""
+    lines = ["# Klipper printer.cfg fragment written by 'lindelta calibrate'.",
+             "# Frame: x_K = -x, y_K = y, z_K = z_bed - z (lindelta base frame, m -> mm);",
+             f"# z_bed = {k.z_bed:.6g} m, endstops at commanded q = {k.q_home:.6g} m.",
+             "# Tower mapping: stepper_a = lindelta tower 2, stepper_b = tower 1, "
+             "stepper_c = tower 3."]
+    lines += [f"# {c}" for c in comments]
+    lines += ["", "[printer]", "kinematics: delta",
+              f"delta_radius: {1e3 * k.delta_radius:.4f}", ""]
+    for sec in ("stepper_a", "stepper_b", "stepper_c"):
+        i = STEPPER_OF_TOWER.index(sec)
+        ang = math.degrees(k.angles[i]) % 360.0
+        lines += [f"[{sec}]", f"position_endstop: {1e3 * k.endstops[i]:.4f}",
+                  f"arm_length: {1e3 * k.arms[i]:.4f}", f"angle: {ang:.5f}", ""]
+    return "\n".join(lines)
+
+
+def check_q_home(robot: RobotParams, q_home: float) -> float:
+    q_home = float(q_home)
+    if not math.isfinite(q_home) or abs(q_home) > 10 * (robot.L + robot.z_max):
+        raise ParameterError(f"q_home = {q_home!r} m is not a plausible slider position "
+                             f"(SI units, m)")
+    return q_home

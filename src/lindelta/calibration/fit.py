@@ -1,0 +1,306 @@
+"""Identifiability and the bounded least-squares fit of the geometric errors.
+
+``docs/calibration.md`` derives the residuals and Jacobians used here:
+
+* full 3-D mode: ``r_k = P(q_k; x) - p_k`` (3 rows per measurement), with
+  ``q_k`` the commanded sliders and ``p_k`` the measured platform position;
+* probe mode: ``r_k = P_z(q_k; x) - z_bed`` (1 row per measurement), with
+  ``q_k = IK_nominal(x_k, y_k, z_k)`` the sliders the (nominal) firmware sent
+  when the probe triggered at commanded height ``z_k`` above point (x_k, y_k).
+
+Parameters are scaled by their prior size (:data:`PRIOR_SCALE`: 1 mm and
+0.5 deg) before the SVD, so singular values are residual metres per prior
+unit and comparable across kinds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import LindeltaError, ParameterError
+from .model import GROUPS, N_PARAMS, NAMES, Geometry, GeometryErrors, param_kind
+
+#: Prior size of an error, used to scale the Jacobian's columns: m or rad.
+PRIOR_SCALE = {"length": 1e-3, "angle": math.radians(0.5)}
+#: Bounds of the fit, in prior units (5 mm, 2.5 deg).
+BOUND_PRIOR_UNITS = 5.0
+#: A parameter combination is identifiable when the data determine it to
+#: better than this fraction of its prior size at the assumed noise.
+SE_FRACTION = 0.1
+#: ... and its singular value is not below this fraction of the largest one
+#: (an exact null direction, at round-off level).
+REL_TOL = 1e-9
+#: Order in which parameters are kept free when some must be held: the kinds
+#: a firmware calibration adjusts first, rail tilts last.
+PRIORITY = ("dq0", "da", "dtheta", "dL", "tilt_r", "tilt_t")
+
+
+class FitError(LindeltaError, RuntimeError):
+    """The fit did not converge, or the data cannot support what was asked."""
+
+
+def scales(names=NAMES) -> np.ndarray:
+    return np.array([PRIOR_SCALE[param_kind(n)] for n in names])
+
+
+def expand_groups(spec) -> tuple:
+    """Parameter names of a selection: "all", "firmware" (dq0, da, dtheta: the
+    kinds the firmware fits), group names (``dL``) or parameter names
+    (``dL_2``), comma separated or as a sequence."""
+    if isinstance(spec, str):
+        items = [s.strip() for s in spec.split(",") if s.strip()]
+    else:
+        items = list(spec)
+    out = []
+    for it in items:
+        if it == "all":
+            out += list(NAMES)
+        elif it == "firmware":
+            out += [n for n in NAMES if n.rsplit("_", 1)[0] in ("dq0", "da", "dtheta")]
+        elif it in GROUPS:
+            out += [f"{it}_{i}" for i in (1, 2, 3)]
+        elif it in NAMES:
+            out.append(it)
+        else:
+            raise ParameterError(f"unknown parameter selection {it!r}; use all, firmware, a "
+                                 f"group ({', '.join(GROUPS)}) or a name such as dL_2",
+                                 keys=("params",))
+    return tuple(n for n in NAMES if n in set(out))
+
+
+# --------------------------------------------------------------------------- #
+def residual_jacobian(geometry: Geometry, mode: str, q, p=None, z_bed=None):
+    """Residuals (m) and their Jacobian (m per unit parameter) of ``geometry``.
+
+    Parameters
+    ----------
+    mode : "full" or "probe"
+    q : (N, 3) commanded slider positions, m
+    p : (N, 3) measured platform positions, m (full mode)
+    z_bed : float, m (probe mode)
+
+    Returns
+    -------
+    r : (3N,) or (N,), J : (3N, 18) or (N, 18)
+    """
+    P = geometry.forward(q, check=False)
+    J = geometry.position_jacobian(q, P)
+    if mode == "full":
+        return (P - p).ravel(), J.reshape(-1, N_PARAMS)
+    return P[:, 2] - z_bed, J[:, 2, :]
+
+
+@dataclass
+class Identifiability:
+    """SVD of the scaled calibration Jacobian for a parameter selection.
+
+    Attributes
+    ----------
+    names : tuple, the parameters asked for
+    singular_values : (n,) m per prior unit, descending
+    rank : int
+    condition : float, sigma_1 / sigma_rank (of the identifiable part)
+    condition_all : float, sigma_1 / sigma_n (inf when rank-deficient)
+    free, held : tuples of names (held ones stay at nominal)
+    null_directions : list of (sigma, {name: coefficient}) for the
+        unidentifiable directions, largest components first
+    predicted_se : dict name -> standard error (m or rad) at ``noise`` of the
+        free parameters (held: None)
+    """
+
+    names: tuple
+    singular_values: np.ndarray
+    rank: int
+    condition: float
+    condition_all: float
+    free: tuple
+    held: tuple
+    null_directions: list
+    predicted_se: dict
+    noise: float
+
+    def describe_null(self, k: int) -> str:
+        sig, comp = self.null_directions[k]
+        terms = " ".join(f"{c:+.2f} {n}" for n, c in comp.items())
+        return f"{terms} (singular value {sig:.3g} m per prior unit)"
+
+    def to_dict(self) -> dict:
+        return {"parameters": list(self.names), "rank": self.rank,
+                "condition_number": self.condition,
+                "condition_number_all": self.condition_all,
+                "singular_values_m_per_prior_unit": self.singular_values.tolist(),
+                "free": list(self.free), "held_at_nominal": list(self.held),
+                "unidentifiable_directions": [
+                    {"singular_value": s, "combination": c} for s, c in self.null_directions],
+                "predicted_standard_error": self.predicted_se,
+                "assumed_noise_m": self.noise}
+
+
+def identifiability(J, names, noise: float = 1e-5) -> Identifiability:
+    """Rank, condition number and unidentifiable directions of Jacobian J
+    (rows: residuals, columns: all 18 parameters) restricted to ``names``.
+
+    A direction counts as unidentifiable when its singular value is below
+    ``REL_TOL`` sigma_1 (exactly invisible) or when ``noise / sigma`` exceeds
+    ``SE_FRACTION`` prior units (the data would fit it to noise). Which
+    parameters to hold: going through :data:`PRIORITY`, a parameter is kept
+    free when the free set's smallest singular value stays above the same
+    threshold; the rest are held at nominal.
+    """
+    names = tuple(names)
+    idx = [NAMES.index(n) for n in names]
+    sc = scales(names)
+    Js = np.asarray(J)[:, idx] * sc[None, :]
+    if Js.shape[0] == 0 or not names:
+        raise FitError("no measurements or no parameters to identify")
+    _, svals, Vt = np.linalg.svd(Js, full_matrices=True)
+    svals = np.concatenate([svals, np.zeros(len(names) - svals.size)])
+    thr = max(REL_TOL * svals[0], noise / SE_FRACTION)
+    rank = int((svals > thr).sum())
+    null = []
+    for k in range(rank, len(names)):
+        v = Vt[k]
+        order = np.argsort(-np.abs(v))
+        comp = {names[j]: float(v[j]) for j in order if abs(v[j]) >= 0.2}
+        if not comp:
+            comp = {names[order[0]]: float(v[order[0]])}
+        null.append((float(svals[k]), comp))
+    # which parameters to keep free: in PRIORITY order, each one that keeps
+    # the free set's smallest singular value above the threshold
+    free_idx: list = []
+    for j in sorted(range(len(names)), key=lambda j: PRIORITY.index(names[j].rsplit("_", 1)[0])):
+        if len(free_idx) == rank:
+            break
+        trial = free_idx + [j]
+        if np.linalg.svd(Js[:, trial], compute_uv=False)[-1] > thr:
+            free_idx = trial
+    free_idx = sorted(free_idx)
+    rank = len(free_idx)
+    free = tuple(names[j] for j in free_idx)
+    held = tuple(n for n in names if n not in free)
+    pse = {n: None for n in names}
+    if rank:
+        Jf = Js[:, free_idx]
+        cov = np.linalg.pinv(Jf.T @ Jf) * noise ** 2
+        for j, n in zip(range(len(free)), free):
+            pse[n] = float(math.sqrt(max(cov[j, j], 0.0)) * sc[names.index(n)])
+    cond = float(svals[0] / svals[rank - 1]) if rank else float("inf")
+    cond_all = float(svals[0] / svals[-1]) if svals[-1] > 0 else float("inf")
+    return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise)
+
+
+# --------------------------------------------------------------------------- #
+@dataclass
+class FitResult:
+    """Outcome of :func:`fit`.
+
+    Attributes
+    ----------
+    errors : GeometryErrors, the fitted errors (held ones at nominal 0)
+    geometry : Geometry of the fitted errors
+    std_errors : dict name -> standard error (m or rad) of the free ones
+    ident : Identifiability at the nominal start
+    residual_before, residual_after : arrays of residuals, m
+    rms_before, rms_after : float, m (RMS over residual rows)
+    sigma : float, m, residual standard deviation after the fit
+    at_bound : tuple of names ending at their bound
+    nfev : int
+    """
+
+    mode: str
+    errors: GeometryErrors
+    geometry: Geometry
+    std_errors: dict
+    covariance: np.ndarray
+    ident: Identifiability
+    residual_before: np.ndarray
+    residual_after: np.ndarray
+    rms_before: float
+    rms_after: float
+    sigma: float
+    at_bound: tuple
+    nfev: int
+    message: str
+
+
+def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-5,
+        start: GeometryErrors | None = None, max_nfev: int = 200) -> FitResult:
+    """Fit the geometric errors ``names`` to measurements.
+
+    Parameters
+    ----------
+    robot : RobotParams (nominal)
+    mode : "full" or "probe"
+    q : (N, 3) m, commanded sliders of each measurement
+    p : (N, 3) m, measured platform positions (full mode)
+    z_bed : float, m, bed height (probe mode)
+    names : parameters to fit; unidentifiable ones are held at nominal
+    noise : float, m, assumed measurement noise for the identifiability test
+
+    Raises
+    ------
+    FitError
+        too few residual rows, nothing identifiable, or no convergence.
+    """
+    from scipy.optimize import least_squares
+
+    if mode not in ("full", "probe"):
+        raise ParameterError(f"mode must be 'full' or 'probe', got {mode!r}", keys=("mode",))
+    names = tuple(names)
+    q = np.asarray(q, dtype=float)
+    x_start = (start or GeometryErrors()).to_vector()
+    g0 = Geometry(robot, GeometryErrors.from_vector(x_start))
+    r0, J0 = residual_jacobian(g0, mode, q, p, z_bed)
+    ident = identifiability(J0, names, noise)
+    n_rows = r0.size
+    if n_rows <= len(names):
+        per = 3 if mode == "full" else 1
+        need = len(names) // per + 1
+        raise FitError(
+            f"too few measurements: {q.shape[0]} {mode}-mode measurements give {n_rows} "
+            f"residual rows for {len(names)} parameters; at least {need} measurements are "
+            f"needed (and about 3x that for useful standard errors)")
+    if ident.rank == 0:
+        raise FitError(f"the measurements identify none of the parameters asked for "
+                       f"({', '.join(names)})")
+    free_idx = np.array([NAMES.index(n) for n in ident.free])
+    sc = scales(ident.free)
+    lim = BOUND_PRIOR_UNITS * sc
+
+    def fun(xf):
+        x = x_start.copy()
+        x[free_idx] = xf
+        r, _ = residual_jacobian(Geometry(robot, GeometryErrors.from_vector(x)), mode, q, p, z_bed)
+        return np.where(np.isfinite(r), r, 1.0)
+
+    def jac(xf):
+        x = x_start.copy()
+        x[free_idx] = xf
+        _, J = residual_jacobian(Geometry(robot, GeometryErrors.from_vector(x)), mode, q, p, z_bed)
+        return np.where(np.isfinite(J), J, 0.0)[:, free_idx]
+
+    x0f = np.clip(x_start[free_idx], -lim * 0.999, lim * 0.999)
+    res = least_squares(fun, x0f, jac=jac, bounds=(-lim, lim), x_scale=sc, method="trf",
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+    if res.status <= 0 or not np.isfinite(res.cost):
+        raise FitError(f"the {mode}-mode fit did not converge: {res.message} after "
+                       f"{res.nfev} evaluations; check that the measurements belong to this "
+                       f"robot configuration")
+    x = x_start.copy()
+    x[free_idx] = res.x
+    errors = GeometryErrors.from_vector(x)
+    geom = Geometry(robot, errors)
+    r1, J1 = residual_jacobian(geom, mode, q, p, z_bed)
+    dof = n_rows - len(free_idx)
+    sigma = float(math.sqrt(float(r1 @ r1) / dof))
+    Jf = J1[:, free_idx] * sc[None, :]
+    cov_s = np.linalg.pinv(Jf.T @ Jf) * sigma ** 2
+    cov = cov_s * np.outer(sc, sc)
+    se = {n: float(math.sqrt(max(cov[j, j], 0.0))) for j, n in enumerate(ident.free)}
+    at_bound = tuple(n for j, n in enumerate(ident.free) if abs(res.x[j]) >= lim[j] * (1 - 1e-6))
+    rms = lambda r: float(math.sqrt(np.mean(r * r)))  # noqa: E731
+    return FitResult(mode, errors, geom, se, cov, ident, r0, r1, rms(r0), rms(r1), sigma,
+                     at_bound, int(res.nfev), str(res.message))

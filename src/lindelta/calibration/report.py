@@ -1,0 +1,168 @@
+"""Outputs of a calibration: TOML files, JSON/Markdown report, residual map."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._util import read_toml
+from ..errors import ConfigError, ParameterError
+from ..io import atomic_savefig, atomic_write_text
+from ..params import RobotParams
+from .model import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v))
+    if isinstance(v, str):
+        return json.dumps(v)
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def _table(name: str, d: dict) -> str:
+    return "\n".join([f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in d.items()]) + "\n"
+
+
+def equivalent_robot(geometry: Geometry) -> RobotParams:
+    """The RobotParams closest to a robot with errors: fitted tower angles,
+    mean rail radius and mean rod length (what RobotParams can hold)."""
+    r = geometry.robot
+    th = np.degrees(geometry.th)
+    return r.replace(a=float(np.mean(geometry.radius)), L=float(np.mean(geometry.L)),
+                     tower_angles_deg=tuple(float(t) for t in th))
+
+
+def write_robot_toml(path, geometry: Geometry, note: str = "") -> Path:
+    """``[robot]`` of :func:`equivalent_robot`; loads with
+    :func:`lindelta.config.load_robot`."""
+    rob = equivalent_robot(geometry)
+    desc = ("calibrated by lindelta calibrate: tower angles fitted, a and L the means of "
+            "the fitted per-tower values; the full per-tower errors are in geometry.toml"
+            + (f"; {note}" if note else ""))
+    text = f"description = {json.dumps(desc)}\n\n" + _table("robot", rob.to_dict())
+    return atomic_write_text(Path(path), text)
+
+
+def write_geometry_toml(path, geometry: Geometry) -> Path:
+    """Nominal ``[robot]`` plus ``[geometry_errors]`` (m, rad): read back with
+    :func:`load_geometry`."""
+    text = ("description = \"nominal robot and its fitted geometric errors (lindelta "
+            "calibrate); SI units, m and rad\"\n\n" + _table("robot", geometry.robot.to_dict())
+            + "\n" + _table("geometry_errors", geometry.errors.to_dict()))
+    return atomic_write_text(Path(path), text)
+
+
+def load_geometry(path) -> Geometry:
+    """A :class:`Geometry` from a TOML file with ``[robot]`` and
+    ``[geometry_errors]`` (as :func:`write_geometry_toml` writes)."""
+    src = str(path)
+    data = read_toml(Path(path), "geometry")
+    bad = sorted(set(data) - {"robot", "geometry_errors", "description"})
+    if bad:
+        raise ConfigError(f"{src}: unknown table or key {bad[0]!r}; allowed [robot], "
+                          f"[geometry_errors], description", source=src, key=bad[0])
+    try:
+        robot = RobotParams(**data.get("robot", {}))
+        errors = GeometryErrors.from_dict(data.get("geometry_errors", {}), src)
+    except (ParameterError, TypeError) as exc:
+        raise ConfigError(f"{src}: {exc}", source=src) from None
+    return Geometry(robot, errors)
+
+
+# --------------------------------------------------------------------------- #
+def _fmt(name, v):
+    if param_kind(name) == "angle":
+        return f"{math.degrees(v):+.5f} deg"
+    return f"{v * 1e3:+.4f} mm"
+
+
+def report_dict(result, extra: dict | None = None) -> dict:
+    x = result.errors.to_vector()
+    params = {}
+    for j, n in enumerate(NAMES):
+        unit = "rad" if param_kind(n) == "angle" else "m"
+        params[n] = {"value": float(x[j]), "unit": unit,
+                     "standard_error": result.std_errors.get(n),
+                     "status": ("fitted" if n in result.ident.free else
+                                "held at nominal" if n in result.ident.held else "not asked"),
+                     "at_bound": n in result.at_bound}
+    out = {"mode": result.mode, "n_residual_rows": int(result.residual_before.size),
+           "parameters": params,
+           "residual_rms_before_m": result.rms_before, "residual_rms_after_m": result.rms_after,
+           "residual_max_before_m": float(np.abs(result.residual_before).max()),
+           "residual_max_after_m": float(np.abs(result.residual_after).max()),
+           "residual_sigma_m": result.sigma, "function_evaluations": result.nfev,
+           "identifiability": result.ident.to_dict(), "solver_message": result.message}
+    if extra:
+        out.update(extra)
+    return out
+
+
+def report_markdown(result, extra_lines=()) -> str:
+    id_ = result.ident
+    lines = [f"# lindelta calibration report ({result.mode} mode)", "",
+             f"- residual rows: {result.residual_before.size}",
+             f"- residual RMS before: {result.rms_before * 1e6:.2f} um, after: "
+             f"{result.rms_after * 1e6:.2f} um (max {np.abs(result.residual_before).max() * 1e6:.1f}"
+             f" -> {np.abs(result.residual_after).max() * 1e6:.1f} um)",
+             f"- identifiable: {id_.rank} of {len(id_.names)} asked; condition number "
+             f"{id_.condition:.3g} (scaled by 1 mm / 0.5 deg)", ""]
+    if id_.null_directions:
+        lines += ["## Not identifiable from these measurements (held at nominal)", "",
+                  "Held: " + ", ".join(id_.held), "", "Directions the data cannot see "
+                  "(parameter combinations, scaled units):", ""]
+        lines += [f"- {id_.describe_null(k)}" for k in range(len(id_.null_directions))]
+        lines.append("")
+    lines += ["## Parameters", "", "| parameter | value | standard error | status |",
+              "|---|---|---|---|"]
+    x = result.errors.to_vector()
+    for j, n in enumerate(NAMES):
+        if n not in id_.names:
+            continue
+        se = result.std_errors.get(n)
+        se_s = _fmt(n, se).lstrip("+") if se is not None else "-"
+        st = "fitted" if n in id_.free else "held"
+        if n in result.at_bound:
+            st += " (AT BOUND)"
+        lines.append(f"| {n} | {_fmt(n, x[j])} | {se_s} | {st} |")
+    lines += ["", *extra_lines, ""]
+    return "\n".join(lines)
+
+
+def residual_map(path, meas, result, title: str = "") -> Path:
+    """Two panels (before / after): residual magnitude at each measurement's
+    XY, colour in um; full mode marks height by marker size."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = meas.n
+    rb = result.residual_before.reshape(n, -1)
+    ra = result.residual_after.reshape(n, -1)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True)
+    xy = meas.p[:, :2] * 1e3
+    for ax, r, lab in ((axes[0], rb, "before (nominal model)"), (axes[1], ra, "after the fit")):
+        mag = (np.linalg.norm(r, axis=1) if r.shape[1] == 3 else np.abs(r[:, 0])) * 1e6
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=mag, cmap="viridis", s=40, edgecolors="k",
+                        linewidths=0.3)
+        cb = fig.colorbar(sc, ax=ax)
+        cb.set_label("|residual| (um)" if r.shape[1] == 3 else "|z residual| (um)")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_title(f"{lab}: RMS {math.sqrt(np.mean(r * r)) * 1e6:.1f} um")
+    fig.suptitle(title or f"calibration residuals, {result.mode} mode, {n} measurements")
+    out = atomic_savefig(fig, Path(path), dpi=110)
+    plt.close(fig)
+    return out
+
+
+__all__ = ["equivalent_robot", "write_robot_toml", "write_geometry_toml", "load_geometry",
+           "report_dict", "report_markdown", "residual_map", "GROUPS"]
