@@ -106,7 +106,9 @@ class Identifiability:
     condition_all : float, sigma_1 / sigma_n (inf when rank-deficient)
     free, held : tuples of names (held ones stay at nominal)
     null_directions : list of (sigma, {name: coefficient}) for the
-        unidentifiable directions, largest components first
+        unidentifiable directions, components >= 0.2 (largest first)
+    null_vectors : (k, n) the whole unit vectors of those directions, in
+        prior units (multiply by :func:`scales` for m and rad)
     predicted_se : dict name -> standard error (m or rad) at ``noise`` of the
         free parameters (held: None)
     """
@@ -121,6 +123,7 @@ class Identifiability:
     null_directions: list
     predicted_se: dict
     noise: float
+    null_vectors: np.ndarray = None
 
     def describe_null(self, k: int) -> str:
         sig, comp = self.null_directions[k]
@@ -189,7 +192,8 @@ def identifiability(J, names, noise: float = 1e-5) -> Identifiability:
             pse[n] = float(math.sqrt(max(cov[j, j], 0.0)) * sc[names.index(n)])
     cond = float(svals[0] / svals[rank - 1]) if rank else float("inf")
     cond_all = float(svals[0] / svals[-1]) if svals[-1] > 0 else float("inf")
-    return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise)
+    return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise,
+                           Vt[len(svals) - len(null):] if null else np.zeros((0, len(names))))
 
 
 # --------------------------------------------------------------------------- #
