@@ -122,8 +122,10 @@ def _run_plan(args) -> int:
                f"{ident.condition:.3g}" + (f" (all asked: {ident.condition_all:.3g})"
                                            if ident.held else ""),
                f"- held at nominal: {', '.join(ident.held) or 'none'}"]
+        for lab in ident.recognised or []:
+            md.append(f"- unidentifiable (recognised): {lab}")
         for k in range(len(ident.null_directions)):
-            md.append(f"- unidentifiable: {ident.describe_null(k)}")
+            md.append(f"- unidentifiable direction {k + 1}: {ident.describe_null(k)}")
         md.append("")
     atomic_write_json(out.file("plan.json"), summary)
     atomic_write_text(out.file("plan.md"), "\n".join(md) + "\n")

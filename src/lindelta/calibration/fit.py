@@ -124,6 +124,7 @@ class Identifiability:
     predicted_se: dict
     noise: float
     null_vectors: np.ndarray = None
+    recognised: list = None
 
     def describe_null(self, k: int) -> str:
         sig, comp = self.null_directions[k]
@@ -138,11 +139,73 @@ class Identifiability:
                 "free": list(self.free), "held_at_nominal": list(self.held),
                 "unidentifiable_directions": [
                     {"singular_value": s, "combination": c} for s, c in self.null_directions],
+                "recognised_in_the_unidentifiable_space": list(self.recognised or []),
                 "predicted_standard_error": self.predicted_se,
                 "assumed_noise_m": self.noise}
 
 
-def identifiability(J, names, noise: float = 1e-5) -> Identifiability:
+def known_directions(robot) -> list:
+    """Physically meaningful parameter directions (name, (18,) vector in m and
+    rad) that :func:`identifiability` tries to recognise in the null space:
+    base-frame translations in x and y, the rotation about Z, a common shift
+    along the rails (= a z translation for vertical rails) and, per limb, a
+    zero offset traded against the rod length (``dq0_i = -(L/h) dL_i`` with
+    ``h = sqrt(L^2 - R^2)``, invisible at the centre of one height)."""
+    out = []
+    th = np.radians(robot.tower_angles_deg)
+    e = np.stack([np.cos(th), np.sin(th)], 1)
+    ed = np.stack([-np.sin(th), np.cos(th)], 1)
+
+    def vec(**kw):
+        x = np.zeros(N_PARAMS)
+        for n, v in kw.items():
+            x[NAMES.index(n)] = v
+        return x
+
+    for lab, v in (("x", np.array([1.0, 0.0])), ("y", np.array([0.0, 1.0]))):
+        kw = {}
+        for i in range(3):
+            kw[f"da_{i + 1}"] = v @ e[i]
+            kw[f"dtheta_{i + 1}"] = (v @ ed[i]) / robot.a
+        out.append((f"translation of the base frame along {lab} (probe heights on a flat bed "
+                    f"cannot see it)", vec(**kw)))
+    out.append(("rotation of the base frame about Z",
+                vec(**{f"dtheta_{i}": robot.R / robot.a for i in (1, 2, 3)})))
+    out.append(("common shift of the three carriage zero offsets (moves the frame along Z)",
+                vec(**{f"dq0_{i}": 1.0 for i in (1, 2, 3)})))
+    h = math.sqrt(robot.L ** 2 - robot.R ** 2)
+    out.append(("common rod length change traded against the zero offsets",
+                vec(**{f"dL_{i}": 1e-3 for i in (1, 2, 3)},
+                    **{f"dq0_{i}": -1e-3 * robot.L / h for i in (1, 2, 3)})))
+    for i in (1, 2, 3):
+        out.append((f"rod length {i} traded against zero offset {i}",
+                    vec(**{f"dL_{i}": 1e-3, f"dq0_{i}": -1e-3 * robot.L / h})))
+    return out
+
+
+def _name_null(N, names, sc, robot, svals_null):
+    """Descriptions of the null space rows N (k, n; scaled units): known
+    directions that lie in it (overlap > 0.99) first, then the rest."""
+    out = []
+    if N.shape[0] == 0:
+        return out
+    Q = np.zeros((0, N.shape[1]))
+    if robot is not None:
+        idx = [NAMES.index(n) for n in names]
+        for label, v in known_directions(robot):
+            vs = v[idx] / sc
+            if not np.any(vs) or np.linalg.norm(v) - np.linalg.norm(v[idx]) > 1e-12:
+                continue
+            vs = vs / np.linalg.norm(vs)
+            inside = np.linalg.norm(N @ vs)
+            resid = vs - Q.T @ (Q @ vs)
+            if inside > 0.99 and np.linalg.norm(resid) > 0.1 and Q.shape[0] < N.shape[0]:
+                out.append(label)
+                Q = np.vstack([Q, resid / np.linalg.norm(resid)])
+    return out
+
+
+def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiability:
     """Rank, condition number and unidentifiable directions of Jacobian J
     (rows: residuals, columns: all 18 parameters) restricted to ``names``.
 
@@ -192,8 +255,9 @@ def identifiability(J, names, noise: float = 1e-5) -> Identifiability:
             pse[n] = float(math.sqrt(max(cov[j, j], 0.0)) * sc[names.index(n)])
     cond = float(svals[0] / svals[rank - 1]) if rank else float("inf")
     cond_all = float(svals[0] / svals[-1]) if svals[-1] > 0 else float("inf")
+    Nv = Vt[len(svals) - len(null):] if null else np.zeros((0, len(names)))
     return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise,
-                           Vt[len(svals) - len(null):] if null else np.zeros((0, len(names))))
+                           Nv, _name_null(Nv, names, sc, robot, svals[rank:]))
 
 
 # --------------------------------------------------------------------------- #
@@ -258,7 +322,7 @@ def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-
     x_start = (start or GeometryErrors()).to_vector()
     g0 = Geometry(robot, GeometryErrors.from_vector(x_start))
     r0, J0 = residual_jacobian(g0, mode, q, p, z_bed)
-    ident = identifiability(J0, names, noise)
+    ident = identifiability(J0, names, noise, robot)
     n_rows = r0.size
     if n_rows <= len(names):
         per = 3 if mode == "full" else 1

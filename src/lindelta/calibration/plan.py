@@ -113,5 +113,5 @@ def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float 
     blocks = Js.reshape(cand.shape[0], rows, len(idx))
     chosen = greedy_d_optimal(blocks, n_poses)
     ident = identifiability(J.reshape(cand.shape[0], rows, -1)[chosen].reshape(-1, J.shape[1]),
-                            names, noise)
+                            names, noise, robot)
     return cand[chosen], q[chosen], ident

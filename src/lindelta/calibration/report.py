@@ -118,6 +118,8 @@ def report_markdown(result, extra_lines=()) -> str:
                   "Held: " + ", ".join(id_.held), "", "Directions the data cannot see "
                   "(parameter combinations, scaled units):", ""]
         lines += [f"- {id_.describe_null(k)}" for k in range(len(id_.null_directions))]
+        if id_.recognised:
+            lines += ["", "Recognised in that space:", ""] + [f"- {r}" for r in id_.recognised]
         lines.append("")
     lines += ["## Parameters", "", "| parameter | value | standard error | status |",
               "|---|---|---|---|"]
@@ -136,30 +138,58 @@ def report_markdown(result, extra_lines=()) -> str:
 
 
 def residual_map(path, meas, result, title: str = "") -> Path:
-    """Two panels (before / after): residual magnitude at each measurement's
-    XY, colour in um; full mode marks height by marker size."""
+    """Residual map: measured residual magnitude at each measurement's XY
+    before and after the fit (um; poses at several heights share an XY, the
+    largest is drawn on top), and the position error of the uncalibrated
+    robot that the fitted model predicts over the workspace (the correction
+    the calibration makes), at the mid height (full) or on the bed (probe)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .. import kinematics as kin
+    from .plan import xy_radius
+
     n = meas.n
     rb = result.residual_before.reshape(n, -1)
     ra = result.residual_after.reshape(n, -1)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True)
+    full = rb.shape[1] == 3
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8))
+    fig.subplots_adjust(left=0.05, right=0.96, wspace=0.35, top=0.82, bottom=0.12)
     xy = meas.p[:, :2] * 1e3
-    for ax, r, lab in ((axes[0], rb, "before (nominal model)"), (axes[1], ra, "after the fit")):
-        mag = (np.linalg.norm(r, axis=1) if r.shape[1] == 3 else np.abs(r[:, 0])) * 1e6
-        sc = ax.scatter(xy[:, 0], xy[:, 1], c=mag, cmap="viridis", s=40, edgecolors="k",
+    lab = "|residual| (um)" if full else "|z residual| (um)"
+    for ax, r, what in ((axes[0], rb, "before (nominal model)"), (axes[1], ra, "after the fit")):
+        mag = (np.linalg.norm(r, axis=1) if full else np.abs(r[:, 0])) * 1e6
+        o = np.argsort(mag)
+        sc = ax.scatter(xy[o, 0], xy[o, 1], c=mag[o], cmap="viridis", s=45, edgecolors="k",
                         linewidths=0.3)
-        cb = fig.colorbar(sc, ax=ax)
-        cb.set_label("|residual| (um)" if r.shape[1] == 3 else "|z residual| (um)")
+        fig.colorbar(sc, ax=ax).set_label(lab)
+        ax.set_title(f"measured, {what}\nRMS {math.sqrt(np.mean(r * r)) * 1e6:.1f} um "
+                     f"per residual component", fontsize=10)
+    robot = result.geometry.robot
+    z = meas.p[:, 2].mean() if not full else 0.5 * (robot.z_min + robot.z_max)
+    rad = 0.95 * xy_radius(robot)
+    g = np.linspace(-rad, rad, 61)
+    X, Y = np.meshgrid(g, g)
+    inside = np.hypot(X, Y) <= rad
+    pts = np.column_stack([X[inside], Y[inside], np.full(inside.sum(), z)])
+    moved = result.geometry.forward(kin.inverse(robot, pts)) - pts
+    E = np.full(X.shape, np.nan)
+    E[inside] = (np.linalg.norm(moved, axis=1) if full else np.abs(moved[:, 2])) * 1e6
+    cs = axes[2].contourf(X * 1e3, Y * 1e3, E, levels=15, cmap="magma")
+    fig.colorbar(cs, ax=axes[2]).set_label("predicted error (um)" if full else
+                                           "predicted z error (um)")
+    axes[2].set_title(f"fitted model: error of the uncalibrated\nrobot at z = {z:.3f} m",
+                      fontsize=10)
+    for ax in axes:
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
-        ax.set_title(f"{lab}: RMS {math.sqrt(np.mean(r * r)) * 1e6:.1f} um")
+        ax.set_xlim(-rad * 1.1e3, rad * 1.1e3)
+        ax.set_ylim(-rad * 1.1e3, rad * 1.1e3)
     fig.suptitle(title or f"calibration residuals, {result.mode} mode, {n} measurements")
-    out = atomic_savefig(fig, Path(path), dpi=110)
+    out = atomic_savefig(fig, Path(path), dpi=100)
     plt.close(fig)
     return out
 
