@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import LindeltaError, ParameterError
 from .model import GROUPS, N_PARAMS, NAMES, Geometry, GeometryErrors, param_kind
@@ -222,7 +223,10 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
     Js = np.asarray(J)[:, idx] * sc[None, :]
     if Js.shape[0] == 0 or not names:
         raise FitError("no measurements or no parameters to identify")
-    _, svals, Vt = np.linalg.svd(Js, full_matrices=True)
+    # Js = Q R: R (n x n) has Js's singular values and right vectors, and
+    # the columns of any subset of R those of the same subset of Js
+    R = np.linalg.qr(Js, mode="r") if Js.shape[0] > Js.shape[1] else Js
+    _, svals, Vt = np.linalg.svd(R, full_matrices=True)
     svals = np.concatenate([svals, np.zeros(len(names) - svals.size)])
     thr = max(REL_TOL * svals[0], noise / SE_FRACTION)
     rank = int((svals > thr).sum())
@@ -241,7 +245,7 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
         if len(free_idx) == rank:
             break
         trial = free_idx + [j]
-        if np.linalg.svd(Js[:, trial], compute_uv=False)[-1] > thr:
+        if np.linalg.svd(R[:, trial], compute_uv=False)[-1] > thr:
             free_idx = trial
     free_idx = sorted(free_idx)
     rank = len(free_idx)
@@ -294,6 +298,11 @@ class FitResult:
     message: str
 
 
+def _least_squares(least_squares, fun, x0, jac, lim, sc, max_nfev):
+    return least_squares(fun, x0, jac=jac, bounds=(-lim, lim), x_scale=sc, method="trf",
+                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+
+
 def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-5,
         start: GeometryErrors | None = None, max_nfev: int = 200) -> FitResult:
     """Fit the geometric errors ``names`` to measurements.
@@ -313,6 +322,14 @@ def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-
     FitError
         too few residual rows, nothing identifiable, or no convergence.
     """
+    # the matrices are small (a few hundred rows, 18 columns): a multi-threaded
+    # BLAS only adds contention (measured 0.15 s against 0.004 s per SVD of a
+    # 600 x 18 matrix on a loaded 2-core machine), so the fit uses one thread
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit(robot, mode, q, p, z_bed, names, noise, start, max_nfev)
+
+
+def _fit(robot, mode, q, p, z_bed, names, noise, start, max_nfev) -> FitResult:
     from scipy.optimize import least_squares
 
     if mode not in ("full", "probe"):
@@ -351,8 +368,7 @@ def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-
         return np.where(np.isfinite(J), J, 0.0)[:, free_idx]
 
     x0f = np.clip(x_start[free_idx], -lim * 0.999, lim * 0.999)
-    res = least_squares(fun, x0f, jac=jac, bounds=(-lim, lim), x_scale=sc, method="trf",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+    res = _least_squares(least_squares, fun, x0f, jac, lim, sc, max_nfev)
     if res.status <= 0 or not np.isfinite(res.cost):
         raise FitError(f"the {mode}-mode fit did not converge: {res.message} after "
                        f"{res.nfev} evaluations; check that the measurements belong to this "

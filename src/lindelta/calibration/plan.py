@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .. import kinematics as kin
 from ..errors import ParameterError
@@ -97,6 +98,11 @@ def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float 
     q : (n, 3) m, their commanded sliders (nominal IK)
     ident : Identifiability of the proposed set at ``noise``
     """
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see fit.fit)
+        return _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z)
+
+
+def _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z):
     if mode == "full":
         cand = workspace_grid(robot, n_xy, n_z)
     elif mode == "probe":
