@@ -5,7 +5,7 @@ most 2 s).
 
 Each run: 200 full-mode measurements (and, separately, 200 probe heights) of
 a robot with random errors (1 mm, 0.5 deg, 10 um noise) on the printer-sized
-robot and the paper's, then ``lindelta.calibration.fit`` of all 18
+robot and the paper's, then ``lindelta.calibration.fit`` (estimate.fit) of all 18
 parameters from the nominal start. Prints the median and the range of the
 fit's wall time over the runs (data generation not timed; one warm-up fit
 first, so numba compilation is not counted).
@@ -21,7 +21,7 @@ import numpy as np
 
 import lindelta as ld
 from lindelta import kinematics as kin
-from lindelta.calibration.fit import fit
+from lindelta.calibration.estimate import fit
 from lindelta.calibration.model import Geometry, GeometryErrors
 from lindelta.calibration.plan import workspace_grid
 from lindelta.calibration.study import simulate_full, simulate_probe

@@ -1,14 +1,14 @@
 """Geometric calibration of the linear delta (``docs/calibration.md``).
 
 * :mod:`.model` - the 18-parameter error model, IK/FK with errors, Jacobians;
-* :mod:`.fit` - identifiability (SVD) and the bounded least-squares fit;
+* :mod:`.estimate` - identifiability (SVD) and the bounded least-squares fit;
 * :mod:`.plan` - D-optimal measurement poses;
 * :mod:`.firmware` - Klipper's delta model, its 6-parameter fit, printer.cfg;
 * :mod:`.data` - measurement CSV formats; :mod:`.report` - outputs;
 * :mod:`.study` - simulated study; :mod:`.cli` - ``lindelta calibrate``.
 """
 
-from .fit import FitError, FitResult, Identifiability, fit, identifiability
+from .estimate import FitError, FitResult, Identifiability, fit, identifiability
 from .model import NAMES, Geometry, GeometryErrors
 from .report import load_geometry
 

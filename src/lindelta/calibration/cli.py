@@ -89,7 +89,7 @@ def run(args) -> int:
 def _run_plan(args) -> int:
     from ..io import OutputDir, atomic_write_json, atomic_write_text
     from .data import write_csv
-    from .fit import expand_groups
+    from .estimate import expand_groups
     from .plan import plan
 
     robot = _robot(args.plan)
@@ -139,7 +139,7 @@ def _run_fit(args) -> int:
     from .data import read_measurements, write_csv
     from .firmware import FIRMWARE6, KlipperDelta, best_klipper, check_q_home, fit_klipper, \
         printer_cfg
-    from .fit import expand_groups, fit
+    from .estimate import expand_groups, fit
     from .plan import workspace_grid
     from .report import (report_dict, report_markdown, residual_map, write_geometry_toml,
                          write_robot_toml)

@@ -19,7 +19,7 @@ from threadpoolctl import threadpool_limits
 from .. import kinematics as kin
 from ..errors import ParameterError
 from ..params import RobotParams
-from .fit import identifiability, residual_jacobian, scales
+from .estimate import identifiability, residual_jacobian, scales
 from .model import NAMES, Geometry
 
 #: cond(J) bound of the calibration workspace (the MuJoCo plant's default).
@@ -98,7 +98,7 @@ def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float 
     q : (n, 3) m, their commanded sliders (nominal IK)
     ident : Identifiability of the proposed set at ``noise``
     """
-    with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see fit.fit)
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see estimate.fit)
         return _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z)
 
 

@@ -11,7 +11,7 @@ from .. import kinematics as kin
 from ..params import RobotParams
 from .data import check_full, check_probe
 from .firmware import FIRMWARE6, KlipperDelta, fit_klipper
-from .fit import fit
+from .estimate import fit
 from .model import NAMES, Geometry, GeometryErrors
 from .plan import plan, workspace_grid
 

@@ -30,7 +30,7 @@ PRIOR_SCALE = {"length": 1e-3, "angle": math.radians(0.5)}
 BOUND_PRIOR_UNITS = 5.0
 #: A parameter combination is identifiable when the data determine it to
 #: better than this fraction of its prior size at the assumed noise.
-SE_FRACTION = 0.1
+SE_FRACTION = 0.3
 #: ... and its singular value is not below this fraction of the largest one
 #: (an exact null direction, at round-off level).
 REL_TOL = 1e-9
