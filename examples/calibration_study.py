@@ -42,7 +42,7 @@ def run(seeds: int):
         ranks = sorted({o["probe"].ident.rank for o in runs})
         med = {k: statistics.median(o[k] for o in runs) for k, _ in COLS}
         rows.append((f"{name}, random errors ({seeds} seeds, median)", med,
-                     f"max |fit - true| / se over 18 x {seeds}: {zmax:.2f}; probe rank "
+                     f"max abs(fit - true) / se over 18 x {seeds}: {zmax:.2f}; probe rank "
                      f"{'/'.join(map(str, ranks))} of 18"))
         rods = study(robot, seed=0, errors=GeometryErrors(dL=(0.5e-3, -0.3e-3, 0.0)))
         rows.append((f"{name}, unequal rods only (+0.5, -0.3, 0 mm)",
