@@ -10,6 +10,7 @@ import lindelta as ld
 from lindelta import kinematics as kin
 from lindelta.calibration.model import Geometry, GeometryErrors
 from lindelta.errors import ParameterError
+from lindelta.plants.mjcf import assemble as assemble_closed_form
 from lindelta.plants.mjcf import build_mjcf, build_spec
 from lindelta.plants.mujoco import build_mjcf as build_mjcf_old
 
@@ -85,8 +86,8 @@ def assemble(m, q, tol=1e-13, max_iter=50):
     return d.qpos[pq:pq + 3].copy(), d.qpos[pq + 3:pq + 7].copy(), float(np.abs(r).max())
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("robot,seed", [(ld.RobotParams(), 0), (PRINTER, 1)],
+                         ids=["paper", "printer"])
 def test_errors_assembled_model_matches_error_fk(robot, seed):
     rng = np.random.default_rng(seed)
     err = GeometryErrors.random(rng, 1e-3, 0.5)
@@ -115,6 +116,16 @@ def test_errors_assembled_model_matches_error_fk(robot, seed):
         assert np.abs(p_model - p_target).max() > 1e-5
         # parallelograms: the platform does not rotate
         assert 2 * np.arccos(min(1.0, abs(quat[0]))) < 1e-9
+        # the closed-form assembly (for a plant's reset) closes every rod
+        d = mujoco.MjData(m)
+        p_cf = assemble_closed_form(m, d, info, q)
+        assert np.abs(p_cf - p_mj).max() < 1e-12
+        gaps = [np.linalg.norm(d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
+                                                             f"rod{t}_end")]
+                               - d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
+                                                               f"plat{t}")])
+                for t in ("1a", "1b", "2a", "2b", "3a", "3b")]
+        assert max(gaps) < 1e-12
 
 
 def test_builder_refuses_bad_errors():

@@ -38,7 +38,7 @@ except ImportError as exc:  # pragma: no cover
 
 from .mujoco import DEFAULT_SOLIMP, _three, slider_ranges
 
-__all__ = ["build_spec", "build_mjcf", "rest_frames"]
+__all__ = ["build_spec", "build_mjcf", "rest_frames", "assemble"]
 
 _INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
                 "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -214,6 +214,33 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     return spec, {"q0": np.asarray(q0, dtype=float), "p0": np.asarray(p0, dtype=float),
                   "R0": R0, "geometry": geom, "q_range": q_range}
+
+
+def assemble(model, data, info, q) -> np.ndarray:
+    """Put a model of :func:`build_spec` at commanded sliders q (3,) m, at
+    rest: platform at the error-model forward kinematics of q (not rotated),
+    each rod along ``D_i - C_i`` through its universal-joint angles (the
+    closed-form counterpart of ``MujocoPlant.reset`` for a robot with
+    errors). Runs ``mj_forward``; returns the platform position (3,) m."""
+    from .mujoco import _hinge_angles
+
+    q = np.asarray(q, dtype=float).reshape(3)
+    geom = info["geometry"]
+    p = geom.forward(q)
+    S = geom.centres(q[None])[0]
+    jid = lambda n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+    mujoco.mj_resetData(model, data)
+    for i in range(3):
+        data.qpos[model.jnt_qposadr[jid(f"slide{i + 1}")]] = q[i]
+        th1, th2, _ = _hinge_angles(info["R0"][i], (p - S[i]) / geom.L[i])
+        for ab in "ab":
+            data.qpos[model.jnt_qposadr[jid(f"rod{i + 1}{ab}_u1")]] = th1
+            data.qpos[model.jnt_qposadr[jid(f"rod{i + 1}{ab}_u2")]] = th2
+    a = model.jnt_qposadr[jid("platform_free")]
+    data.qpos[a:a + 3] = p
+    data.qpos[a + 3:a + 7] = (1.0, 0.0, 0.0, 0.0)
+    mujoco.mj_forward(model, data)
+    return p
 
 
 def build_mjcf(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK4",
