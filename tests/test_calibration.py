@@ -352,3 +352,14 @@ def test_cli_probe_fit_and_bad_input(tmp_path, capsys):
                  str(tmp_path / "y")]) == 2
     assert "bed" in capsys.readouterr().err
     assert main(["calibrate", "--out", str(tmp_path / "z")]) == 2
+    # a subset of the parameters: the others are "not asked" and stay at 0
+    sub = tmp_path / "sub"
+    assert main(["calibrate", str(meas), "--config", str(cfg), "--out", str(sub),
+                 "--params", "dq0,dL_1"]) == 0
+    rep = json.loads((sub / "calibration.json").read_text())
+    asked = {n for n, v in rep["parameters"].items() if v["status"] != "not asked"}
+    assert asked == {"dq0_1", "dq0_2", "dq0_3", "dL_1"}
+    assert all(v["value"] == 0.0 for n, v in rep["parameters"].items() if n not in asked)
+    assert main(["calibrate", str(meas), "--config", str(cfg), "--out", str(sub),
+                 "--params", "tilts", "--force"]) == 2
+    assert "unknown parameter selection 'tilts'" in capsys.readouterr().err

@@ -34,7 +34,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="full 3-D positions or probe heights (fit default: from the CSV "
                         "columns; plan default: both)")
     p.add_argument("--params", default="all",
-                   help="parameters to fit: all, firmware (dq0, da, dtheta), groups "
+                   help="parameters to fit: all, firmware (dq0, da, dtheta), tilt, groups "
                         "(dtheta, da, dq0, tilt_r, tilt_t, dL) or names such as dL_2, comma "
                         "separated (default all)")
     p.add_argument("--poses", type=int, default=None,

@@ -49,8 +49,8 @@ def scales(names=NAMES) -> np.ndarray:
 
 def expand_groups(spec) -> tuple:
     """Parameter names of a selection: "all", "firmware" (dq0, da, dtheta: the
-    kinds the firmware fits), group names (``dL``) or parameter names
-    (``dL_2``), comma separated or as a sequence."""
+    kinds the firmware fits), "tilt" (both tilt groups), group names
+    (``dL``) or parameter names (``dL_2``), comma separated or a sequence."""
     if isinstance(spec, str):
         items = [s.strip() for s in spec.split(",") if s.strip()]
     else:
@@ -61,12 +61,14 @@ def expand_groups(spec) -> tuple:
             out += list(NAMES)
         elif it == "firmware":
             out += [n for n in NAMES if n.rsplit("_", 1)[0] in ("dq0", "da", "dtheta")]
+        elif it == "tilt":
+            out += [n for n in NAMES if n.startswith("tilt")]
         elif it in GROUPS:
             out += [f"{it}_{i}" for i in (1, 2, 3)]
         elif it in NAMES:
             out.append(it)
         else:
-            raise ParameterError(f"unknown parameter selection {it!r}; use all, firmware, a "
+            raise ParameterError(f"unknown parameter selection {it!r}; use all, firmware, tilt, a "
                                  f"group ({', '.join(GROUPS)}) or a name such as dL_2",
                                  keys=("params",))
     return tuple(n for n in NAMES if n in set(out))
