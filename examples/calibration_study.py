@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-from pathlib import Path
 
 import lindelta as ld
 from lindelta.calibration.model import GeometryErrors

@@ -144,7 +144,6 @@ def _looks_like_mm(robot: RobotParams, arr, names, src):
 
 
 def _check_points(robot, p, src, what):
-    rad = None
     for k, x in enumerate(p):
         if not (robot.z_min - WORKSPACE_TOL <= x[2] <= robot.z_max + WORKSPACE_TOL):
             raise WorkspaceError(
@@ -156,7 +155,6 @@ def _check_points(robot, p, src, what):
         if not chk.ok:
             raise WorkspaceError(f"{src}: row {k + 2}: {what} {x.tolist()} m is outside the "
                                  f"workspace: {chk.reason}")
-    return rad
 
 
 def check_full(robot, q, p, src="<array>") -> Measurements:

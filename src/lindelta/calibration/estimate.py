@@ -186,7 +186,7 @@ def known_directions(robot) -> list:
     return out
 
 
-def _name_null(N, names, sc, robot, svals_null):
+def _name_null(N, names, sc, robot):
     """Descriptions of the null space rows N (k, n; scaled units): known
     directions that lie in it (overlap > 0.99) first, then the rest."""
     out = []
@@ -263,7 +263,7 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
     cond_all = float(svals[0] / svals[-1]) if svals[-1] > 0 else float("inf")
     Nv = Vt[len(svals) - len(null):] if null else np.zeros((0, len(names)))
     return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise,
-                           Nv, _name_null(Nv, names, sc, robot, svals[rank:]))
+                           Nv, _name_null(Nv, names, sc, robot))
 
 
 # --------------------------------------------------------------------------- #
