@@ -20,7 +20,8 @@ from lindelta import (PID, ComputedTorque, Helix, LindeltaError, MassSplitModel,
 from lindelta import _kernels as K
 from lindelta import kinematics as kin
 from lindelta.plants import make_plant
-from lindelta.plants.mujoco import MujocoPlant, build_mjcf, export_mjcf, view, _read_timeseries
+from lindelta.plants.mujoco import MujocoPlant, build_mjcf, export_mjcf
+from lindelta.viz.viewer import view, _read_timeseries
 
 ROBOT = RobotParams.paper()
 SLENDER = 1e-4  # rod radius (m) standing in for "radius -> 0"

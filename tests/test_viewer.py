@@ -37,7 +37,7 @@ def launch(m, d, **kw):
     return h
 
 mv.launch_passive = launch
-import lindelta.plants.mujoco as pm
+import lindelta.viz.viewer as pm
 real_view = pm.view
 
 def view(d):

@@ -240,7 +240,7 @@ def _cmd_animate(args) -> int:
 
 def _cmd_view(args) -> int:
     rd = _result_dir(args.dir)
-    from .plants.mujoco import view
+    from .viz.viewer import view
 
     view(rd)
     # MuJoCo's passive viewer can crash (SIGSEGV) while the interpreter tears
