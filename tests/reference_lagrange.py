@@ -2,7 +2,7 @@
 
 Nothing here calls lindelta's kernels or its J / h formulas. The robot is
 rebuilt from the raw fields of :class:`lindelta.RobotParams` as a set of mass
-points and slender rods in 3-D, straight from the geometry of SPEC.md:
+points and slender rods in 3-D, straight from the geometry of docs/conventions.md:
 
 * ``A_i = a e_i``, slider joint ``B_i = A_i + q_i u`` (u = e_z),
   carriage joint ``C_i = B_i - c e_i``, platform joint ``D_i = P + d e_i``,

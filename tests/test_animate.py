@@ -1,7 +1,5 @@
 """The animation: frame count, image size, timing, and the drawn robot's geometry."""
 
-import json
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -9,6 +7,7 @@ from PIL import Image
 from lindelta import PID, ComputedTorque, Helix, MassSplitModel, RobotParams, simulate
 from lindelta.errors import OutputError
 from lindelta.experiments.outputs import write_timeseries_csv
+from lindelta.experiments.results import results_document, run_entry, write_results
 from lindelta.plants import make_plant
 from lindelta.viz import animate, robot_points
 
@@ -20,13 +19,14 @@ def result_dir(tmp_path_factory):
     robot = RobotParams.paper()
     runs = {"ctc": ComputedTorque(MassSplitModel(robot, 0.5), 1500, 200),
             "pid": PID(2500, 200, 350)}
+    entries = {}
     for name, ctrl in runs.items():
         res = simulate(make_plant("rigid-rod", robot), ctrl, Helix.paper(), 1.0)
         write_timeseries_csv(d / f"timeseries_{name}.csv", res, run=name, plant="rigid-rod")
-    (d / "results.json").write_text(json.dumps({
-        "plant": "rigid-rod", "complete": True,
-        "runs": {"ctc": {"complete": True}, "pid": {"complete": True}},
-        "config": {"robot": robot.to_dict()}}))
+        cfg = {"robot": robot.to_dict(), "plant": {"type": "rigid-rod"},
+               "controller": {"type": name}, "trajectory": {"type": "helix"}}
+        entries[name] = run_entry(res, cfg, f"timeseries_{name}.csv")
+    write_results(d / "results.json", results_document("reproduce", entries, "rigid-rod", True))
     return d
 
 
@@ -53,7 +53,7 @@ def test_duration_and_run_selection(result_dir, tmp_path):
 
 
 def test_missing_run_is_a_clear_error(result_dir, tmp_path):
-    with pytest.raises(OutputError, match="timeseries_lqr.csv"):
+    with pytest.raises(OutputError, match="no run 'lqr'; its runs: ctc, pid"):
         animate(result_dir, tmp_path / "c.gif", run="lqr")
     with pytest.raises(OutputError, match="does not exist"):
         animate(tmp_path / "nowhere", tmp_path / "d.gif")

@@ -37,7 +37,8 @@ def _check_dir(d: Path):
         return "incomplete"
     # complete: every output is whole and agrees with results.json
     ts = read_timeseries_csv(d / "timeseries.csv")
-    n = doc["run"]["n_samples"]
+    (entry,) = doc["runs"].values()
+    n = entry["metrics"]["n_samples"]
     assert len(ts["t_s"]) == n
     assert np.isfinite(ts["q1_m"]).all()
     return "complete"
@@ -114,10 +115,12 @@ def test_results_json_holds_what_a_rerun_needs(tmp_path):
     prov = doc["provenance"]
     for key in ("numpy", "mujoco", "numba", "python"):
         assert prov.get(key), key
-    cfg = doc["config"]
+    assert doc["format_version"] == 2 and doc["kind"] == "simulate"
+    (entry,) = doc["runs"].values()
+    cfg = entry["config"]
     for table in ("robot", "trajectory", "controller", "plant", "simulation", "sensor"):
         assert table in cfg, table
-    assert "seed" in cfg["sensor"] and doc["seeds"]["sensor"] == cfg["sensor"]["seed"]
+    assert "seed" in cfg["sensor"] and entry["seeds"]["sensor"] == cfg["sensor"]["seed"]
     # the resolved config reruns to the same result
     from lindelta.config import Experiment, run_experiment
 

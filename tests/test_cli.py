@@ -100,11 +100,14 @@ def test_simulate_writes_results(tmp_path, capsys):
     doc = json.loads((out / "results.json").read_text())
     assert doc["complete"] is True and doc["plant"] == "rigid-rod"
     assert doc["lindelta_version"] == __version__
-    assert doc["config"]["simulation"]["duration"] == 0.2
-    assert doc["config"]["controller"]["kp"] == 1500.0
-    assert doc["seeds"] == {"sensor": 0}
+    assert doc["format_version"] == 2 and doc["kind"] == "simulate"
+    assert list(doc["runs"]) == ["ctc"]
+    entry = doc["runs"]["ctc"]
+    assert entry["config"]["simulation"]["duration"] == 0.2
+    assert entry["config"]["controller"]["kp"] == 1500.0
+    assert entry["seeds"] == {"sensor": 0} and entry["timeseries"] == "timeseries.csv"
     assert doc["provenance"]["numpy"]
-    rmse = doc["run"]["rmse_m"]
+    rmse = entry["metrics"]["rmse_m"]
     assert set(rmse) == {"x", "y", "z"} and 0 < rmse["y"] < 0.025
     lines = (out / "timeseries.csv").read_text().splitlines()
     rows = [ln for ln in lines if not ln.startswith("#")]

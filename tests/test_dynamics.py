@@ -66,7 +66,7 @@ def test_mass_split_against_hand_computation_of_eq6():
     M_hand = Ms + Jinv.T @ Mp @ Jinv                              # eq. (6)
     C_hand = Jinv.T @ Mp @ Jinv @ (-VHV)
     # G_s = 0; the holding force balances the platform weight (0, -mp_bar g, 0)
-    # (SPEC.md fixes the sign: f = G keeps the robot at rest)
+    # (docs/conventions.md fixes the sign: f = G keeps the robot at rest)
     G_hand = np.zeros(3) - Jinv.T @ np.array([0.0, -mp_bar * g, 0.0])
 
     model = MassSplitModel(r, w=0.5)

@@ -11,7 +11,7 @@ from lindelta import kinematics as kin
 
 
 def constraint_residual(robot, p, q):
-    """|D_i - C_i| - L for each chain, built from the raw geometry of SPEC.md."""
+    """|D_i - C_i| - L for each chain, built from the raw geometry of docs/conventions.md."""
     u = np.array([0.0, 0.0, 1.0])
     e = robot.e
     C = robot.a * e + q[:, None] * u - robot.c * e

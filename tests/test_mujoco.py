@@ -115,7 +115,7 @@ def test_bad_options_are_refused():
 
 def test_geometry_matches_inverse_kinematics(plant):
     """Assemble at IK points of the helix; the engine's carriage joints sit at
-    C_i +- (w/2) t_i (SPEC.md), the rods are L long, and the rod ends meet the
+    C_i +- (w/2) t_i (docs/conventions.md), the rods are L long, and the rod ends meet the
     platform sites (measured gap 1e-16 m)."""
     m, d = plant.model, plant.data
     e = ROBOT.e

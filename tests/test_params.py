@@ -17,7 +17,7 @@ def test_paper_is_table_one():
                   m_load=0.0, z_min=0.3411, z_max=0.8521)
     for name, value in table1.items():
         assert getattr(r, name) == value, name
-    # SPEC.md: wall-mounted robot, gravity along -Y with |g| = 9.81 (Table I)
+    # docs/conventions.md: wall-mounted robot, gravity along -Y with |g| = 9.81 (Table I)
     assert tuple(r.gravity) == (0.0, -9.81, 0.0)
     assert tuple(r.tower_angles_deg) == (210.0, 330.0, 90.0)
     assert math.isclose(r.R, 0.280 - 0.030 - 0.05351, rel_tol=0, abs_tol=1e-15)

@@ -44,13 +44,95 @@ def _valid_base():
             "plant": {"type": "rigid-rod"}, "simulation": {"duration": 0.05}}
 
 
+# valid experiments, drawn from what the documentation allows: they must load,
+# keep every value they were given and load again from their resolved form
+def _pos(lo, hi):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def valid_configs(draw):
+    """A valid experiment as a dict (the tables a user writes), on the analytic plant."""
+    rate = draw(st.sampled_from([500.0, 1000.0, 2000.0]))
+    d = {"simulation": {"control_rate": rate,
+                        "duration": draw(st.integers(1, 200)) / rate,
+                        "start": draw(st.sampled_from(["paper", "reference"]))},
+         "plant": {"type": "rigid-rod",
+                   "physics_dt": 1.0 / rate / draw(st.sampled_from([1, 2, 4]))}}
+    if draw(st.booleans()):
+        d["controller"] = {"type": "ctc", "kp": draw(_pos(10.0, 5000.0)),
+                           "kv": draw(_pos(1.0, 500.0))}
+        if draw(st.booleans()):
+            d["controller"].update(model="mass-split", w=draw(_pos(0.0, 1.0)))
+    else:
+        d["controller"] = {"type": "pid", "kp": draw(_pos(10.0, 5000.0)),
+                           "ki": draw(_pos(0.0, 500.0)), "kd": draw(_pos(1.0, 500.0))}
+    if draw(st.booleans()):
+        d["trajectory"] = {"type": "helix", "r0": draw(_pos(0.0, 0.05)),
+                           "a": draw(_pos(0.0, 4.0)), "b": draw(_pos(0.0, 4.0)),
+                           "z0": draw(_pos(0.36, 0.6)), "v": draw(_pos(0.0, 0.02))}
+    else:
+        d["trajectory"] = {"type": "hold", "point": [draw(_pos(-0.05, 0.05)),
+                                                     draw(_pos(-0.05, 0.05)),
+                                                     draw(_pos(0.36, 0.8))]}
+    if draw(st.booleans()):
+        d["robot"] = {"m_load": draw(_pos(0.0, 1.0)), "m_p": draw(_pos(0.05, 1.0))}
+    if draw(st.booleans()):
+        d["sensor"] = {"position_noise": draw(_pos(0.0, 1e-4)),
+                       "seed": draw(st.integers(0, 2 ** 31))}
+    return d
+
+
+def _assert_kept(d, resolved):
+    """Every value of the input dict is in the resolved configuration."""
+    for table, kv in d.items():
+        if not isinstance(kv, dict):
+            continue
+        for key, v in kv.items():
+            got = resolved[table][key]
+            if isinstance(v, (list, tuple)):
+                np.testing.assert_allclose(got, v, rtol=1e-15, err_msg=f"{table}.{key}")
+            elif isinstance(v, float):
+                assert got == pytest.approx(v, rel=1e-15, abs=0), (table, key, got, v)
+            else:
+                assert got == v, (table, key, got, v)
+
+
+@SETTINGS
+@given(valid_configs())
+def test_valid_configs_load_keep_their_values_and_reload(d):
+    ex = Experiment.from_dict(d, source="hyp")
+    r = ex.resolved
+    _assert_kept(d, r)
+    assert set(r) >= {"robot", "trajectory", "controller", "plant", "simulation", "sensor"}
+    assert Experiment.from_dict(r, source="again").resolved == r
+
+
+@SETTINGS
+@given(valid_configs(), st.data())
+def test_valid_configs_with_one_hostile_value(d, data):
+    """A valid experiment with one value replaced by anything: it loads and keeps the
+    new value, or the one-line error names the source and the table."""
+    table = data.draw(st.sampled_from(sorted(k for k in d if k != "plant")))
+    key = data.draw(st.sampled_from(sorted(d[table])) | keys)
+    d[table][key] = data.draw(values)
+    try:
+        ex = Experiment.from_dict(d, source="hyp")
+    except LindeltaError as exc:
+        msg = str(exc)
+        assert msg.startswith("hyp") and "\n" not in msg, msg
+        assert f"[{table}]" in msg or "[simulation]" in msg or "[trajectory]" in msg, msg
+    else:
+        assert Experiment.from_dict(ex.resolved, source="again").resolved == ex.resolved
+
+
 @SETTINGS
 @given(configs)
 def test_random_configs_work_or_raise_lindelta_errors(d):
     try:
         Experiment.from_dict(d, source="hyp")
     except LindeltaError as exc:
-        assert str(exc).startswith("hyp"), exc
+        assert str(exc).startswith("hyp") and "\n" not in str(exc), exc
 
 
 @SETTINGS
@@ -70,15 +152,46 @@ def test_one_hostile_value_in_a_valid_config(table, key, value):
         assert Experiment.from_dict(r, source="again").resolved == r
 
 
+def _flat(d):
+    return {f"{t}.{k}": v for t, kv in d.items() for k, v in kv.items()}
+
+
 @SETTINGS
-@given(st.sampled_from(KNOWN_KEYS), values, values)
-def test_overrides_work_or_raise_lindelta_errors(key, v1, v2):
-    ex = Experiment.from_dict(_valid_base())
-    for table in SCHEMA:
-        try:
-            ex.with_overrides({f"{table}.{key}": v1, f"controller.{key}": v2})
-        except LindeltaError:
-            pass
+@given(valid_configs(), valid_configs())
+def test_overrides_give_the_same_experiment_as_the_merged_file(base, other):
+    """Overriding a valid experiment with the keys of another gives exactly the
+    experiment of the merged tables (tables of another type are left out: an
+    override changes values, the keys of the old type would stay)."""
+    ex = Experiment.from_dict(base, source="base")
+    other = {t: kv for t, kv in other.items()
+             if "type" not in kv or base.get(t, {}).get("type") == kv["type"]}
+    ov = _flat(other)
+    merged = {t: dict(kv) for t, kv in base.items()}
+    for t, kv in other.items():
+        merged.setdefault(t, {}).update(kv)
+    try:
+        want = Experiment.from_dict(merged, source="merged").resolved
+    except LindeltaError:  # e.g. a helix moved out of the workspace by the new robot
+        with pytest.raises(LindeltaError):
+            ex.with_overrides(ov)
+        return
+    got = ex.with_overrides(ov).resolved
+    assert got == want
+    _assert_kept(other, got)
+
+
+@SETTINGS
+@given(valid_configs(), st.sampled_from(KNOWN_KEYS), values)
+def test_a_hostile_override_is_kept_or_named(base, key, value):
+    ex = Experiment.from_dict(base)
+    table = "controller" if key in ("kp", "kv", "ki", "kd", "w", "model") else \
+        next((t for t in SCHEMA if key in SCHEMA[t]["common"]), "simulation")
+    try:
+        got = ex.with_overrides({f"{table}.{key}": value})
+    except LindeltaError as exc:
+        assert key in str(exc) and "\n" not in str(exc), exc
+    else:
+        assert Experiment.from_dict(got.resolved).resolved == got.resolved
 
 
 HOSTILE = [math.nan, math.inf, -math.inf, 10 ** 400, -10 ** 400, 2 ** 63, 1e308, -1e-308, 0, -1,
@@ -124,22 +237,55 @@ toml_scalars = (st.floats(allow_nan=True, allow_infinity=True) | st.integers(-2 
 toml_values = st.recursive(toml_scalars, lambda inner: st.lists(inner, max_size=3), max_leaves=6)
 
 
+def _toml_text(d) -> str:
+    lines = []
+    for table, kv in d.items():
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+    return "\n".join(lines) + "\n"
+
+
+@SETTINGS
+@given(valid_configs())
+def test_valid_toml_files_load_to_the_same_experiment(tmp_path_factory, d):
+    p = tmp_path_factory.mktemp("toml") / "x.toml"
+    p.write_text(_toml_text(d))
+    got = load_experiment(p)
+    assert got.resolved == Experiment.from_dict(d).resolved
+    assert str(p) in got.source
+
+
 @SETTINGS
 @given(st.dictionaries(st.sampled_from(list(SCHEMA)),
                        st.dictionaries(st.sampled_from(KNOWN_KEYS), toml_values, max_size=4),
                        max_size=4))
 def test_random_toml_files(tmp_path_factory, doc):
-    lines = []
-    for table, kv in doc.items():
-        lines.append(f"[{table}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
-    text = "\n".join(lines) + "\n"
     p = tmp_path_factory.mktemp("toml") / "x.toml"
-    p.write_text(text)
+    p.write_text(_toml_text(doc))
     try:
-        load_experiment(p)
+        ex = load_experiment(p)
     except LindeltaError as exc:
         assert str(exc).startswith(str(p)) and "\n" not in str(exc)
+    else:
+        _assert_kept(doc, ex.resolved)
+
+
+@SETTINGS
+@given(valid_configs(), st.integers(0, 10 ** 6), st.binary(min_size=1, max_size=3))
+def test_corrupted_toml_files_load_or_are_named(tmp_path_factory, d, where, junk):
+    """A valid file with a few bytes replaced: it loads (to an experiment that
+    reloads the same), or the one-line error starts with the file's name."""
+    data = bytearray(_toml_text(d).encode())
+    k = where % len(data)
+    data[k:k + len(junk)] = junk
+    p = tmp_path_factory.mktemp("bytes") / "x.toml"
+    p.write_bytes(bytes(data))
+    try:
+        ex = load_experiment(p)
+    except LindeltaError as exc:
+        assert str(exc).startswith(str(p)) and "\n" not in str(exc), exc
+    else:
+        assert Experiment.from_dict(ex.resolved).resolved == ex.resolved
 
 
 @SETTINGS
@@ -149,9 +295,11 @@ def test_random_bytes_are_not_toml(tmp_path_factory, data):
     p = tmp_path_factory.mktemp("bytes") / "x.toml"
     p.write_bytes(data)
     try:
-        load_experiment(p)
-    except LindeltaError:
-        pass
+        ex = load_experiment(p)
+    except LindeltaError as exc:
+        assert str(exc).startswith(str(p)) and "\n" not in str(exc), exc
+    else:  # e.g. an empty file, or one that happens to be a valid experiment
+        assert Experiment.from_dict(ex.resolved).resolved == ex.resolved
 
 
 # --------------------------------------------------------------------------- #
@@ -222,13 +370,48 @@ def test_check_point_never_crashes(p):
     assert isinstance(chk.ok, bool) and (chk.ok or chk.reason)
 
 
+@st.composite
+def valid_robots(draw):
+    """Geometry and masses that satisfy the documented bounds (a > c + d,
+    L > a - c - d, 0 <= z_min < z_max, m_p and m_s > 0, other masses >= 0)."""
+    c = draw(_pos(0.0, 0.05))
+    d = draw(_pos(0.005, 0.08))
+    a = c + d + draw(_pos(0.02, 0.3))
+    z_min = draw(_pos(0.0, 0.5))
+    return {"a": a, "c": c, "d": d, "L": (a - c - d) * 1.001 + draw(_pos(0.0, 0.5)),
+            "z_min": z_min, "z_max": z_min + draw(_pos(0.01, 0.5)),
+            "m_p": draw(_pos(0.01, 2.0)), "m_s": draw(_pos(0.01, 2.0)), "m_l": draw(_pos(0.0, 0.5)),
+            "m_load": draw(_pos(0.0, 2.0)),
+            "gravity": tuple(draw(st.sampled_from([(0, -9.81, 0), (0, 0, -9.81), (0, 0, 9.81),
+                                                   (1.0, 2.0, -9.0)]))),
+            "tower_angles_deg": tuple(draw(st.sampled_from([(210, 330, 90), (0, 120, 240),
+                                                            (90, 210, 330)])))}
+
+
 @SETTINGS
-@given(st.dictionaries(st.sampled_from(RobotParams.field_names()), values, max_size=4))
-def test_robot_params_work_or_raise_lindelta_errors(kw):
+@given(valid_robots())
+def test_valid_robots_are_built_as_given(kw):
+    r = RobotParams(**kw)
+    for k, v in kw.items():
+        np.testing.assert_allclose(getattr(r, k), v, rtol=0, atol=0, err_msg=k)
+    assert RobotParams(**r.to_dict()) == r
+    assert r.R == pytest.approx(kw["a"] - kw["c"] - kw["d"], rel=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(r.e[:, :2], axis=1), 1.0, rtol=1e-15)
+
+
+@SETTINGS
+@given(valid_robots(), st.sampled_from(sorted(RobotParams.field_names())), values)
+def test_robot_with_one_hostile_field_is_built_or_names_it(kw, field, value):
+    kw[field] = value
     try:
-        RobotParams(**kw)
-    except LindeltaError:
-        pass
+        r = RobotParams(**kw)
+    except LindeltaError as exc:
+        msg = str(exc)
+        assert msg.startswith("RobotParams") and "\n" not in msg, msg
+        # the message names the field, or the relation it breaks
+        assert field in msg or "a - c - d" in msg or "z_min" in msg, msg
+    else:
+        assert RobotParams(**r.to_dict()) == r
 
 
 @pytest.mark.parametrize("bad", ["abc", [1, "x", 3], {"a": 1}, object()])

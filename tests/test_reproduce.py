@@ -27,12 +27,12 @@ def run(tmp_path_factory):
 
 def test_ctc_beats_pid_in_y_and_z(run):
     _, res = run
-    ctc, pid = res["runs"]["ctc"]["rmse_m"], res["runs"]["pid"]["rmse_m"]
+    ctc, pid = (res["runs"][n]["metrics"]["rmse_m"] for n in ("ctc", "pid"))
     assert ctc["y"] < pid["y"]
     assert ctc["z"] < pid["z"]
     # the Y RMSE is dominated by the paper's 25 mm start error: same order as the paper's
     for name in ("ctc", "pid"):
-        ratio = res["runs"][name]["rmse_m"]["y"] / PAPER_TABLE3[name]["rmse_m"]["y"]
+        ratio = res["runs"][name]["metrics"]["rmse_m"]["y"] / PAPER_TABLE3[name]["rmse_m"]["y"]
         assert 0.5 < ratio < 2.0
 
 
@@ -51,13 +51,22 @@ def test_every_output_file_written_and_nonempty(run):
 def test_results_json_schema(run):
     out, returned = run
     res = json.loads((out / "results.json").read_text())
-    assert res["runs"]["ctc"]["rmse_m"] == pytest.approx(returned["runs"]["ctc"]["rmse_m"])
-    for key in ("lindelta_version", "plant", "complete", "runs", "paper", "provenance", "config"):
+    assert res["runs"]["ctc"]["metrics"]["rmse_m"] == pytest.approx(
+        returned["runs"]["ctc"]["metrics"]["rmse_m"])
+    for key in ("format", "format_version", "kind", "lindelta_version", "plant", "complete",
+                "status", "message", "runs", "paper", "provenance", "timing_s"):
         assert key in res, key
+    assert (res["format"], res["format_version"], res["kind"]) == ("lindelta-results", 2,
+                                                                   "reproduce")
     assert res["plant"] == "rigid-rod" and res["complete"] is True
     assert res["paper"] == PAPER_TABLE3
+    # the time spent: simulation and figures, inside the whole
+    tm = res["timing_s"]
+    assert 0 < tm["simulation"] < tm["total"] and 0 < tm["figures"] < tm["total"]
     for name in ("ctc", "pid"):
-        m = res["runs"][name]
+        assert res["runs"][name]["complete"] is True
+        assert res["runs"][name]["timeseries"] == f"timeseries_{name}.csv"
+        m = res["runs"][name]["metrics"]
         assert set(m["rmse_m"]) == {"x", "y", "z"}
         assert len(m["joint_rmse_m"]) == 3
         for key in ("max_abs_error_m", "max_abs_force_n"):
@@ -70,22 +79,21 @@ def test_results_json_schema(run):
         assert key in prov
     # the same facts as before, in the loader's own schema: one resolved
     # configuration per run (see test_recorded_configs_load_and_rerun)
-    cfg = res["config"]
-    assert set(cfg["runs"]) == {"ctc", "pid"}
+    assert set(res["runs"]) == {"ctc", "pid"}
     for name in ("ctc", "pid"):
-        run_cfg = cfg["runs"][name]
+        run_cfg = res["runs"][name]["config"]
         assert run_cfg["robot"]["L"] == 0.365
         assert run_cfg["robot"]["gravity"] == [0.0, -9.81, 0.0]
         assert run_cfg["trajectory"]["type"] == "helix" and run_cfg["trajectory"]["r0"] == 0.025
         sim = run_cfg["simulation"]
         assert sim["control_rate"] == 1000 and sim["duration"] == 10 and sim["start"] == "paper"
         assert run_cfg["plant"]["type"] == "rigid-rod"
-        assert res["seeds"][name] == {"sensor": run_cfg["sensor"]["seed"]}
-    ctc, pid = cfg["runs"]["ctc"]["controller"], cfg["runs"]["pid"]["controller"]
+        assert res["runs"][name]["seeds"] == {"sensor": run_cfg["sensor"]["seed"]}
+    ctc, pid = (res["runs"][n]["config"]["controller"] for n in ("ctc", "pid"))
     assert ctc["type"] == "ctc" and ctc["kp"] == 1500 and ctc["kv"] == 200
     assert (ctc["model"], ctc["w"]) == ("mass-split", 0.5)
     assert pid["type"] == "pid" and (pid["kp"], pid["ki"], pid["kd"]) == (2500, 200, 350)
-    assert cfg["plant"]["name"] == "rigid-rod" and cfg["plant"]["physics_dt"] > 0
+    assert res["plant_settings"]["name"] == "rigid-rod" and res["plant_settings"]["physics_dt"] > 0
 
 
 def test_recorded_configs_load_and_rerun(run):
@@ -96,7 +104,7 @@ def test_recorded_configs_load_and_rerun(run):
     out, _ = run
     res = json.loads((out / "results.json").read_text())
     for name in ("ctc", "pid"):
-        exp = Experiment.from_dict(res["config"]["runs"][name], source=f"results {name}")
+        exp = Experiment.from_dict(res["runs"][name]["config"], source=f"results {name}")
         assert exp.resolved == paper_experiment(name, plant="rigid-rod").resolved
         again = run_experiment(exp.with_overrides({"simulation.duration": 0.5}))
         ts = read_timeseries_csv(out / f"timeseries_{name}.csv")
@@ -124,7 +132,7 @@ def test_table_files_show_ours_paper_and_ratio(run):
             "Kd = 350)") in md
     for text in (md, txt):
         assert "rigid-rod" in text
-        y = res["runs"]["pid"]["rmse_m"]["y"]
+        y = res["runs"]["pid"]["metrics"]["rmse_m"]["y"]
         assert f"{y:.4e}" in text and "2.3000e-03" in text
         assert f"{y / 0.0023:.2f}" in text
 
@@ -136,7 +144,8 @@ def test_timeseries_csv_matches_results(run):
     assert "complete=true" in ts["_comments"][0]
     e = stack(ts, "p_ref", "m", axes=True) - stack(ts, "p", "m", axes=True)
     rmse = np.sqrt(np.mean(e ** 2, axis=0))
-    assert rmse == pytest.approx([res["runs"]["ctc"]["rmse_m"][a] for a in "xyz"], rel=1e-6)
+    assert rmse == pytest.approx([res["runs"]["ctc"]["metrics"]["rmse_m"][a] for a in "xyz"],
+                                 rel=1e-6)
     for col in ("q1_m", "qd3_m_s", "q_ref2_m", "f1_n", "p_ref_z_m"):
         assert col in ts
 
@@ -165,8 +174,8 @@ def test_second_reproduce_refused_without_force_then_works_with_force(run):
     with pytest.raises(OutputError, match="already holds lindelta results"):
         reproduce(out, plant="rigid-rod", progress=False)
     again = reproduce(out, plant="rigid-rod", force=True, progress=False)
-    assert again["runs"]["ctc"]["rmse_m"] == pytest.approx(first["runs"]["ctc"]["rmse_m"],
-                                                           rel=1e-12)
+    assert again["runs"]["ctc"]["metrics"]["rmse_m"] == pytest.approx(
+        first["runs"]["ctc"]["metrics"]["rmse_m"], rel=1e-12)
     assert json.loads((out / "results.json").read_text())["complete"] is True
 
 
@@ -190,7 +199,7 @@ def test_failed_run_is_saved_marked_incomplete_and_reraised(tmp_path, monkeypatc
     assert res["complete"] is False
     assert res["runs"]["ctc"]["complete"] is True
     assert res["runs"]["pid"]["complete"] is False
-    assert res["runs"]["pid"]["n_samples"] == 1234
+    assert res["runs"]["pid"]["metrics"]["n_samples"] == 1234
     ts = read_timeseries_csv(out / "timeseries_pid.csv")
     assert ts["t_s"].size == 1234 and "complete=false" in ts["_comments"][0]
     assert (out / "RUNNING").exists()
@@ -221,13 +230,13 @@ def test_reference_plant_block_on_the_mujoco_plant(tmp_path, monkeypatch):
     ref = res["reference_plant"]
     assert ref["plant"] == "rigid-rod"
     for name in ("ctc", "pid"):
-        assert res["config"]["runs"][name]["plant"]["type"] == "mujoco"
-        rcfg = ref["config"]["runs"][name]
+        assert res["runs"][name]["config"]["plant"]["type"] == "mujoco"
+        rcfg = ref["runs"][name]["config"]
         assert rcfg["plant"]["type"] == "rigid-rod"
-        assert rcfg["controller"] == res["config"]["runs"][name]["controller"]
+        assert rcfg["controller"] == res["runs"][name]["config"]["controller"]
         assert config.Experiment.from_dict(rcfg).resolved == rcfg
         # the two plants follow nearly the same path (sub-mm over 0.2 s) but not exactly
-        d = ref["runs"][name]["max_platform_difference_m"]
+        d = ref["runs"][name]["metrics"]["max_platform_difference_m"]
         assert 0 < d < 1e-3, d
     md = (tmp_path / "mj" / "table3_rmse.md").read_text()
     assert "0.2 s run at 1 kHz" in md

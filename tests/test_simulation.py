@@ -109,7 +109,7 @@ def run_ctc(robot, model, rate, kp=KP, kv=KV, duration=1.0):
 
 
 def test_ctc_on_its_own_plant_gives_the_linear_error_dynamics(robot):
-    """CTC with the plant's own model on the paper helix from the SPEC start
+    """CTC with the plant's own model on the paper helix from the paper's start
     (25 mm initial error): the joint error follows e'' + Kv e' + Kp e = 0.
 
     The controller is digital (zero-order hold), so the loop matches the

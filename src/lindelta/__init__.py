@@ -1,7 +1,7 @@
 """lindelta: model, simulate and control prismatic-input (linear) delta robots.
 
-Conventions (frame, tower order, signs) are those of SPEC.md, stated in
-:mod:`lindelta.params` and ``docs/derivations.md``.
+Conventions (frame, tower order, signs) are those of ``docs/conventions.md``,
+stated in :mod:`lindelta.params` and ``docs/derivations.md``.
 """
 
 from importlib.metadata import PackageNotFoundError, version as _version

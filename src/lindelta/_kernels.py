@@ -6,7 +6,7 @@ arrays of shape (3,) or (3, 3) and floats, and contain no Python objects, so
 :func:`lindelta._jit.kernel` compiles them with numba; with JIT disabled the
 very same code runs as plain numpy (the reference implementation).
 
-Conventions (SPEC.md): rails along u = e_z; ``D_i - C_i = P - R e_i - q_i e_z``
+Conventions (docs/conventions.md): rails along u = e_z; ``D_i - C_i = P - R e_i - q_i e_z``
 with ``R = a - c - d``. The derivations are in ``docs/derivations.md``.
 
 Status codes returned by the kernels:

@@ -3,8 +3,9 @@
 Subcommands::
 
     lindelta reproduce --out DIR [--plant mujoco|rigid-rod] [--force]
-    lindelta simulate CONFIG.toml --out DIR [--set KEY=VALUE ...] [--force]
+    lindelta simulate CONFIG.toml --out DIR [--set KEY=VALUE ...] [--plots] [--force]
     lindelta export-mjcf --out robot.xml [--config CONFIG.toml] [--force]
+    lindelta plot DIR [--out OUTDIR] [--zoom T0,T1] [--force]
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
@@ -25,7 +26,6 @@ import tomllib
 from pathlib import Path
 
 from . import __version__
-from ._util import jsonable
 from .errors import ConfigError, LindeltaError, OutputError, SimulationError
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -73,48 +73,55 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
+    import time
+
     from .config import load_experiment, run_experiment
-    from .experiments.metrics import run_metrics
-    from .experiments.outputs import provenance, write_timeseries_csv
-    from .io import OutputDir, atomic_write_json
+    from .experiments.outputs import write_timeseries_csv
+    from .experiments.results import results_document, run_entry, write_results
+    from .io import OutputDir
 
     exp = load_experiment(args.config)
     if args.set:
         exp = exp.with_overrides(_parse_set(args.set))
+    if args.zoom is not None and not args.plots:
+        raise ConfigError("--zoom applies to the figures: pass --plots with it")
+    zoom = _parse_zoom(args.zoom)
     out = OutputDir(args.out, force=args.force)  # after validation: bad input writes nothing
     # claim the output names now: a name taken by a file lindelta did not write
     # is refused before the simulation runs, not after it
     csv_path, json_path = out.file("timeseries.csv"), out.file("results.json")
+    if args.plots:
+        from .experiments.plots import FIGURE_NAMES
+
+        fig_paths = {n: out.file(f"{n}.png") for n in FIGURE_NAMES}
     out.start()
     failure = None
+    t0 = time.perf_counter()
     try:
         result = run_experiment(exp)
     except SimulationError as exc:
         if exc.result is None:
             raise
         failure, result = str(exc), exc.result
+    wall = time.perf_counter() - t0
     res = exp.resolved
-    doc = {
-        "lindelta_version": __version__,
-        "plant": res["plant"]["type"],
-        "complete": bool(result.complete),
-        "message": result.message,
-        "run": run_metrics(result),
-        "config": res,
-        "simulation": result.meta,
-        "provenance": provenance(),
-        "seeds": {"sensor": res["sensor"]["seed"]},
-        "source": exp.source,
-    }
-    write_timeseries_csv(csv_path, result, run=res["controller"]["type"],
-                         plant=res["plant"]["type"])
-    atomic_write_json(json_path, jsonable(doc))
+    name = str(res["controller"]["type"])
+    doc = results_document("simulate", {name: run_entry(result, res, csv_path.name, wall)},
+                           res["plant"]["type"], bool(result.complete),
+                           message=result.message or "", source=exp.source)
+    write_timeseries_csv(csv_path, result, run=name, plant=res["plant"]["type"])
+    if args.plots:
+        from .experiments import plots
+
+        plots.draw_all({name: result}, plots.PlotInfo.from_configs({name: res}),
+                       fig_paths.__getitem__, zoom=zoom)
+    write_results(json_path, doc)
     out.finish()
     if failure:
         _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
              f"(\"complete\": false in results.json)")
         return EXIT_FAILED_RUN
-    m = doc["run"].get("rmse_m", {})
+    m = doc["runs"][name]["metrics"].get("rmse_m", {})
     if isinstance(m, dict) and m:
         shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()
                           if isinstance(v, (int, float)) and math.isfinite(v))
@@ -122,6 +129,30 @@ def _cmd_simulate(args) -> int:
               f"task-space RMSE {shown}; results in {args.out}")
     else:
         print(f"results in {args.out}")
+    return EXIT_OK
+
+
+def _parse_zoom(text):
+    """``--zoom T0,T1`` (s) as a (t0, t1) pair; None when not given."""
+    if text is None:
+        return None
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        t0, t1 = (float(p) for p in parts)
+    except ValueError:
+        raise ConfigError(f"--zoom {text!r}: expected two times in seconds, T0,T1 "
+                          f"(e.g. --zoom 1,10)") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ConfigError(f"--zoom {text!r}: expected finite times with T0 < T1 (s)")
+    return t0, t1
+
+
+def _cmd_plot(args) -> int:
+    from .experiments.plots import plot_run
+
+    zoom = _parse_zoom(args.zoom)
+    written = plot_run(args.dir, args.out, zoom=zoom, force=args.force)
+    print(f"wrote {len(written)} figures to {written[0].parent if written else args.out}")
     return EXIT_OK
 
 
@@ -312,7 +343,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "--set simulation.duration=2 (repeatable; VALUE is a TOML value)")
     p.add_argument("--force", action="store_true",
                    help="overwrite lindelta's own results in DIR (never other files)")
+    p.add_argument("--plots", action="store_true",
+                   help="also draw the run's figures into DIR (as 'lindelta plot' does)")
+    p.add_argument("--zoom", metavar="T0,T1", default=None,
+                   help="with --plots: the time window (s) of the figures' zoom column")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("plot", help="draw the figures of a result directory (any run)")
+    p.add_argument("dir", metavar="DIR", help="a result directory")
+    p.add_argument("--out", metavar="OUTDIR", default=None,
+                   help="where to write the figures (default: DIR/figures)")
+    p.add_argument("--zoom", metavar="T0,T1", default=None,
+                   help="time window (s) of the zoom column (default: the last 90%% of the run)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite figures lindelta wrote there before (never other files)")
+    p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("export-mjcf", help="write the generated MuJoCo model (MJCF XML)")
     p.add_argument("--out", required=True, metavar="robot.xml")
@@ -327,8 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("animate", help="draw a result as an animated GIF")
     p.add_argument("dir", metavar="DIR", help="a result directory")
     p.add_argument("--out", required=True, metavar="anim.gif")
-    p.add_argument("--run", choices=("ctc", "pid"), default=None,
-                   help="which run of a 'reproduce' directory")
+    p.add_argument("--run", default=None, metavar="NAME",
+                   help="which run of the directory (ctc or pid of a 'reproduce' directory; "
+                        "default: the first)")
     p.add_argument("--fps", type=_positive_int, default=None, help="frames per second")
     p.add_argument("--force", action="store_true",
                    help="replace an existing GIF (never a file of another kind)")

@@ -918,7 +918,7 @@ def load_robot(path) -> RobotParams:
 
 
 def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experiment:
-    """The paper's runs (Tables I-II, SPEC start, the paper's gains).
+    """The paper's runs (Tables I-II, the paper's start, the paper's gains).
 
     Parameters
     ----------

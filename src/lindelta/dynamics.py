@@ -15,7 +15,7 @@ Both are written with coefficients (alpha, beta, gamma, sigma, pi):
     G = -sigma U g - pi J^-T g
 
 where U has rows u_i^T = e_z^T and g is the gravity vector. ``G`` is the
-actuator force that holds the robot still (SPEC.md's sign convention).
+actuator force that holds the robot still (the sign convention of docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Kinematics of the linear delta: inverse, forward, Jacobian, acceleration bias.
 
-Conventions are those of :mod:`lindelta.params` (SPEC.md): rails along Z,
+Conventions are those of :mod:`lindelta.params` (docs/conventions.md): rails along Z,
 ``q_i`` the slider position along rail i from the base plane,
 ``D_i - C_i = P - R e_i - q_i e_z`` with ``R = a - c - d``.
 

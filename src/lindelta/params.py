@@ -1,6 +1,6 @@
 """Robot parameters: one frozen, validated dataclass.
 
-Conventions (SPEC.md, stated once here and in ``docs/derivations.md``):
+Conventions (``docs/conventions.md``, stated once here and in ``docs/derivations.md``):
 
 * Base frame O-XYZ at the centre of the base triangle, Z normal to the base and
   pointing towards the platform; platform positions have z > 0.
@@ -157,7 +157,7 @@ class RobotParams:
     # ------------------------------------------------------------------ #
     @classmethod
     def paper(cls) -> "RobotParams":
-        """Table I of the paper, with gravity (0, -9.81, 0) (SPEC.md)."""
+        """Table I of the paper, with gravity (0, -9.81, 0) (docs/conventions.md)."""
         return cls()
 
     def replace(self, **changes) -> "RobotParams":

@@ -192,7 +192,7 @@ def substeps(control_rate: float, physics_dt: float) -> int:
 def start_state(robot, start, q_ref0, qd_ref0):
     """Initial (q, qd) of the plant.
 
-    ``start`` is ``"paper"`` (at rest at (0, 0, z_min), SPEC.md), ``"reference"``
+    ``start`` is ``"paper"`` (at rest at (0, 0, z_min), docs/conventions.md), ``"reference"``
     (on the reference, moving with it), or a platform position (3,) at rest.
     """
     if isinstance(start, str):

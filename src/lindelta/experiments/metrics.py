@@ -1,7 +1,7 @@
 """Run metrics: the numbers of the paper's Table III and the plant's diagnostics.
 
 RMSE here is the paper's: over every control sample of the run (the 25 mm
-initial error in Y included, SPEC.md), ``sqrt(mean((p_ref - p)**2))`` per
+initial error in Y included, docs/conventions.md), ``sqrt(mean((p_ref - p)**2))`` per
 axis. A run that stopped early is measured over the samples it has, and is
 marked ``"complete": False``.
 """

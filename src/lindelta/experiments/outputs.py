@@ -174,27 +174,15 @@ def stack(ts: dict, stem: str, unit: str, axes: bool = False) -> np.ndarray:
 
 
 def load_result_robot(result_dir):
-    """(RobotParams, results dict or None) of a result directory: the robot
-    recorded in its results.json (``config.robot``, else the plant's
-    ``config.plant.robot``), Table I when there is none."""
-    import json
+    """(RobotParams, results dict or None) of a result directory: the robot of
+    its first run (:func:`lindelta.experiments.results.load_run`), Table I
+    when the directory has no results.json or its runs record none."""
     from pathlib import Path
 
     from ..params import RobotParams
+    from .results import load_run
 
-    path = Path(result_dir) / "results.json"
-    if not path.is_file():
+    if not (Path(result_dir) / "results.json").is_file():
         return RobotParams.paper(), None
-    try:
-        results = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise OutputError(f"cannot read {str(path)!r}: {exc}") from None
-    if not isinstance(results, dict):
-        raise OutputError(f"{str(path)!r} is not a lindelta results file (not a JSON object)")
-    cfg = results.get("config")
-    cfg = cfg if isinstance(cfg, dict) else {}
-    rob = cfg.get("robot") or (cfg.get("plant") or {}).get("robot")
-    if not isinstance(rob, dict):
-        return RobotParams.paper(), results
-    names = set(RobotParams.field_names())
-    return RobotParams(**{k: v for k, v in rob.items() if k in names}), results
+    rd = load_run(result_dir)
+    return (rd.run().robot if rd.runs else RobotParams.paper()), rd.doc

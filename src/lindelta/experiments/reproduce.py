@@ -1,24 +1,27 @@
 """The paper's experiment (Section V) end to end: two runs, Table III, Figs. 4-7.
 
 :func:`reproduce` runs computed torque and PID along the paper's helix
-(Table II) from the SPEC's start state (at rest at (0, 0, z_min), 25 mm from
+(Table II) from the paper's start state (at rest at (0, 0, z_min), 25 mm from
 the reference in Y) for 10 s with a 1 kHz digital controller, on the
 ``"mujoco"`` plant (multibody) or the ``"rigid-rod"`` one (exact analytic).
 Each run is :func:`lindelta.config.paper_experiment` built by
 :func:`lindelta.config.build`, so it is exactly what its configuration says.
 It writes into the output directory:
 
-* ``results.json``: metrics of both runs, the paper's Table III, provenance,
-  the seeds and, under ``["config"]["runs"][name]``, each run's resolved
-  configuration (it loads with ``Experiment.from_dict`` and reruns the same
-  run); its ``"complete"`` flags are the authority on whether the runs
-  finished;
+* ``results.json`` in the layout of every lindelta run (``docs/results.md``,
+  :mod:`lindelta.experiments.results`, ``"kind": "reproduce"``): per run its
+  metrics, resolved configuration (it loads with ``Experiment.from_dict``
+  and reruns the same run), seeds and completeness, the authority on whether
+  the runs finished; beside them the paper's Table III (``"paper"``), the
+  same runs on the rigid-rod plant (``"reference_plant"``, when the main
+  plant is MuJoCo), provenance and the time spent (``"timing_s"``);
 * ``table3_rmse.md``: our Table III beside the paper's, with ratios;
-* ``fig4_trajectory.png`` ... ``fig7_forces.png``;
+* ``fig4_trajectory.png`` ... ``fig7_forces.png``: the figures of
+  :mod:`lindelta.experiments.plots` under the paper's figure numbers;
 * ``timeseries_ctc.csv``, ``timeseries_pid.csv``.
 
 The controller's model is the paper's mass-split model (w = 0.5); the
-simulated plant is never that model, as in the paper (SPEC.md).
+simulated plant is never that model, as in the paper (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -31,20 +34,30 @@ import numpy as np
 
 from ..config import build, paper_experiment
 from ..errors import ParameterError, SimulationError
-from ..io import OutputDir, atomic_write_json, atomic_write_text
+from ..io import OutputDir, atomic_write_text
 from ..plants import PLANTS
 from ..simulation import simulate
 from . import plots
 from .metrics import PAPER_TABLE3, run_metrics
-from .outputs import provenance, write_timeseries_csv
+from .outputs import write_timeseries_csv
+from .results import results_document, run_entry, write_results
 
 #: The paper's two runs, in the order they are simulated. Their values
 #: (Tables I-II, gains, timing, start) come from
 #: :func:`lindelta.config.paper_experiment`, the one place that holds them.
 RUNS = ("ctc", "pid")
 
-OUTPUT_FILES = ("results.json", "table3_rmse.md", "fig4_trajectory.png",
-                "fig5_joint_errors.png", "fig6_task_errors.png", "fig7_forces.png",
+#: File name and title prefix of each figure of :mod:`.plots`: the paper's numbers.
+PAPER_FIGURES = {"trajectory": ("fig4_trajectory.png", "Fig. 4  "),
+                 "joint_errors": ("fig5_joint_errors.png", "Fig. 5  "),
+                 "task_errors": ("fig6_task_errors.png", "Fig. 6  "),
+                 "forces": ("fig7_forces.png", "Fig. 7  ")}
+#: The zoom window of the time plots, s: after the start transient of the
+#: paper's 25 mm start error, to the end of its 10 s run.
+PAPER_ZOOM = (1.0, 10.0)
+
+OUTPUT_FILES = ("results.json", "table3_rmse.md",
+                *(f for f, _ in PAPER_FIGURES.values()),
                 "timeseries_ctc.csv", "timeseries_pid.csv")
 
 PLANT_LABEL = {"mujoco": "MuJoCo multibody", "rigid-rod": "analytic rigid-rod"}
@@ -100,18 +113,13 @@ def _say(progress, msg):
         print(msg, file=sys.stderr, flush=True)
 
 
-def _seeds(exps) -> dict:
-    """The random seeds of each run (as ``lindelta simulate`` records them)."""
-    return {name: {"sensor": exp.resolved["sensor"]["seed"]} for name, exp in exps.items()}
-
-
 def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: bool = True,
               plant_options: dict | None = None) -> dict:
     """Run the paper's CTC and PID experiments on ``plant`` and write every output.
 
     Both runs are :func:`lindelta.config.paper_experiment` experiments, built
     with :func:`lindelta.config.build`; results.json records each one's
-    resolved configuration under ``["config"]["runs"][name]``.
+    resolved configuration under ``["runs"][name]["config"]``.
 
     Parameters
     ----------
@@ -149,21 +157,14 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
     for name in OUTPUT_FILES:  # a name taken by a user's file is refused before running
         out.file(name)
     out.start()
-    config = {"runs": {name: exp.resolved for name, exp in exps.items()},
-              "plant": built["ctc"][0].settings(), "plant_options": plant_options}
-    results = {
-        "lindelta_version": provenance()["lindelta"],
-        "plant": plant,
-        "complete": False,
-        "status": "running",
-        "runs": {},
-        "paper": PAPER_TABLE3,
-        "provenance": provenance(),
-        "config": config,
-        "seeds": _seeds(exps),
-    }
+    configs = {name: exp.resolved for name, exp in exps.items()}
+    extra = {"paper": PAPER_TABLE3, "plant_settings": built["ctc"][0].settings(),
+             "plant_options": plant_options}
+    runs = {}
+    timing = {"simulation": 0.0, "reference_plant": 0.0, "figures": 0.0}
     # a stale results.json from an earlier run must not look complete meanwhile
-    atomic_write_json(out.file("results.json"), results)
+    write_results(out.file("results.json"),
+                  results_document("reproduce", runs, plant, False, "running", **extra))
 
     sims = {}
     failure = None
@@ -178,13 +179,12 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
             res = exc.result
             failure = exc
         wall = time.perf_counter() - t0
+        timing["simulation"] += wall
         if res is not None:
             sims[name] = res
-            m = run_metrics(res)
-            m["engine"] = res.meta.get("engine")
-            m["wall_time_s"] = wall
-            results["runs"][name] = m
-            write_timeseries_csv(out.file(f"timeseries_{name}.csv"), res, run=name, plant=plant)
+            csv = f"timeseries_{name}.csv"
+            runs[name] = run_entry(res, configs[name], csv, wall_time_s=wall)
+            write_timeseries_csv(out.file(csv), res, run=name, plant=plant)
         if failure is not None:
             _say(progress, f"lindelta reproduce: {name.upper()} run stopped: {failure}")
             break
@@ -194,19 +194,26 @@ def reproduce(out_dir, plant: str = "mujoco", force: bool = False, progress: boo
         # the analytic exact model beside the multibody one: how much of the
         # result is the plant (rod spin inertia, constraint compliance,
         # discretisation) and how much the controller
-        results["reference_plant"] = _reference_plant_runs(sims, progress)
+        t0 = time.perf_counter()
+        extra["reference_plant"] = _reference_plant_runs(sims, progress)
+        timing["reference_plant"] = time.perf_counter() - t0
 
     if sims:
         _say(progress, "lindelta reproduce: figures...")
-        for fname, func in plots.FIGURES.items():
-            fig = func(sims, plant=plant)
-            plots.save(fig, out.file(fname))
-    results["complete"] = failure is None and all(
-        results["runs"].get(n, {}).get("complete", False) for n in RUNS)
-    results["status"] = "complete" if results["complete"] else f"incomplete: {failure}"
-    results["wall_time_s"] = time.perf_counter() - t_start
+        t0 = time.perf_counter()
+        info = plots.PlotInfo.from_configs({n: configs[n] for n in sims})
+        plots.draw_all(sims, info, lambda n: out.file(PAPER_FIGURES[n][0]), zoom=PAPER_ZOOM,
+                       title_prefix={n: v[1] for n, v in PAPER_FIGURES.items()})
+        timing["figures"] = time.perf_counter() - t0
+    complete = failure is None and all(runs.get(n, {}).get("complete", False) for n in RUNS)
+    timing["total"] = time.perf_counter() - t_start
+    results = results_document(
+        "reproduce", runs, plant, complete,
+        "complete" if complete else f"incomplete: {failure}",
+        "" if complete else str(failure or "a run is incomplete"),
+        timing_s=timing, wall_time_s=timing["total"], **extra)
     atomic_write_text(out.file("table3_rmse.md"), markdown_table(table_results(results)))
-    atomic_write_json(out.file("results.json"), results)
+    write_results(out.file("results.json"), results)
     if failure is not None:
         # RUNNING stays: the directory is visibly incomplete
         raise failure
@@ -220,16 +227,16 @@ def _reference_plant_runs(sims, progress) -> dict:
     """The paper's two runs on the rigid-rod plant, with the largest difference
     of the platform path from the main plant's run."""
     exps = paper_experiments("rigid-rod")
-    ref = {"plant": "rigid-rod", "runs": {},
-           "config": {"runs": {name: exp.resolved for name, exp in exps.items()}},
-           "seeds": _seeds(exps)}
+    ref = {"plant": "rigid-rod", "runs": {}}
     _say(progress, "lindelta reproduce: the same runs on the rigid-rod plant, for comparison...")
     for name in RUNS:
         pl, ctrl, traj, kwargs = build(exps[name])
+        t0 = time.perf_counter()
         res = simulate(pl, ctrl, traj, **kwargs)
         m = run_metrics(res)
         m["max_platform_difference_m"] = float(np.abs(res.p - sims[name].p).max())
-        ref["runs"][name] = m
+        ref["runs"][name] = run_entry(res, exps[name].resolved, timeseries=None,
+                                      wall_time_s=time.perf_counter() - t0, metrics=m)
     return ref
 
 
@@ -259,9 +266,15 @@ def _rows(results_list):
     rows = []
     for run in ("pid", "ctc"):
         for ax in ("x", "y", "z"):
-            ours = [r.get("runs", {}).get(run, {}).get("rmse_m", {}).get(ax) for r in results_list]
+            ours = [_metrics(r, run).get("rmse_m", {}).get(ax) for r in results_list]
             rows.append((run.upper(), ax.upper(), ours, paper.get(run, {}).get("rmse_m", {}).get(ax)))
     return rows
+
+
+def _metrics(results: dict, run: str) -> dict:
+    """The metrics of ``run`` in a results document (empty if not run)."""
+    entry = (results.get("runs") or {}).get(run) or {}
+    return entry.get("metrics") or {}
 
 
 def _g(x) -> str:
@@ -272,8 +285,8 @@ def _g(x) -> str:
 def _described(results_list):
     """(simulation, CTC controller, PID controller) tables of the runs tabulated:
     from the results' recorded configurations, else the paper's."""
-    runs = results_list[0].get("config", {}).get("runs")
-    if not (isinstance(runs, dict) and all(n in runs for n in RUNS)):
+    runs = {n: (results_list[0].get("runs", {}).get(n) or {}).get("config") for n in RUNS}
+    if not all(isinstance(c, dict) and c for c in runs.values()):
         runs = paper_config("rigid-rod")["runs"]
     return runs["ctc"]["simulation"], runs["ctc"]["controller"], runs["pid"]["controller"]
 
@@ -285,13 +298,14 @@ def _as_list(results):
 def _notes(results_list):
     notes = []
     for r in results_list:
-        for run, m in r.get("runs", {}).items():
-            if not m.get("complete", True):
+        for run, entry in r.get("runs", {}).items():
+            m = entry.get("metrics") or {}
+            if not entry.get("complete", True):
                 notes.append(f"{run.upper()} on the {r.get('plant')} plant is INCOMPLETE: "
-                             f"{m.get('message', '')}")
+                             f"{entry.get('message', '')}")
             for key in ("max_constraint_residual_m", "max_platform_tilt_rad",
                         "max_platform_difference_m"):
-                if key in m:
+                if isinstance(m.get(key), (int, float)):
                     notes.append(f"{run.upper()} on the {r.get('plant')} plant: {key} = "
                                  f"{m[key]:.3g}")
         missing = [n for n in RUNS if n not in r.get("runs", {})]

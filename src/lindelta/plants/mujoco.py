@@ -4,7 +4,7 @@ The model (``docs/mujoco.md``) is the counterpart of the paper's Simscape
 model: 21 degrees of freedom, 18 constraint rows.
 
 * Three sliders on slide joints along Z at ``A_i = a e_i``; ``ref`` is set so
-  that ``qpos`` is the absolute slider position ``q_i`` of SPEC.md.
+  that ``qpos`` is the absolute slider position ``q_i`` of docs/conventions.md.
 * Each limb a parallelogram of TWO rods (uniform solid cylinders of mass
   ``m_l``, radius ``rod_radius``), ``parallelogram_width`` apart along
   ``t_i = e_z x e_i``. Each rod hangs from its carriage at
@@ -18,7 +18,7 @@ model: 21 degrees of freedom, 18 constraint rows.
 * Force actuators (``motor``, gear 1) on the sliders; gravity from the robot;
   contacts disabled (the model has no contact geometry on purpose).
 
-Frame, tower order and signs are those of SPEC.md (:mod:`lindelta.params`).
+Frame, tower order and signs are those of docs/conventions.md (:mod:`lindelta.params`).
 """
 
 from __future__ import annotations

@@ -57,8 +57,10 @@ def _check_window_system() -> None:
 def view(result_dir, speed: float = 1.0) -> None:
     """Replay a result directory in MuJoCo's interactive viewer.
 
-    Reads every ``timeseries*.csv`` in ``result_dir`` (columns t, q1, q2, q3,
-    others ignored) and the robot from ``results.json`` if present, and plays
+    Reads the runs of ``result_dir`` with
+    :func:`lindelta.experiments.results.load_run` (each run's time series,
+    columns t, q1, q2, q3, and the robot), or, in a directory without
+    results.json, every ``timeseries*.csv`` with the paper's robot, and plays
     the runs one after another in real time (times ``speed``).
 
     Raises
@@ -69,8 +71,15 @@ def view(result_dir, speed: float = 1.0) -> None:
     result_dir = Path(result_dir)
     if not result_dir.is_dir():
         raise LindeltaError(f"{result_dir} is not a directory")
-    # reproduce writes timeseries_ctc.csv / timeseries_pid.csv, simulate timeseries.csv
-    files = sorted(result_dir.glob("timeseries*.csv"))
+    robot = None
+    if (result_dir / "results.json").is_file():
+        from ..experiments.results import load_run
+
+        rd = load_run(result_dir)
+        files = [r.timeseries_path for r in rd.runs.values() if r.timeseries_path.is_file()]
+        robot = rd.run().robot if rd.runs else None
+    else:  # a directory of time series only: every timeseries*.csv, Table I's robot
+        files = sorted(result_dir.glob("timeseries*.csv"))
     if not files:
         raise LindeltaError(f"{result_dir} holds no timeseries*.csv file to replay (write one "
                             f"with 'lindelta reproduce' or 'lindelta simulate')")
@@ -79,10 +88,10 @@ def view(result_dir, speed: float = 1.0) -> None:
                             "(DISPLAY or WAYLAND_DISPLAY is not set); use 'lindelta animate' "
                             "to make a GIF instead")
     runs = [_read_timeseries(f) for f in files]
-    from ..experiments.outputs import load_result_robot
+    from ..params import RobotParams
     from ..plants.mujoco import MujocoPlant
 
-    plant = MujocoPlant(load_result_robot(result_dir)[0])
+    plant = MujocoPlant(robot or RobotParams.paper())
     _check_window_system()
     try:
         import mujoco.viewer

@@ -1,0 +1,417 @@
+"""One result layout: ``results.json`` of every run, its writer and its loader.
+
+``lindelta simulate``, ``lindelta reproduce`` and each run of a sweep write
+the same document (``docs/results.md`` lists every field, its unit and the
+format version). In short::
+
+    {"format": "lindelta-results", "format_version": 2, "kind": "simulate",
+     "lindelta_version": "0.1.0", "complete": true, "status": "complete",
+     "message": "", "plant": "mujoco",
+     "runs": {"ctc": {"complete": true, "message": "", "timeseries": "timeseries.csv",
+                      "metrics": {...}, "config": {...}, "seeds": {...},
+                      "simulation": {...}, "engine": "compiled", "wall_time_s": 1.2}},
+     "provenance": {...}, ...}
+
+Numbers that do not exist (an RMSE over no samples, the largest force of a
+run that stopped before its first sample) are ``null``, never a bare NaN:
+the file is strict JSON (:func:`write_results` refuses NaN and infinity).
+
+:func:`load_run` reads a result directory of this format, and of the two
+layouts written before it (``simulate`` and ``reproduce`` of lindelta 0.1,
+without ``format_version``), into a :class:`RunDir`; ``lindelta plot``,
+``lindelta animate`` and ``lindelta view`` read results through it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._util import jsonable
+from ..errors import OutputError
+from ..io import atomic_write_text
+
+FORMAT = "lindelta-results"
+#: Version of the layout written by :func:`results_document`. 1 is the name
+#: given to the two layouts of lindelta 0.1 that carry no version.
+FORMAT_VERSION = 2
+#: What wrote a results.json.
+KINDS = ("simulate", "reproduce", "sweep-run")
+
+
+# --------------------------------------------------------------------------- #
+# writing
+
+def run_entry(result, config: dict, timeseries: str, wall_time_s: float | None = None,
+              metrics: dict | None = None) -> dict:
+    """The ``runs[name]`` entry of one simulated run.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (complete or not).
+    config : dict
+        The run's resolved configuration (``Experiment.resolved``): it loads
+        again with ``Experiment.from_dict`` to the same run.
+    timeseries : str or None
+        File name of the run's time series CSV, relative to the directory
+        (None: not written).
+    wall_time_s : float, optional
+        Wall time of the simulation, s.
+    metrics : dict, optional
+        Default :func:`lindelta.experiments.metrics.run_metrics` of ``result``.
+    """
+    from .metrics import run_metrics
+
+    meta = dict(getattr(result, "meta", None) or {})
+    sensor = (config.get("sensor") or {}) if isinstance(config, dict) else {}
+    return {
+        "complete": bool(result.complete),
+        "message": str(result.message or ""),
+        "timeseries": None if timeseries is None else str(timeseries),
+        "metrics": run_metrics(result) if metrics is None else metrics,
+        "config": config,
+        "seeds": {"sensor": sensor.get("seed")},
+        "simulation": meta,
+        "engine": meta.get("engine"),
+        "wall_time_s": wall_time_s,
+    }
+
+
+def results_document(kind: str, runs: dict, plant: str, complete: bool, status: str = "",
+                     message: str = "", **extra) -> dict:
+    """A whole ``results.json`` document (see ``docs/results.md``).
+
+    Parameters
+    ----------
+    kind : "simulate", "reproduce" or "sweep-run"
+    runs : dict
+        name -> :func:`run_entry`.
+    plant : str
+        The plant type of the runs (``config.plant.type``).
+    complete : bool
+        True only when every run did all that was asked.
+    status : str
+        "running", "complete" or "incomplete: <why>" (default from ``complete``).
+    message : str
+        Why the result is incomplete ("" when complete).
+    **extra
+        Fields of the kind (e.g. ``paper``, ``reference_plant`` of reproduce,
+        ``source`` of simulate).
+    """
+    from .outputs import provenance
+
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    prov = provenance()
+    doc = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        "lindelta_version": prov["lindelta"],
+        "complete": bool(complete),
+        "status": status or ("complete" if complete else "incomplete"),
+        "message": str(message or ""),
+        "plant": plant,
+        "runs": runs,
+        "provenance": prov,
+    }
+    doc.update(extra)
+    return doc
+
+
+def dumps(doc: dict) -> str:
+    """``doc`` as strict JSON text: NaN and infinities become null."""
+    return json.dumps(jsonable(doc, nonfinite="none"), indent=2, allow_nan=False) + "\n"
+
+
+def write_results(path, doc: dict) -> Path:
+    """Write ``doc`` to ``path`` atomically as strict JSON (NaN -> null)."""
+    return atomic_write_text(path, dumps(doc))
+
+
+# --------------------------------------------------------------------------- #
+# reading
+
+def _num(x) -> float:
+    """A metric read back: null -> NaN, so that arithmetic and comparisons work."""
+    return math.nan if x is None else float(x)
+
+
+@dataclass
+class RunSeries:
+    """The samples of one run read back from its CSV (the fields of SimResult).
+
+    Attributes
+    ----------
+    t : (N,) s
+    q, qd, q_ref, qd_ref, qdd_ref : (N, 3) m, m/s, m/s^2
+    p, p_ref : (N, 3) m, platform position and its reference, base frame
+    f : (N, 3) N, the applied actuator forces
+    extra : dict of (N,) arrays, the plant's diagnostic columns
+    complete : bool
+    message : str
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    p: np.ndarray
+    p_ref: np.ndarray
+    f: np.ndarray
+    extra: dict = field(default_factory=dict)
+    complete: bool = True
+    message: str = ""
+
+
+@dataclass
+class Run:
+    """One run of a result directory.
+
+    Attributes
+    ----------
+    name : str
+        Its key in ``runs`` ("ctc", "pid" for reproduce; the controller type
+        for simulate).
+    entry : dict
+        Its ``runs[name]`` entry (``docs/results.md``).
+    directory : Path
+    """
+
+    name: str
+    entry: dict
+    directory: Path
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.entry.get("complete", False))
+
+    @property
+    def message(self) -> str:
+        return str(self.entry.get("message") or "")
+
+    @property
+    def config(self) -> dict:
+        cfg = self.entry.get("config")
+        return cfg if isinstance(cfg, dict) else {}
+
+    @property
+    def metrics(self) -> dict:
+        m = self.entry.get("metrics")
+        return m if isinstance(m, dict) else {}
+
+    @property
+    def timeseries_path(self) -> Path:
+        return self.directory / str(self.entry.get("timeseries") or "timeseries.csv")
+
+    @property
+    def robot(self):
+        """The run's :class:`~lindelta.params.RobotParams` (``config.robot``;
+        the paper's Table I robot when the run records none)."""
+        from ..params import RobotParams
+
+        rob = self.config.get("robot")
+        if not isinstance(rob, dict) or not rob:
+            rob = (self.config.get("plant") or {}).get("robot")
+        if not isinstance(rob, dict) or not rob:
+            return RobotParams.paper()
+        names = set(RobotParams.field_names())
+        try:
+            return RobotParams(**{k: v for k, v in rob.items() if k in names})
+        except Exception as exc:  # a hand-edited or damaged file
+            raise OutputError(f"{str(self.directory / 'results.json')!r}: run {self.name!r} "
+                              f"records a robot lindelta refuses: {exc}") from None
+
+    def labels(self) -> dict:
+        """Words for titles and legends, from the run's configuration.
+
+        Returns
+        -------
+        dict with "run" (e.g. "CTC"), "controller" (e.g. "CTC, mass-split
+        model (w = 0.5)"), "plant" (e.g. "mujoco"), "trajectory" (e.g.
+        "helix") and "gravity" (e.g. "-Y", "-Z", "none" or a vector).
+        """
+        cfg = self.config
+        ctrl = cfg.get("controller") or {}
+        ctype = str(ctrl.get("type") or self.name)
+        words = ctype.upper()
+        if ctrl.get("model"):
+            w = ctrl.get("w")
+            words += f", {ctrl['model']} model" + (f" (w = {w:g})" if isinstance(w, (int, float))
+                                                  and not isinstance(w, bool) else "")
+        return {"run": self.name.upper(), "controller": words,
+                "plant": str((cfg.get("plant") or {}).get("type") or "?"),
+                "trajectory": str((cfg.get("trajectory") or {}).get("type") or "?"),
+                "gravity": gravity_words(self.robot.g)}
+
+    def load(self) -> RunSeries:
+        """Read the run's time series CSV (SI units)."""
+        from .outputs import COLUMNS, read_timeseries_csv, stack
+
+        path = self.timeseries_path
+        if not path.is_file():
+            raise OutputError(f"run {self.name!r} of {str(self.directory)!r}: its time series "
+                              f"{path.name!r} is missing")
+        ts = read_timeseries_csv(path)
+        arrays = {}
+        for attr, stem, unit in COLUMNS:
+            arrays[attr] = stack(ts, stem.split("{")[0].rstrip("_"), unit, axes="{ax}" in stem)
+        fixed = {"t_s"} | {stem.format(i=i + 1, ax=ax) + "_" + unit
+                           for _, stem, unit in COLUMNS for i, ax in enumerate("xyz")}
+        extra = {k: v for k, v in ts.items() if k not in fixed and not k.startswith("_")}
+        return RunSeries(t=ts["t_s"], extra=extra, complete=self.complete,
+                         message=self.message, **arrays)
+
+
+def gravity_words(g) -> str:
+    """Gravity direction in words: "-Y" when g lies along a base axis, "none"
+    when g = 0, else the unit vector."""
+    g = np.asarray(g, dtype=float)
+    n = float(np.linalg.norm(g))
+    if n == 0:
+        return "none"
+    u = g / n
+    k = int(np.argmax(np.abs(u)))
+    if abs(abs(u[k]) - 1.0) < 1e-9:
+        return ("-" if u[k] < 0 else "+") + "XYZ"[k]
+    return "(" + ", ".join(f"{v:.2f}" for v in u) + ")"
+
+
+@dataclass
+class RunDir:
+    """A result directory read by :func:`load_run`.
+
+    Attributes
+    ----------
+    path : Path
+    doc : dict
+        results.json, converted to the current layout.
+    runs : dict
+        name -> :class:`Run`, in the order of the file.
+    """
+
+    path: Path
+    doc: dict
+    runs: dict
+
+    @property
+    def format_version(self) -> int:
+        return int(self.doc.get("format_version", 1))
+
+    @property
+    def kind(self) -> str:
+        return str(self.doc.get("kind"))
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.doc.get("complete", False))
+
+    @property
+    def plant(self) -> str:
+        p = self.doc.get("plant")
+        return str(p.get("type") if isinstance(p, dict) else p or "?")
+
+    def run(self, name: str | None = None) -> Run:
+        """The run called ``name`` (default: the first)."""
+        if not self.runs:
+            raise OutputError(f"{str(self.path)!r}: results.json records no run")
+        if name is None:
+            return next(iter(self.runs.values()))
+        if name not in self.runs:
+            raise OutputError(f"{str(self.path)!r} has no run {name!r}; its runs: "
+                              f"{', '.join(self.runs)}")
+        return self.runs[name]
+
+
+def _upgrade(doc: dict) -> dict:
+    """A results.json of lindelta 0.1 (no format_version) in the current layout."""
+    doc = dict(doc)
+    cfg = doc.get("config") if isinstance(doc.get("config"), dict) else {}
+    # a robot recorded beside the runs (config.robot, or the plant's) applies to each
+    shared = cfg.get("robot") or ((cfg.get("plant") or {}).get("robot")
+                                  if isinstance(cfg.get("plant"), dict) else None)
+    if isinstance(doc.get("run"), dict):  # simulate, 0.1
+        name = str((cfg.get("controller") or {}).get("type") or "run")
+        doc["runs"] = {name: {"complete": doc.get("complete", False),
+                              "message": doc.get("message") or "",
+                              "timeseries": "timeseries.csv", "metrics": doc["run"],
+                              "config": cfg, "seeds": doc.get("seeds") or {},
+                              "simulation": doc.get("simulation") or {}}}
+        doc["kind"] = "simulate"
+    elif isinstance(doc.get("runs"), dict):  # reproduce, 0.1
+        cruns = cfg.get("runs") if isinstance(cfg.get("runs"), dict) else {}
+        runs = {}
+        for name, m in doc["runs"].items():
+            if not isinstance(m, dict):
+                continue
+            runs[name] = {"complete": m.get("complete", False), "message": m.get("message", ""),
+                          "timeseries": f"timeseries_{name}.csv", "metrics": m,
+                          "config": cruns.get(name) or {},
+                          "seeds": (doc.get("seeds") or {}).get(name) or {},
+                          "engine": m.get("engine"), "wall_time_s": m.get("wall_time_s")}
+        for entry in runs.values():
+            if isinstance(shared, dict) and not (entry["config"] or {}).get("robot"):
+                entry["config"] = dict(entry["config"], robot=shared)
+        doc["runs"] = runs
+        doc["kind"] = "reproduce"
+    else:
+        doc["runs"] = {}
+    doc["format"], doc["format_version"] = FORMAT, 1
+    return doc
+
+
+def load_run(result_dir) -> RunDir:
+    """Read the results.json of a result directory.
+
+    Parameters
+    ----------
+    result_dir : str or Path
+        A directory written by ``lindelta simulate``, ``lindelta reproduce``
+        or a sweep run (format version 2, or the unversioned layouts of
+        lindelta 0.1).
+
+    Returns
+    -------
+    RunDir
+
+    Raises
+    ------
+    OutputError
+        No such directory, no results.json, a file that is not JSON or not a
+        lindelta results file, or a format version newer than this lindelta
+        reads.
+    """
+    d = Path(result_dir)
+    if not d.is_dir():
+        raise OutputError(f"result directory {str(d)!r} does not exist" if not d.exists()
+                          else f"{str(d)!r} is not a directory (expected a lindelta result "
+                               f"directory)")
+    path = d / "results.json"
+    if not path.is_file():
+        raise OutputError(f"{str(d)!r} holds no results.json: it is not a lindelta result "
+                          f"directory (make one with 'lindelta reproduce' or 'lindelta simulate')")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise OutputError(f"cannot read {str(path)!r}: {exc}") from None
+    if not isinstance(doc, dict):
+        raise OutputError(f"{str(path)!r} is not a lindelta results file (not a JSON object)")
+    version = doc.get("format_version")
+    if version is None:
+        doc = _upgrade(doc)
+    elif not isinstance(version, int) or isinstance(version, bool) or version < 2:
+        raise OutputError(f"{str(path)!r}: format_version {version!r} is not a version lindelta "
+                          f"wrote (expected an integer >= 2, or none)")
+    elif version > FORMAT_VERSION:
+        raise OutputError(f"{str(path)!r} has format_version {version}; this lindelta reads up "
+                          f"to {FORMAT_VERSION}: upgrade lindelta to read it")
+    runs = doc.get("runs") if isinstance(doc.get("runs"), dict) else {}
+    return RunDir(path=d, doc=doc, runs={str(k): Run(str(k), v, d) for k, v in runs.items()
+                                         if isinstance(v, dict)})
