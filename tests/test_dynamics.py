@@ -172,13 +172,30 @@ def test_mass_matrices_of_the_two_models(robot, rng):
     assert 0.12 < min(rel) and max(rel) < 0.15
 
 
-def test_forward_inverts_inverse(robot, rng):
-    for model in (MassSplitModel(robot, 0.5), RigidRodModel(robot)):
-        Q, QD = random_states(robot, rng, 20)
+def test_forward_dynamics_against_the_lagrangian_reference(rng):
+    """forward(q, qd, f) is the qdd of the independent reference's Lagrange
+    equations, M_ref qdd = f - c_ref - G_ref (tests/reference_lagrange.py), on a
+    printer-sized robot that is not the paper's, with tilted gravity; and
+    inverse() of that qdd gives back f. The tolerance is the reference's c
+    (fourth-order finite difference of M, < 1e-11 relative)."""
+    robot = RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
+                        m_s=0.15, m_l=0.02, gravity=TILTED_G, rod_radius=0.003,
+                        parallelogram_width=0.04)
+    P = sample_points(robot, rng, 3, radius=0.05)
+    Q, QD = kin.inverse(robot, P), rng.normal(0.0, 0.5, (3, 3))
+    for model, ref in ((RigidRodModel(robot), Reference(robot)),
+                       (MassSplitModel(robot, 0.3), Reference(robot, lumped=True, w=0.3))):
         for q, qd in zip(Q, QD):
-            qdd = rng.normal(0.0, 3.0, 3)
-            assert np.allclose(model.forward(q, qd, model.inverse(q, qd, qdd)), qdd,
-                               rtol=1e-12, atol=1e-12)
+            f = rng.normal(0.0, 5.0, 3)
+            rhs = f - ref.coriolis(q, qd) - ref.gravity(q)
+            want = np.linalg.solve(ref.mass_matrix(q), rhs)
+            got = model.forward(q, qd, f)
+            scale = np.abs(np.linalg.solve(ref.mass_matrix(q), np.abs(rhs) + 1.0)).max()
+            assert np.abs(got - want).max() < 1e-9 * scale, (type(model).__name__, got, want)
+            # the robot does accelerate: the comparison is not between zeros
+            assert np.abs(want).max() > 1.0
+            np.testing.assert_allclose(model.inverse(q, qd, want), f, rtol=0,
+                                       atol=1e-9 * (np.abs(f).max() + 1.0))
 
 
 def test_slider_gravity_vanishes_with_spec_gravity(robot, rng):

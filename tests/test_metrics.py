@@ -78,8 +78,38 @@ def test_incomplete_run_is_marked_and_measured_on_what_exists():
     assert m["rmse_m"]["x"] == pytest.approx(1e-3)
 
 
-def test_paper_table3_values_and_ratios():
-    assert PAPER_TABLE3["pid"]["rmse_m"] == {"x": 4.3934e-05, "y": 0.0023, "z": 1.5499e-04}
-    assert PAPER_TABLE3["ctc"]["rmse_m"] == {"x": 6.0694e-05, "y": 0.0017, "z": 8.5907e-05}
-    r = ratios(PAPER_TABLE3)
-    assert all(v == pytest.approx(1.0) for run in r.values() for v in run.values())
+def test_paper_table3_agrees_with_the_documented_table():
+    """PAPER_TABLE3 and the table of docs/conventions.md are two statements of the
+    paper's Table III; they must agree (each number parsed from the Markdown)."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "conventions.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0] in ("PID", "CTC"):
+            rows[cells[0].lower()] = dict(zip("xyz", (float(c) for c in cells[1:])))
+    assert set(rows) == {"ctc", "pid"}
+    for run in ("ctc", "pid"):
+        assert PAPER_TABLE3[run]["rmse_m"] == rows[run]
+
+
+def test_ratios_of_a_run_with_known_errors():
+    """A run whose task error is a constant (ex, ey, ez) has RMSE |e| per axis;
+    its ratios to the paper's Table III are those numbers over the paper's."""
+    ours = {}
+    for run, e in (("ctc", (1.2e-4, -3.4e-3, 0.0)), ("pid", (-2e-5, 1e-3, 4e-4))):
+        res = _result(n=50)
+        res.p_ref[:] = np.array([0.0, 0.0, 0.4]) + np.array(e)
+        res.p[:] = [0.0, 0.0, 0.4]
+        ours[run] = run_metrics(res)
+    r = ratios(ours)
+    assert r["ctc"]["x"] == pytest.approx(1.2e-4 / 6.0694e-05, rel=1e-12)
+    assert r["ctc"]["y"] == pytest.approx(3.4e-3 / 0.0017, rel=1e-12)
+    assert r["ctc"]["z"] == 0.0
+    assert r["pid"]["x"] == pytest.approx(2e-5 / 4.3934e-05, rel=1e-12)
+    assert r["pid"]["z"] == pytest.approx(4e-4 / 1.5499e-04, rel=1e-12)
+    # a run that is missing is left out; one without samples gives NaN, not an error
+    assert set(ratios({"ctc": ours["ctc"]})) == {"ctc"}
+    empty = run_metrics(_result(n=0))
+    assert all(math.isnan(v) for v in ratios({"pid": empty})["pid"].values())
