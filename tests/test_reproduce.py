@@ -195,8 +195,12 @@ def test_failed_run_is_saved_marked_incomplete_and_reraised(tmp_path, monkeypatc
     with pytest.raises(SimulationError, match="injected"):
         reproduce(tmp_path / "out", plant="rigid-rod", progress=False)
     out = tmp_path / "out"
-    res = json.loads((out / "results.json").read_text())
-    assert res["complete"] is False
+
+    def refuse(name):  # strict JSON: an incomplete run never writes a bare NaN
+        raise AssertionError(f"results.json holds {name}")
+
+    res = json.loads((out / "results.json").read_text(), parse_constant=refuse)
+    assert res["complete"] is False and "injected" in res["message"]
     assert res["runs"]["ctc"]["complete"] is True
     assert res["runs"]["pid"]["complete"] is False
     assert res["runs"]["pid"]["metrics"]["n_samples"] == 1234

@@ -87,7 +87,7 @@ def test_simulate_writes_format_2_that_the_loader_reads_back(printer_run):
     np.testing.assert_allclose([run.metrics["rmse_m"][a] for a in "xyz"], rmse, rtol=1e-9)
     assert run.metrics["max_abs_force_n"] == pytest.approx(np.abs(s.f).max(), rel=1e-9)
     np.testing.assert_allclose(s.p_ref[-1], [0.01, 0.0, 0.3], atol=1e-12)
-    assert run.labels() == {"run": "CTC", "controller": "CTC, mass-split model (w = 0.5)",
+    assert run.labels() == {"run": "CTC", "controller": "CTC (mass-split model, w = 0.5)",
                             "plant": "rigid-rod", "trajectory": "hold", "gravity": "-Z"}
 
 

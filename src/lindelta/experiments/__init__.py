@@ -2,14 +2,16 @@
 
 * :mod:`.metrics`: :func:`run_metrics` (Table III's RMSE and more), ``PAPER_TABLE3``;
 * :mod:`.outputs`: :func:`provenance`, time series CSV writer and reader;
-* :mod:`.plots`: the paper's Figures 4-7;
+* :mod:`.results`: the one results.json layout, its writer and its loader :func:`load_run`;
+* :mod:`.plots`: the figures of any run (reproduce writes them as the paper's Figures 4-7);
 * :mod:`.reproduce`: :func:`reproduce` (``lindelta reproduce``) and :func:`format_table`.
 """
 
 from .metrics import PAPER_TABLE3, run_metrics
 from .outputs import provenance, read_timeseries_csv, write_timeseries_csv
 from .reproduce import format_table, markdown_table, paper_config, reproduce
+from .results import load_run
 
 __all__ = ["PAPER_TABLE3", "run_metrics", "provenance", "read_timeseries_csv",
            "write_timeseries_csv", "reproduce", "format_table", "markdown_table",
-           "paper_config"]
+           "paper_config", "load_run"]

@@ -171,18 +171,3 @@ def stack(ts: dict, stem: str, unit: str, axes: bool = False) -> np.ndarray:
     if missing:
         raise OutputError(f"time series has no column {missing[0]!r}")
     return np.stack([ts[k] for k in keys], axis=1)
-
-
-def load_result_robot(result_dir):
-    """(RobotParams, results dict or None) of a result directory: the robot of
-    its first run (:func:`lindelta.experiments.results.load_run`), Table I
-    when the directory has no results.json or its runs record none."""
-    from pathlib import Path
-
-    from ..params import RobotParams
-    from .results import load_run
-
-    if not (Path(result_dir) / "results.json").is_file():
-        return RobotParams.paper(), None
-    rd = load_run(result_dir)
-    return (rd.run().robot if rd.runs else RobotParams.paper()), rd.doc

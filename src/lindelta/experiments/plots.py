@@ -84,20 +84,14 @@ class PlotInfo:
     def from_configs(cls, configs: dict) -> "PlotInfo":
         """From resolved run configurations ``{name: Experiment.resolved}``."""
         from ..params import RobotParams
+        from .results import controller_words
 
         plants, trajs, legends, ctrls, grav = [], [], {}, {}, None
         for name, cfg in configs.items():
             cfg = cfg or {}
             plants.append(str((cfg.get("plant") or {}).get("type") or ""))
             trajs.append(str((cfg.get("trajectory") or {}).get("type") or ""))
-            c = cfg.get("controller") or {}
-            words = str(c.get("type") or name).upper()
-            if c.get("model"):
-                w = c.get("w")
-                words += f" ({c['model']} model" + (
-                    f", w = {w:g})" if isinstance(w, (int, float)) and not isinstance(w, bool)
-                    else ")")
-            ctrls[name] = words
+            ctrls[name] = controller_words(cfg, name)
             legends[name] = name.upper()
             if grav is None and isinstance(cfg.get("robot"), dict):
                 rob = cfg["robot"]
@@ -315,11 +309,28 @@ def fig_trajectory(runs, info: PlotInfo | None = None, zoom=None, title_prefix: 
             ax3.plot(p[:, 0], p[:, 1], p[:, 2], **st)
             p2 = thin_path(res.p[:, :2] * 1e3, tol2)
             ax2.plot(p2[:, 0], p2[:, 1], **st)
-        # the reference last, on top, so it stays visible under a close track
-        r3 = thin_path(ref, tol3)
-        ax3.plot(r3[:, 0], r3[:, 1], r3[:, 2], **REF_STYLE)
-        r2 = thin_path(ref[:, :2], tol2)
-        ax2.plot(r2[:, 0], r2[:, 1], **REF_STYLE)
+        # the reference last, on top, so it stays visible under a close track;
+        # a reference that does not move (a hold) is a marker
+        rfin = ref[np.all(np.isfinite(ref), axis=1)]
+        if rfin.shape[0] and float(np.max(np.ptp(rfin, axis=0))) <= tol2:
+            mk = dict(color="black", marker="x", markersize=7, linestyle="none",
+                      label="reference")
+            ax3.plot(rfin[-1:, 0], rfin[-1:, 1], rfin[-1:, 2], **mk)
+            ax2.plot(rfin[-1:, 0], rfin[-1:, 1], **mk)
+        else:
+            r3 = thin_path(ref, tol3)
+            ax3.plot(r3[:, 0], r3[:, 1], r3[:, 2], **REF_STYLE)
+            r2 = thin_path(ref[:, :2], tol2)
+            ax2.plot(r2[:, 0], r2[:, 1], **REF_STYLE)
+        if finite.size:
+            # each axis spans at least a tenth of the largest span: a path that
+            # hardly moves along an axis is not blown up to fill it
+            lo, hi = finite.min(axis=0), finite.max(axis=0)
+            half = np.maximum(hi - lo, max(0.1 * span, 1e-9)) * 0.55
+            mid = 0.5 * (lo + hi)
+            ax3.set_xlim(mid[0] - half[0], mid[0] + half[0])
+            ax3.set_ylim(mid[1] - half[1], mid[1] + half[1])
+            ax3.set_zlim(mid[2] - half[2], mid[2] + half[2])
         if ordered and len(ordered[0][1].p):
             p0 = ordered[0][1].p[0] * 1e3
             ax3.scatter([p0[0]], [p0[1]], [p0[2]], color="red", s=18, zorder=5, label="start")
@@ -418,7 +429,7 @@ def _stacked(runs, series, labels, ylabel_fmt, title, scale, info, zoom,
                     ax.axhline(0.0, color="grey", linewidth=0.6)
                 ax.grid(True, alpha=0.3)
                 ax.xaxis.set_major_locator(MaxNLocator(nbins=8, steps=[1, 2, 2.5, 5, 10]))
-                ax.yaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
+                ax.yaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
                 ax.set_xlim(a - pad, b + pad)
                 if j == 0:
                     ax.set_ylabel(ylabel_fmt.format(labels[i]))

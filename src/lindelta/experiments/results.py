@@ -234,19 +234,12 @@ class Run:
 
         Returns
         -------
-        dict with "run" (e.g. "CTC"), "controller" (e.g. "CTC, mass-split
-        model (w = 0.5)"), "plant" (e.g. "mujoco"), "trajectory" (e.g.
+        dict with "run" (e.g. "CTC"), "controller" (e.g. "CTC (mass-split
+        model, w = 0.5)"), "plant" (e.g. "mujoco"), "trajectory" (e.g.
         "helix") and "gravity" (e.g. "-Y", "-Z", "none" or a vector).
         """
         cfg = self.config
-        ctrl = cfg.get("controller") or {}
-        ctype = str(ctrl.get("type") or self.name)
-        words = ctype.upper()
-        if ctrl.get("model"):
-            w = ctrl.get("w")
-            words += f", {ctrl['model']} model" + (f" (w = {w:g})" if isinstance(w, (int, float))
-                                                  and not isinstance(w, bool) else "")
-        return {"run": self.name.upper(), "controller": words,
+        return {"run": self.name.upper(), "controller": controller_words(cfg, self.name),
                 "plant": str((cfg.get("plant") or {}).get("type") or "?"),
                 "trajectory": str((cfg.get("trajectory") or {}).get("type") or "?"),
                 "gravity": gravity_words(self.robot.g)}
@@ -268,6 +261,18 @@ class Run:
         extra = {k: v for k, v in ts.items() if k not in fixed and not k.startswith("_")}
         return RunSeries(t=ts["t_s"], extra=extra, complete=self.complete,
                          message=self.message, **arrays)
+
+
+def controller_words(config: dict, name: str = "") -> str:
+    """The controller of a resolved configuration in words, e.g. "CTC
+    (mass-split model, w = 0.5)" or "PID"."""
+    c = (config or {}).get("controller") or {}
+    words = str(c.get("type") or name).upper()
+    if c.get("model"):
+        w = c.get("w")
+        real = isinstance(w, (int, float)) and not isinstance(w, bool)
+        words += f" ({c['model']} model" + (f", w = {w:g})" if real else ")")
+    return words
 
 
 def gravity_words(g) -> str:
