@@ -21,18 +21,48 @@ if JIT_ENABLED:
         JIT_ENABLED = False
 
 
-def kernel(fn=None, *, inline: bool = False):
+def kernel(fn=None, *, inline: bool = False, signature=None):
     """Compile ``fn`` with numba (nopython, cached) unless JIT is disabled.
 
     ``@kernel(inline=True)`` inlines the function into its compiled callers
     (numba ``inline="always"``): for small functions called once per tick
     with many array arguments, whose call overhead (argument copies and
     reference counting) would exceed their work.
+
+    ``@kernel(signature=SIG)`` compiles eagerly for one numba signature. A
+    function with a fixed signature can be passed to other compiled code as
+    a first-class function (a function pointer): that is how a control law
+    or a plant step reaches :func:`lindelta.simulation.run_ticks`, which is
+    then compiled (and cached) once for every law and plant.
     """
     if fn is None:
-        return lambda f: kernel(f, inline=inline)
+        return lambda f: kernel(f, inline=inline, signature=signature)
     if not JIT_ENABLED:
         fn.py_func = fn
         return fn
     opts = {"inline": "always"} if inline else {}
-    return numba.njit(cache=True, fastmath=False, nogil=True, **opts)(fn)
+    d = numba.njit(cache=True, fastmath=False, **opts)(fn)
+    if signature is not None:
+        # compiled (or loaded from the cache) on first use, not at import
+        d._lindelta_signature = signature
+    return d
+
+
+def ready(fn):
+    """``fn`` compiled for its fixed signature (see :func:`kernel`), ready to
+    be passed to compiled code as a function pointer; a no-op for plain
+    Python functions and for kernels without a fixed signature."""
+    sig = getattr(fn, "_lindelta_signature", None)
+    if sig is not None and not getattr(fn, "_lindelta_ready", False):
+        fn.compile(sig)
+        # no other specialisation: a dispatcher passed where the signature
+        # has a function type is then converted to a function pointer, instead
+        # of numba compiling (uncached, per process) a variant for it
+        fn.disable_compile()
+        fn._lindelta_ready = True
+    return fn
+
+
+if not JIT_ENABLED:  # pragma: no cover
+    def ready(fn):  # noqa: F811
+        return fn

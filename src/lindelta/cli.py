@@ -27,6 +27,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ConfigError, LindeltaError, OutputError, SimulationError
+from .simulation import SimulationInterrupted
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -95,7 +96,7 @@ def _cmd_simulate(args) -> int:
 
         fig_paths = {n: out.file(f"{n}.png") for n in FIGURE_NAMES}
     out.start()
-    failure = None
+    failure, interrupted = None, False
     t0 = time.perf_counter()
     try:
         result = run_experiment(exp)
@@ -103,6 +104,7 @@ def _cmd_simulate(args) -> int:
         if exc.result is None:
             raise
         failure, result = str(exc), exc.result
+        interrupted = isinstance(exc, SimulationInterrupted)
     wall = time.perf_counter() - t0
     res = exp.resolved
     name = str(res["controller"]["type"])
@@ -120,7 +122,7 @@ def _cmd_simulate(args) -> int:
     if failure:
         _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
              f"(\"complete\": false in results.json)")
-        return EXIT_FAILED_RUN
+        return EXIT_INTERRUPTED if interrupted else EXIT_FAILED_RUN
     m = doc["runs"][name]["metrics"].get("rmse_m", {})
     if isinstance(m, dict) and m:
         shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()
@@ -329,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run the paper's CTC and PID experiments, write "
                                          "Table III, Figures 4-7 and the time series")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--plant", choices=("mujoco", "rigid-rod"), default="mujoco",
+    p.add_argument("--plant", choices=_plant_names(), default="mujoco",
                    help="simulated plant (default: mujoco)")
     p.add_argument("--force", action="store_true",
                    help="overwrite lindelta's own results in DIR (never other files)")
@@ -398,6 +400,13 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _plant_names():
+    """The registered plants (the CLI's choices come from the registry)."""
+    from .plants import PLANTS
+    from .plants import mujoco  # noqa: F401  (registers itself)
+    return sorted(PLANTS)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
@@ -408,6 +417,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except SimulationInterrupted as exc:
+        _err(exc)
         return EXIT_INTERRUPTED
     except SimulationError as exc:
         _err(exc)
