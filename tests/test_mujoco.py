@@ -20,7 +20,8 @@ from lindelta import (PID, ComputedTorque, Helix, LindeltaError, MassSplitModel,
 from lindelta import _kernels as K
 from lindelta import kinematics as kin
 from lindelta.plants import make_plant
-from lindelta.plants.mujoco import MujocoPlant, build_mjcf, export_mjcf, view, _read_timeseries
+from lindelta.plants.mujoco import MujocoPlant, build_mjcf, export_mjcf
+from lindelta.viz.viewer import view, _read_timeseries
 
 ROBOT = RobotParams.paper()
 SLENDER = 1e-4  # rod radius (m) standing in for "radius -> 0"
@@ -114,7 +115,7 @@ def test_bad_options_are_refused():
 
 def test_geometry_matches_inverse_kinematics(plant):
     """Assemble at IK points of the helix; the engine's carriage joints sit at
-    C_i +- (w/2) t_i (SPEC.md), the rods are L long, and the rod ends meet the
+    C_i +- (w/2) t_i (docs/conventions.md), the rods are L long, and the rod ends meet the
     platform sites (measured gap 1e-16 m)."""
     m, d = plant.model, plant.data
     e = ROBOT.e
