@@ -149,15 +149,186 @@ def test_force_never_overwrites_files_lindelta_did_not_write(tmp_path):
     assert (d / "table.md").read_text() == "ours again"
 
 
-def test_force_removes_only_temporaries_of_its_own_outputs(tmp_path):
+_HOLD = """
+import sys, time
+from lindelta import io as lio
+out = lio.OutputDir(sys.argv[1], force=True)
+mode = sys.argv[2]
+if mode == "write":  # killed in the middle of an atomic write
+    with lio.atomic_open(out.file("results.json")) as fh:
+        fh.write("half")
+        fh.flush()
+        print("ready", flush=True)
+        time.sleep(120)
+else:  # hold the directory
+    print("ready", flush=True)
+    time.sleep(120)
+"""
+
+
+def _holder(d: Path, mode: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", _HOLD, str(d), mode], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    assert line.strip() == "ready", proc.stderr.read()
+    return proc
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    proc.kill()
+    proc.wait(timeout=30)
+    proc.stdout.close()
+    proc.stderr.close()
+
+
+def test_force_removes_only_the_temporaries_lindelta_recorded(tmp_path):
+    """Issue 13.1: user files named like lindelta's temporaries survive --force;
+    the temporary a killed lindelta run recorded is removed."""
     d = tmp_path / "r"
     out = lio.OutputDir(d)
     lio.atomic_write_text(out.file("results.json"), "{}")
-    (d / ".results.json.abc123.tmp").write_text("torn")   # left by a killed run
-    (d / ".other.xyz.tmp").write_text("not ours")
-    lio.OutputDir(d, force=True)
-    assert not (d / ".results.json.abc123.tmp").exists()
-    assert (d / ".other.xyz.tmp").exists()
+    lio.atomic_write_text(out.file("timeseries.csv"), "t_s\n")
+    out.finish()
+    proc = _holder(d, "write")
+    _stop(proc)  # SIGKILL mid-write: its temporary stays
+    left = [p.name for p in d.iterdir() if p.name.startswith(".results.json.")]
+    assert len(left) == 1 and (d / left[0]).read_text() == "half"
+    mine = {".results.json.backup.tmp": "my backup", ".timeseries.csv.v1.tmp": "v1",
+            ".other.xyz.tmp": "not ours"}
+    for name, text in mine.items():
+        (d / name).write_text(text)
+    again = lio.OutputDir(d, force=True)
+    assert not (d / left[0]).exists()  # recorded by the killed run: removed
+    for name, text in mine.items():  # look like temporaries, not recorded: kept
+        assert (d / name).read_text() == text, name
+    lio.atomic_write_text(again.file("results.json"), "{}")
+    again.finish()
+    assert (d / "results.json").read_text() == "{}"
+    assert sorted(p.name for p in d.iterdir() if p.name.startswith(".lindelta")) == \
+        [".lindelta-output"]  # no lock or journal left after a finished run
+
+
+def test_a_second_run_into_a_locked_directory_is_refused_naming_the_holder(tmp_path):
+    """Issue 13.4/13.5: an exclusive lock; refused from any process, even with force."""
+    from lindelta.errors import OutputError
+
+    d = tmp_path / "r"
+    proc = _holder(d, "hold")
+    try:
+        with pytest.raises(OutputError, match=rf"in use by another lindelta run: pid {proc.pid} "
+                                              r"on host .*since 20"):
+            lio.OutputDir(d, force=True)
+        assert sorted(p.name for p in d.iterdir()) == [".lindelta-lock", ".lindelta-output",
+                                                       ".lindelta-temps"]
+    finally:
+        _stop(proc)
+    # the kernel dropped the lock with the killed holder: no stale lock
+    out = lio.OutputDir(d, force=True)
+    out.finish()
+
+
+def test_within_one_process_an_unfinished_run_is_taken_over_by_the_same_thread(tmp_path):
+    import threading
+
+    from lindelta.errors import OutputError
+
+    d = tmp_path / "r"
+    first = lio.OutputDir(d)  # a run that raised: never finished
+    first.start()
+    errors = []
+
+    def other():
+        try:
+            lio.OutputDir(d, force=True)
+        except OutputError as exc:
+            errors.append(str(exc))
+
+    t = threading.Thread(target=other)
+    t.start()
+    t.join()
+    assert len(errors) == 1 and "another thread of this process" in errors[0]
+    second = lio.OutputDir(d, force=True)  # same thread: takes over
+    second.start()
+    second.finish()
+    assert not (d / "RUNNING").exists() and not (d / ".lindelta-lock").exists()
+    third = lio.OutputDir(d, force=True)
+    third.finish()
+
+
+def test_a_user_file_under_the_lock_name_is_not_touched(tmp_path):
+    from lindelta.errors import OutputError
+
+    d = tmp_path / "r"
+    d.mkdir()
+    (d / ".lindelta-lock").write_text("my own file")
+    with pytest.raises(OutputError, match="lindelta did not write it"):
+        lio.OutputDir(d, force=True)
+    assert (d / ".lindelta-lock").read_text() == "my own file"
+
+
+def test_concurrent_simulate_runs_are_refused_not_mixed(tmp_path, capsys):
+    """Issue 13.4 through the CLI: simulate, reproduce and sweep into a held
+    directory exit 2 naming the holder, and write nothing there."""
+    from lindelta.cli import main
+
+    d = tmp_path / "r"
+    proc = _holder(d, "hold")
+    try:
+        before = sorted(p.name for p in d.iterdir())
+        cfg = tmp_path / "c.toml"
+        cfg.write_text('[controller]\ntype = "ctc"\nkp = 1500.0\nkv = 200.0\n[plant]\ntype = "rigid-rod"\n'
+                       "[simulation]\nduration = 0.05\n")
+        sweep = tmp_path / "s.toml"
+        sweep.write_text('base = "c.toml"\n[sweep]\nmode = "grid"\n[sweep.grid]\n'
+                         '"controller.kp" = [1000.0, 1500.0]\n')
+        for argv in (["simulate", str(cfg), "--out", str(d), "--force"],
+                     ["reproduce", "--plant", "rigid-rod", "--out", str(d), "--force"],
+                     ["sweep", str(sweep), "--out", str(d), "--workers", "1", "--force"]):
+            assert main(argv) == 2, argv
+            err = capsys.readouterr().err
+            assert f"in use by another lindelta run: pid {proc.pid}" in err, (argv, err)
+            assert sorted(p.name for p in d.iterdir()) == before
+    finally:
+        _stop(proc)
+
+
+def test_config_size_and_nesting_are_capped_and_a_bom_is_accepted(tmp_path):
+    """Issue 13.13 and 18 (first bullet)."""
+    import resource
+
+    from lindelta.config import load_experiment
+    from lindelta.errors import ConfigError
+
+
+    def cap():  # an unbounded read must fail the test, not take the machine's memory
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+    r = subprocess.run([sys.executable, "-m", "lindelta", "simulate", "/dev/zero", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=120,
+                       preexec_fn=cap)
+    assert r.returncode == 2, r.stderr
+    assert "/dev/zero: config file is larger than 1,000,000 bytes" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
+    big = tmp_path / "big.toml"
+    big.write_text("# padding\n" * 100_001)
+    with pytest.raises(ConfigError, match="larger than 1,000,000 bytes"):
+        load_experiment(big)
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[[" + ".".join(["a"] * 600) + "]]\n")
+    with pytest.raises(ConfigError, match=r"deep\.toml: tables or arrays are nested more than "
+                                          r"32 levels deep, at a\.a\.a"):
+        load_experiment(deep)
+    inline = tmp_path / "inline.toml"
+    inline.write_text("x = " + "[" * 600 + "]" * 600 + "\n")
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        load_experiment(inline)
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + b'[controller]\ntype = "ctc"\nkp = 900.0\nkv = 60.0\n')
+    assert load_experiment(bom).resolved["controller"]["kp"] == 900.0
+    u16 = tmp_path / "u16.toml"
+    u16.write_bytes('[controller]\ntype = "pid"\n'.encode("utf-16"))
+    with pytest.raises(ConfigError, match="UTF-16 text.*save it as UTF-8"):
+        load_experiment(u16)
 
 
 def test_forced_rerun_leaves_no_stale_output_of_an_earlier_run(tmp_path):

@@ -100,10 +100,35 @@ def jsonable(x, nonfinite: str = "keep", unknown: str = "repr"):
     return walk(x)
 
 
+#: The largest config or sweep file lindelta reads, bytes.
+MAX_TOML_BYTES = 1_000_000
+#: The deepest nesting of tables and arrays lindelta accepts in such a file.
+MAX_TOML_DEPTH = 32
+_BOM = b"\xef\xbb\xbf"
+
+
+def _toml_depth(v, limit: int, path: str = ""):
+    """The dotted path of the first value nested deeper than ``limit`` levels, or None."""
+    stack = [(v, 0, path)]
+    while stack:
+        node, depth, where = stack.pop()
+        if depth > limit:
+            return where or "(top level)"
+        if isinstance(node, dict):
+            stack.extend((w, depth + 1, f"{where}.{k}" if where else str(k))
+                         for k, w in node.items())
+        elif isinstance(node, list):
+            stack.extend((w, depth + 1, f"{where}[{i}]") for i, w in enumerate(node))
+    return None
+
+
 def read_toml(path, what: str = "config") -> dict:
     """The parsed TOML file ``path``; ConfigError naming the file for anything
-    unreadable (missing, a directory, no permission, not UTF-8, not TOML).
-    ``what`` names the kind of file in the message ("config", "sweep")."""
+    unreadable (missing, a directory, no permission, not UTF-8, not TOML,
+    larger than :data:`MAX_TOML_BYTES` or nested deeper than
+    :data:`MAX_TOML_DEPTH`). A UTF-8 byte-order mark at the start is accepted
+    (some editors on Windows write one). ``what`` names the kind of file in
+    the message ("config", "sweep")."""
     import tomllib
     from pathlib import Path
 
@@ -112,20 +137,49 @@ def read_toml(path, what: str = "config") -> dict:
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_TOML_BYTES + 1)  # never more: /dev/zero, a huge file
     except FileNotFoundError:
-        raise ConfigError(f"{p}: {what} file does not exist") from None
+        raise ConfigError(f"{p}: {what} file does not exist", source=str(p),
+                          reason=f"{what} file does not exist") from None
     except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a {what} file") from None
+        raise ConfigError(f"{p}: is a directory, not a {what} file", source=str(p),
+                          reason=f"is a directory, not a {what} file") from None
     except PermissionError:
-        raise ConfigError(f"{p}: {what} file is not readable (permission denied)") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a TOML file: not valid UTF-8 text ({exc.reason} at byte "
-                          f"{exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not a valid TOML file: {exc}") from None
+        raise ConfigError(f"{p}: {what} file is not readable (permission denied)", source=str(p),
+                          reason=f"{what} file is not readable (permission denied)") from None
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}") from None
+        raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}",
+                          source=str(p)) from None
+
+    def fail(reason):
+        return ConfigError(f"{p}: {reason}", source=str(p), reason=reason)
+
+    if len(data) > MAX_TOML_BYTES:
+        raise fail(f"{what} file is larger than {MAX_TOML_BYTES:,} bytes, the limit for a "
+                   f"{what} file (is it the right file?)")
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+    elif data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise fail("not a TOML file: it is UTF-16 text (it starts with a UTF-16 byte-order "
+                   "mark); save it as UTF-8")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise fail(f"not a TOML file: not valid UTF-8 text ({exc.reason} at byte "
+                   f"{exc.start})") from None
+    try:
+        parsed = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise fail(f"not a valid TOML file: {exc}") from None
+    except RecursionError:
+        raise fail(f"tables or arrays are nested too deeply (the limit is {MAX_TOML_DEPTH} "
+                   f"levels)") from None
+    deep = _toml_depth(parsed, MAX_TOML_DEPTH)
+    if deep is not None:
+        shown = deep if len(deep) <= 80 else deep[:77] + "..."
+        raise fail(f"tables or arrays are nested more than {MAX_TOML_DEPTH} levels deep, "
+                   f"at {shown}")
+    return parsed
 
 
 def real_number(name: str, value, positive: bool = False, nonneg: bool = False) -> float:

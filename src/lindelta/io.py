@@ -4,26 +4,57 @@
   renamed (``os.replace``), so a killed run leaves the old file or the new one,
   never a half-written file under the final name.
 * An output directory is marked with ``.lindelta-output`` listing the files
-  lindelta wrote there. A directory that already holds results is refused
-  unless ``force=True``; even then only files lindelta wrote are replaced, and
-  nothing else is deleted.
+  lindelta wrote there (its manifest). A directory that already holds results
+  is refused unless ``force=True``; even then only files lindelta wrote are
+  replaced, and nothing else is deleted.
+* Temporary files are recorded too: while an :class:`OutputDir` is open, each
+  temporary that an atomic write into it creates is appended to
+  ``.lindelta-temps`` (its name and inode number) and struck off when it is
+  renamed or removed. A later run removes only the temporaries recorded there
+  whose inode still matches, i.e. those a killed lindelta run left. No file is
+  ever removed because its name looks like a temporary.
+* An open :class:`OutputDir` holds an exclusive lock on the directory
+  (``fcntl.flock`` on ``.lindelta-lock``, which names the holder: pid, host,
+  command, start time). A second run into the same directory, from any
+  process, is refused with a message naming the holder. The kernel drops the
+  lock when the holder exits, however it exits, so a killed run never leaves a
+  stale lock. Within one process, a later OutputDir of the same directory in
+  the same thread takes the lock over from an earlier one that was never
+  finished (a run that raised); another thread is refused.
 * A run writes ``RUNNING`` first and removes it when all outputs are complete,
   so a directory with ``RUNNING`` (or ``"complete": false`` in results.json)
-  is visibly incomplete.
+  is visibly incomplete. :meth:`OutputDir.finish` also releases the lock and
+  removes ``.lindelta-lock`` and ``.lindelta-temps``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
 import json
 import os
+import socket
+import stat
+import sys
 import tempfile
+import threading
+import weakref
 from pathlib import Path
 
 from .errors import OutputError
 
+try:  # POSIX
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
+
 MARKER = ".lindelta-output"
 RUNNING = "RUNNING"
+LOCK = ".lindelta-lock"
+TEMPS = ".lindelta-temps"
+_INTERNAL = frozenset({MARKER, LOCK, TEMPS})
+_LOCK_HEAD = "lindelta output-directory lock"
+_TEMPS_HEAD = "# lindelta temporary files: one JSON line each, +created / -renamed or removed"
 
 
 def _umask() -> int:
@@ -34,14 +65,36 @@ def _umask() -> int:
 
 _MODE = 0o666 & ~_umask()
 
+#: realpath of a directory -> the OutputDir of this process that holds its lock
+_TRACKED: dict = {}
+_TRACKED_LOCK = threading.Lock()
+
+
+def _tracker(directory: Path):
+    with _TRACKED_LOCK:
+        ref = _TRACKED.get(os.path.realpath(directory))
+    return None if ref is None else ref()
+
 
 def _tmp_path(path: Path) -> Path:
     """A new temporary file beside ``path`` with the mode a plain open() would give
-    (mkstemp makes 0600 files)."""
+    (mkstemp makes 0600 files), recorded in the directory's temporaries journal
+    when an OutputDir of that directory is open."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, _MODE)
+    try:
+        os.chmod(tmp, _MODE)
+        od = _tracker(path.parent)
+        if od is not None:
+            od._temp_created(Path(tmp).name, os.fstat(fd))
+    finally:
+        os.close(fd)
     return Path(tmp)
+
+
+def _tmp_gone(tmp: Path) -> None:
+    od = _tracker(tmp.parent)
+    if od is not None:
+        od._temp_gone(tmp.name)
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -56,6 +109,8 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    finally:
+        _tmp_gone(tmp)
     return path
 
 
@@ -81,6 +136,7 @@ def atomic_open(path):
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+        _tmp_gone(tmp)
 
 
 def atomic_savefig(fig, path, **kwargs) -> Path:
@@ -93,16 +149,174 @@ def atomic_savefig(fig, path, **kwargs) -> Path:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    finally:
+        _tmp_gone(tmp)
     return path
 
 
-def _is_own_temp(name: str, written) -> bool:
-    """Whether ``name`` is a temporary file of :func:`atomic_write_bytes` for one of
-    lindelta's outputs (``.<output>.<random>.tmp``)."""
-    if not (name.startswith(".") and name.endswith(".tmp")):
-        return False
-    stem = name[1:-4]
-    return any(stem.startswith(w + ".") and "." not in stem[len(w) + 1:] for w in written)
+# --------------------------------------------------------------------------- #
+def _iso_now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def _holder_text(info: dict) -> str:
+    if not info:
+        return "another lindelta run (it did not say which)"
+    cmd = " ".join(str(info.get("command", "")).split())
+    if len(cmd) > 120:
+        cmd = cmd[:117] + "..."
+    s = f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r}"
+    if cmd:
+        s += f" ({cmd})"
+    if info.get("started_utc"):
+        s += f", since {info['started_utc']}"
+    return s
+
+
+def _read_lock_info(fd: int) -> tuple[str, dict]:
+    """(raw text, parsed holder) of an open lock file."""
+    try:
+        raw = os.pread(fd, 4096, 0).decode("utf-8", "replace")
+    except OSError:
+        return "", {}
+    info = {}
+    if raw.startswith(_LOCK_HEAD):
+        try:
+            info = json.loads(raw.split("\n", 1)[1])
+        except (ValueError, IndexError):
+            info = {}
+    return raw, info if isinstance(info, dict) else {}
+
+
+#: realpath of a directory -> (weak reference to the DirLock, thread id) of this process
+_HELD: dict = {}
+
+
+def _close_cell(cell) -> None:
+    if cell[0] is not None:
+        with contextlib.suppress(OSError):
+            os.close(cell[0])
+        cell[0] = None
+
+
+class DirLock:
+    """An exclusive lock on an output directory (see the module docstring).
+
+    Parameters
+    ----------
+    directory : path of an existing directory
+
+    Raises
+    ------
+    OutputError
+        The directory is locked by another run (the message names it), or
+        ``.lindelta-lock`` there is not a lock file lindelta wrote.
+    """
+
+    def __init__(self, directory):
+        self.directory = Path(directory)
+        self.path = self.directory / LOCK
+        self._key = os.path.realpath(self.directory)
+        self._cell = [None]  # the lock file's descriptor; closed when this object dies
+        weakref.finalize(self, _close_cell, self._cell)
+        self._acquire()
+
+    def _register(self) -> None:
+        with _TRACKED_LOCK:
+            _HELD[self._key] = (weakref.ref(self), threading.get_ident())
+
+    def _acquire(self) -> None:
+        if fcntl is None:  # pragma: no cover - no flock on this system: no lock
+            return
+        with _TRACKED_LOCK:
+            ref, tid = _HELD.get(self._key, (lambda: None, None))
+        old = ref()
+        if old is not None and old.held:
+            if tid != threading.get_ident():
+                raise OutputError(
+                    f"output directory {str(self.directory)!r} is in use by another thread "
+                    f"of this process (an OutputDir that is not finished); wait for it or "
+                    f"choose another directory")
+            # the same thread: an earlier run here that raised before finishing
+            self._cell[0] = old._take()
+            self._write_info()
+            self._register()
+            return
+        for _ in range(20):
+            flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0) | \
+                getattr(os, "O_NOFOLLOW", 0)
+            try:
+                fd = os.open(self.path, flags, 0o644)
+            except OSError as exc:
+                raise OutputError(f"cannot open the lock file {str(self.path)!r}: "
+                                  f"{exc.strerror or exc} (lindelta keeps its directory lock "
+                                  f"there; move it away)") from None
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode):
+                os.close(fd)
+                raise OutputError(f"{str(self.path)!r} is not a regular file; lindelta keeps its "
+                                  f"directory lock there: move it away")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                _, info = _read_lock_info(fd)
+                os.close(fd)
+                raise OutputError(
+                    f"output directory {str(self.directory)!r} is in use by another lindelta "
+                    f"run: {_holder_text(info)}; wait for it to finish, or choose another "
+                    f"directory") from None
+            try:  # the holder may have released (removed) it between our open and flock
+                now = os.stat(self.path, follow_symlinks=False)
+            except FileNotFoundError:
+                os.close(fd)
+                continue
+            if (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+                os.close(fd)
+                continue
+            raw, _ = _read_lock_info(fd)
+            if raw and not raw.startswith(_LOCK_HEAD):
+                os.close(fd)
+                raise OutputError(f"{str(self.path)!r} exists and lindelta did not write it "
+                                  f"(lindelta keeps its directory lock under that name); move "
+                                  f"it away or choose another directory")
+            self._cell[0] = fd
+            self._write_info()
+            self._register()
+            return
+        raise OutputError(f"cannot lock output directory {str(self.directory)!r}: the lock "
+                          f"file keeps changing (another run is starting there)")
+
+    def _write_info(self) -> None:
+        argv = sys.argv or ["python"]
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "started_utc": _iso_now(),
+                "command": " ".join([Path(argv[0]).name or "python"] + argv[1:])}
+        data = (_LOCK_HEAD + "\n" + json.dumps(info) + "\n").encode()
+        os.ftruncate(self._cell[0], 0)
+        os.pwrite(self._cell[0], data, 0)
+
+    @property
+    def held(self) -> bool:
+        return self._cell[0] is not None or fcntl is None
+
+    def _take(self) -> int:
+        fd, self._cell[0] = self._cell[0], None
+        return fd
+
+    def release(self) -> None:
+        """Remove the lock file and drop the lock (idempotent)."""
+        fd = self._cell[0]
+        if fd is None:
+            return
+        with contextlib.suppress(OSError):
+            st = os.fstat(fd)
+            now = os.stat(self.path, follow_symlinks=False)
+            if (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino):
+                self.path.unlink()  # ours: we hold it
+        _close_cell(self._cell)
+        with _TRACKED_LOCK:
+            ref, _ = _HELD.get(self._key, (lambda: None, None))
+            if ref() is self:
+                del _HELD[self._key]
 
 
 class OutputDir:
@@ -115,10 +329,19 @@ class OutputDir:
         Allow writing into a directory that already holds lindelta results,
         or beside other files. Only files lindelta wrote are ever replaced;
         an output whose name is taken by a file lindelta did not write is
-        refused. Temporary files left by a killed lindelta run are removed.
+        refused. Temporary files recorded by a killed lindelta run are removed.
+    lock : DirLock, optional
+        A lock on ``path`` already taken (by a caller that must look at the
+        directory before deciding ``force``); default: take one now.
+
+    Raises
+    ------
+    OutputError
+        Not a directory, not writable, in use by another run (naming it), or
+        holding results or other files without ``force``.
     """
 
-    def __init__(self, path, force: bool = False):
+    def __init__(self, path, force: bool = False, lock: DirLock | None = None):
         self.path = Path(path)
         p = self.path
         if p.exists() and not p.is_dir():
@@ -129,7 +352,17 @@ class OutputDir:
             raise OutputError(f"cannot create output directory {str(p)!r}: {exc.strerror}") from None
         if not os.access(p, os.W_OK | os.X_OK):
             raise OutputError(f"output directory {str(p)!r} is not writable")
-        existing = [x.name for x in p.iterdir()]
+        self._lock = lock if lock is not None else DirLock(p)
+        try:
+            self._open(force)
+        except BaseException:
+            if lock is None:
+                self._lock.release()
+            raise
+
+    def _open(self, force: bool) -> None:
+        p = self.path
+        existing = [x.name for x in p.iterdir() if x.name not in (LOCK, TEMPS)]
         marker = p / MARKER
         self.written: list[str] = []
         if marker.exists():
@@ -143,26 +376,95 @@ class OutputDir:
                 f"output directory {str(p)!r} is not empty ({len(existing)} entries, e.g. "
                 f"{sorted(existing)[0]!r}); choose an empty or new directory, or pass --force "
                 f"to write beside those files (lindelta never deletes files it did not write)")
-        # files that were here and that lindelta did not write: never replaced
-        self.foreign = set(existing) - set(self.written) - {MARKER}
         # what this run writes; finish() removes lindelta's files of an earlier
         # run that this one did not write again (so no stale output survives)
         self.claimed: set = set()
-        for name in list(self.foreign):
-            if _is_own_temp(name, self.written):  # left by a killed lindelta run
-                (p / name).unlink(missing_ok=True)
-                self.foreign.discard(name)
+        self._live_temps: dict = {}
+        self._temps_fd = None
+        self._remove_recorded_temps()
+        # files that were here and that lindelta did not write: never replaced
+        self.foreign = {x.name for x in p.iterdir()} - set(self.written) - _INTERNAL
+        self._temps_fd = os.open(p / TEMPS, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND
+                                 | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0),
+                                 0o644)
+        os.write(self._temps_fd, (_TEMPS_HEAD + "\n").encode())
+        self._ref = weakref.ref(self)
+        self._temps_cell = [self._temps_fd]
+        with _TRACKED_LOCK:
+            _TRACKED[os.path.realpath(p)] = self._ref
+        weakref.finalize(self, OutputDir._untrack, os.path.realpath(p), self._ref,
+                         self._temps_cell)
         try:
             atomic_write_text(marker, "\n".join(self.written) + ("\n" if self.written else ""))
         except OSError as exc:
             raise OutputError(f"output directory {str(p)!r} is not writable: {exc.strerror}") from None
 
+    @staticmethod
+    def _untrack(key, ref, cell) -> None:
+        with _TRACKED_LOCK:
+            if _TRACKED.get(key) is ref:
+                del _TRACKED[key]
+        _close_cell(cell)
+
+    # -- the temporaries journal ------------------------------------------- #
+    def _remove_recorded_temps(self) -> None:
+        """Remove the temporaries a killed lindelta run recorded in TEMPS and
+        left behind: by recorded name and inode only."""
+        j = self.path / TEMPS
+        try:
+            st = os.stat(j, follow_symlinks=False)
+        except FileNotFoundError:
+            return
+        if not stat.S_ISREG(st.st_mode):
+            raise OutputError(f"{str(j)!r} is not a regular file; lindelta keeps its record of "
+                              f"temporary files there: move it away")
+        text = j.read_bytes()[:10_000_000].decode("utf-8", "replace")
+        if text and not text.startswith(_TEMPS_HEAD):
+            raise OutputError(f"{str(j)!r} exists and lindelta did not write it (lindelta "
+                              f"records its temporary files under that name); move it away")
+        live: dict = {}
+        for line in text.splitlines()[1:]:
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue  # a torn last line
+            if not isinstance(rec, dict):
+                continue
+            if "+" in rec:
+                live[rec["+"]] = (rec.get("dev"), rec.get("ino"))
+            elif "-" in rec:
+                live.pop(rec["-"], None)
+        for name, (dev, ino) in live.items():
+            if not isinstance(name, str) or "/" in name or os.sep in name or \
+                    not name.startswith("."):
+                continue
+            f = self.path / name
+            try:
+                now = os.stat(f, follow_symlinks=False)
+            except OSError:
+                continue
+            if stat.S_ISREG(now.st_mode) and (now.st_dev, now.st_ino) == (dev, ino):
+                f.unlink(missing_ok=True)
+
+    def _temp_created(self, name: str, st) -> None:
+        if self._temps_fd is None:
+            return
+        self._live_temps[name] = True
+        os.write(self._temps_fd, (json.dumps({"+": name, "dev": st.st_dev, "ino": st.st_ino})
+                                  + "\n").encode())
+
+    def _temp_gone(self, name: str) -> None:
+        if self._temps_fd is None or self._live_temps.pop(name, None) is None:
+            return
+        os.write(self._temps_fd, (json.dumps({"-": name}) + "\n").encode())
+
+    # ----------------------------------------------------------------------- #
     def file(self, name: str) -> Path:
         """Path of output ``name``, recorded as lindelta's own.
 
         Raises OutputError if a file of that name was already in the directory
         and lindelta did not write it (even with force)."""
-        if name in self.foreign:
+        if name in self.foreign or name in _INTERNAL:
             raise OutputError(
                 f"refusing to overwrite {str(self.path / name)!r}: lindelta did not write it; "
                 f"move it away or choose another output directory")
@@ -177,8 +479,9 @@ class OutputDir:
         atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
 
     def finish(self) -> None:
-        """Mark the run complete, and remove lindelta's outputs of an earlier
-        run in this directory that this run did not write again."""
+        """Mark the run complete, remove lindelta's outputs of an earlier run
+        in this directory that this run did not write again, and release the
+        directory (:meth:`close`)."""
         (self.path / RUNNING).unlink(missing_ok=True)
         stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
         for name in stale:
@@ -186,3 +489,21 @@ class OutputDir:
                 (self.path / name).unlink(missing_ok=True)
             self.written.remove(name)
         atomic_write_text(self.path / MARKER, "\n".join(self.written) + ("\n" if self.written else ""))
+        self.close()
+
+    def close(self) -> None:
+        """Release the directory: stop recording temporaries (removing the
+        journal when none is left open) and drop the lock. RUNNING, if
+        written, stays. Idempotent."""
+        if getattr(self, "_temps_fd", None) is not None:
+            self._temps_fd = None
+            OutputDir._untrack(os.path.realpath(self.path), self._ref, self._temps_cell)
+            if not self._live_temps:
+                (self.path / TEMPS).unlink(missing_ok=True)
+        self._lock.release()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
