@@ -180,7 +180,8 @@ def test_a_run_that_stops_early_is_recorded_not_fatal(tmp_path):
     assert recs[1.0]["metrics"]["n_samples"] < 1001
     assert s.best[0]["overrides"]["simulation.force_limit"] == 1000.0
     md = (tmp_path / "o" / "summary.md").read_text()
-    assert "stopped early or were refused (1;" in md and recs[1.0]["id"] in md
+    assert "Failed runs: stopped early, ended incomplete or refused (1;" in md
+    assert recs[1.0]["id"] in md
 
 
 # --------------------------------------------------------------------------- #
@@ -222,28 +223,26 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
 
 
 def test_results_are_on_disk_before_the_sweep_ends(tmp_path, monkeypatch):
-    import lindelta.sweep as S
+    import lindelta.sweep.run as S
 
-    real = S.run_batch
+    real = S.run_one
     calls = []
 
-    def flaky(payload, items):
-        if len(calls) == 2:
+    def flaky(base, item):
+        if len(calls) == 4:
             raise KeyboardInterrupt  # the user presses Ctrl-C during the third batch
-        calls.append([i for i, _, _ in items])
-        return real(payload, items)
+        calls.append(item[0])
+        return real(base, item)
 
-    monkeypatch.setattr(S, "run_batch", flaky)
+    monkeypatch.setattr(S, "run_one", flaky)
     path = write(tmp_path, GRID)
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         run_sweep(path, out, workers=0, progress=False, batch_size=2)
     assert [r["index"] for r in lines(out / "runs.jsonl")] == [0, 1, 2, 3]
     assert (out / "RUNNING").exists() and not (out / "summary.csv").exists()
-    monkeypatch.setattr(S, "run_batch", real)
     seen = []
-    monkeypatch.setattr(S, "run_batch", lambda p, items: seen.extend(i for i, _, _ in items)
-                        or real(p, items))
+    monkeypatch.setattr(S, "run_one", lambda b, item: seen.append(item[0]) or real(b, item))
     s = run_sweep(path, out, workers=0, progress=False, batch_size=2)
     assert seen == [4, 5] and (s.n_resumed, s.n_computed) == (4, 2)
 
@@ -419,12 +418,14 @@ def test_message_and_json_helpers_have_one_home():
     """config, sweep and the CLI use the helpers of lindelta._util; none keeps a copy."""
     import inspect
 
-    from lindelta import _util, cli, config, sweep
+    from lindelta import _util, cli, config
+    from lindelta.sweep import executors, journal, report, run, spec
 
-    assert config._show is _util.show and sweep._show is _util.show
-    assert config._is_real is _util.is_real and sweep._is_real is _util.is_real
+    assert config._show is _util.show and spec._show is _util.show
+    assert config._is_real is _util.is_real and spec._is_real is _util.is_real
+    assert report._is_real is _util.is_real
     assert config._suggest is _util.suggest
-    for mod in (config, sweep, cli):
+    for mod in (config, cli, spec, journal, executors, report, run):
         src = inspect.getsource(mod)
         for name in ("_show", "_is_real", "_jsonable"):
             assert f"def {name}(" not in src, (mod.__name__, name)
@@ -572,13 +573,15 @@ def test_sweep_uses_the_shared_helpers_without_wrappers():
     """No thin wrappers of lindelta._util in sweep, no difflib outside _util."""
     import inspect
 
-    from lindelta import _util, cli, config, sweep
+    from lindelta import _util, cli, config
+    from lindelta.sweep import executors, journal, report, run, spec
 
-    for name in ("_suggest", "_plain", "_json_safe"):
-        assert not hasattr(sweep, name), name
-    for mod in (config, sweep, cli):
+    sweep_modules = (spec, journal, executors, report, run)
+    for name in ("_suggest", "_plain", "_json_safe", "_strip_source"):
+        assert not any(hasattr(m, name) for m in sweep_modules), name
+    for mod in (config, cli) + sweep_modules:
         assert "difflib" not in inspect.getsource(mod), mod.__name__
-    assert sweep.nearest is _util.nearest and config._nearest is _util.nearest
+    assert spec.nearest is _util.nearest and config._nearest is _util.nearest
     assert _util.nearest("gird", ("grid", "random")) == "grid"
     assert _util.nearest("RANDOM", ("grid", "random")) == "random"
     assert _util.nearest("zzz", ("grid", "random")) is None

@@ -7,7 +7,8 @@ Subcommands::
     lindelta export-mjcf --out robot.xml [--config CONFIG.toml] [--force]
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
-    lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS]
+                   [--worker-timeout S] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -265,7 +266,7 @@ def _cmd_sweep(args) -> int:
         raise ConfigError(f"{args.sweep}: sweep file does not exist" if not p.exists()
                           else f"{args.sweep}: is not a file")
     summary = run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler,
-                        force=args.force)
+                        force=args.force, worker_timeout=args.worker_timeout)
     fields = ("n_runs", "n_resumed", "n_computed", "n_complete", "n_failed", "wall_s")
     if all(hasattr(summary, f) for f in fields):
         print(f"{summary.n_runs} runs ({summary.n_resumed} already done, {summary.n_computed} "
@@ -346,6 +347,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at this scheduler address")
+    p.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
+                   help="with --scheduler: how long to wait for a Dask worker (default 60)")
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
