@@ -586,3 +586,305 @@ def test_sweep_uses_the_shared_helpers_without_wrappers():
     assert _util.nearest("RANDOM", ("grid", "random")) == "random"
     assert _util.nearest("zzz", ("grid", "random")) is None
     assert _util.nearest("contrller", ["robot", "controller"]) == "controller"
+
+
+# --------------------------------------------------------------------------- #
+# issue 13: reliability of sweeps
+def test_every_invocation_keeps_its_provenance_and_runs_name_theirs(tmp_path, monkeypatch):
+    """Issue 13.6: resuming keeps the history; each run names its invocation."""
+    import lindelta.sweep.run as S
+
+    real = S.run_one
+    calls = []
+
+    def interrupted(base, item):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(item[0])
+        return real(base, item)
+
+    path = write(tmp_path, GRID)
+    out = tmp_path / "out"
+    monkeypatch.setattr(S, "run_one", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(path, out, workers=0, progress=False, batch_size=1)
+    first = json.loads((out / "sweep.json").read_text())
+    monkeypatch.setattr(S, "run_one", real)
+    s = run_sweep(path, out, workers=0, progress=False)
+    again = run_sweep(path, out, workers=0, progress=False)  # nothing left to do
+    sj = json.loads((out / "sweep.json").read_text())
+    inv = sj["invocations"]
+    assert [i["outcome"] for i in inv] == ["interrupted", "complete", "complete"]
+    assert [i["n_computed"] for i in inv] == [2, 4, 0]
+    assert [i["n_found_finished"] for i in inv] == [0, 2, 6]
+    assert inv[0]["started_utc"] == first["invocations"][0]["started_utc"] == sj["created_utc"]
+    assert inv[0]["provenance"]["numpy"] == np.__version__ and inv[1]["pid"] > 0
+    assert all(i["finished_utc"] >= i["started_utc"] for i in inv)
+    assert (s.invocation, again.invocation) == (1, 2)
+    by_inv = {}
+    for r in lines(out / "runs.jsonl"):
+        by_inv.setdefault(r["invocation"], []).append(r["index"])
+    assert by_inv == {0: [0, 1], 1: [2, 3, 4, 5]}
+    # --force starts the sweep, and its history, over
+    run_sweep(path, out, workers=0, progress=False, force=True)
+    inv = json.loads((out / "sweep.json").read_text())["invocations"]
+    assert len(inv) == 1 and inv[0]["forced"] and inv[0]["n_computed"] == 6
+
+
+def test_runs_that_end_incomplete_count_as_failed_not_as_data(tmp_path, monkeypatch):
+    """Issue 13.7 (last line): a run that returns ``complete: false`` (a joint
+    limit, a workspace exit, a tracking bound) is failed: not ranked, not in
+    the spread or the heat map, listed with its cause."""
+    import lindelta.config as C
+
+    real = C.run_experiment
+
+    def limited(exp, on_failure="raise"):
+        res = real(exp, on_failure=on_failure)
+        if exp.resolved["controller"]["kp"] == 800.0:
+            res.complete = False
+            res.message = "joint 2 limit active at t = 0.05 s"
+        return res
+
+    monkeypatch.setattr(C, "run_experiment", limited)
+    s = run_sweep(write(tmp_path, GRID), tmp_path / "o", workers=0, progress=False)
+    assert (s.n_complete, s.n_failed) == (4, 2)
+    assert all(b["overrides"]["controller.kp"] != 800.0 for b in s.best)
+    md = (tmp_path / "o" / "summary.md").read_text()
+    assert "complete 4; failed (stopped early, ended incomplete or refused) 2" in md
+    assert md.count("joint 2 limit active at t = 0.05 s") == 2
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "o" / "summary.csv", newline="")))
+    assert [r["complete"] for r in rows] == ["false", "false"] + ["true"] * 4
+    from lindelta.sweep.report import is_complete
+
+    assert not is_complete({"complete": True, "metrics": {"complete": False}})
+    assert not is_complete({"complete": "yes"}) and is_complete({"complete": True})
+
+
+def test_summary_csv_round_trips_through_the_csv_module(tmp_path, monkeypatch):
+    """Messages with commas, quotes and newlines survive (standard library csv)."""
+    import csv
+
+    import lindelta.config as C
+
+    real = C.run_experiment
+    msg = 'stopped: "a, b"\nsecond line'
+
+    def odd(exp, on_failure="raise"):
+        res = real(exp, on_failure=on_failure)
+        res.complete, res.message = False, msg
+        return res
+
+    monkeypatch.setattr(C, "run_experiment", odd)
+    run_sweep(write(tmp_path, GRID), tmp_path / "o", workers=0, progress=False)
+    rows = list(csv.DictReader(open(tmp_path / "o" / "summary.csv", newline="")))
+    assert len(rows) == 6 and all(r["message"] == msg for r in rows)
+    assert [float(r["controller.kp"]) for r in rows] == [800.0, 800.0, 1500.0, 1500.0,
+                                                         3000.0, 3000.0]
+
+
+@pytest.mark.parametrize("leaf", ["{low = -1e308, high = 1e308, num = 3}",
+                                  "{low = -1.7e308, high = 1.7e308, num = 5, scale = 'linear'}"])
+def test_a_range_wider_than_a_double_is_refused_without_nan(tmp_path, leaf):
+    """Issue 13.18 (fourth bullet): no RuntimeWarning, no 'got nan'."""
+    import warnings
+
+    grid = GRID.replace("[100.0, 250.0]", leaf)
+    rnd = RANDOM.format(n=3, seed=1).replace("{low = 0.0, high = 1.0}",
+                                             leaf.replace(", num = 3", "").replace(
+                                                 ", num = 5, scale = 'linear'", ""))
+    for body, table in ((grid, r"\[sweep\.grid\] controller\.kv"),
+                        (rnd, r"\[sweep\.random\] robot\.m_load")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(ConfigError, match=table + r": the range from low = -1\.?7?e\+308 "
+                                                  r"to high = 1\.?7?e\+308 is wider than the "
+                                                  r"largest double") as ei:
+                load_sweep(write(tmp_path, body))
+        assert "nan" not in str(ei.value)
+        assert ei.value.table == table.split(r"\]")[0][2:].replace("\\", "")
+        assert ei.value.key == table.split("] ")[1].replace("\\", "")
+
+
+def test_schema_errors_are_reported_from_their_fields_not_their_text(tmp_path, monkeypatch):
+    """The experiment schema's ConfigError fields (table, key, reason) make the
+    sweep's message; the schema's message text is not parsed."""
+    import lindelta.config as C
+    from lindelta.errors import ConfigError as CE
+
+    real = C.Experiment.with_overrides
+
+    def fielded(self, overrides, source=None):
+        if overrides.get("controller.kv") == 250.0:
+            raise CE("text that is not parsed", source="elsewhere", table="controller",
+                     key="kv", reason="must be below 200 (a made-up bound)")
+        return real(self, overrides, source=source)
+
+    monkeypatch.setattr(C.Experiment, "with_overrides", fielded)
+    path = write(tmp_path, GRID)
+    with pytest.raises(ConfigError) as ei:
+        load_sweep(path)
+    e = ei.value
+    assert str(e) == (f"{path}: [sweep.grid] run 1 (controller.kp = 800.0, controller.kv = "
+                      f"250.0) is not a valid experiment: [controller] kv: must be below 200 "
+                      f"(a made-up bound)")
+    assert (e.source, e.table) == (str(path), "sweep.grid") and "text that is not" not in str(e)
+
+
+def test_tls_and_ucx_scheduler_addresses_get_a_clear_message(tmp_path, capsys):
+    """Issue 13.14: no TypeError traceback; bad input (exit 2); nothing written."""
+    from lindelta.cli import main
+
+    path = write(tmp_path, GRID)
+    for addr, why in (("tls://127.0.0.1:8786", "tls:// needs certificates"),
+                      ("ucx://127.0.0.1:8786", "ucx:// needs the UCX transport")):
+        assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler",
+                     addr]) == 2
+        err = capsys.readouterr().err
+        assert f"--scheduler '{addr}': lindelta connects to a Dask scheduler over tcp:// only " \
+               f"({why}" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_dask_names_the_extra(tmp_path, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_dask(name, *a, **k):
+        if name.startswith(("dask", "distributed")):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    from lindelta.errors import LindeltaError
+
+    with pytest.raises(LindeltaError, match=r'--scheduler needs Dask, which is not installed: '
+                                            r'pip install "lindelta\[cluster\]"'):
+        run_sweep(write(tmp_path, GRID), tmp_path / "o", scheduler="tcp://127.0.0.1:1",
+                  progress=False)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_scheduler_without_workers_stops_after_the_timeout(tmp_path, capsys):
+    """Issue 13.8: a stated, configurable wait, then exit 1 with a message;
+    the output directory is not even claimed."""
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    from lindelta.cli import main
+
+    path = write(tmp_path, GRID)
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        t0 = time.monotonic()
+        rc = main(["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler",
+                   cluster.scheduler_address, "--worker-timeout", "1.5"])
+        waited = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert rc == 1 and 1.5 <= waited < 15, (rc, waited, err)
+    assert f"no Dask worker joined the scheduler at {cluster.scheduler_address} within 1.5 s " \
+           "(the worker timeout, --worker-timeout); nothing was run" in err
+    assert not (tmp_path / "o").exists()
+
+
+# executors: generic jobs; their failure paths
+def _job_pid_then_sleep(seconds):
+    import os
+    import time
+
+    time.sleep(seconds)
+    return {"pid": os.getpid()}
+
+
+def test_the_generic_executor_streams_and_resumes_through_a_journal(tmp_path):
+    from lindelta.sweep.executors import make_executor, run_journaled, stream
+
+    jobs = [("a", 1.0), ("b", 2.0), ("c", 3.0), ("d", 4.0)]
+    with make_executor(workers=0) as ex:
+        got = dict(stream(_square, jobs, ex, progress=False))
+    assert {j[0]: r["y"] for j, r in got.items()} == {"a": 1.0, "b": 4.0, "c": 9.0, "d": 16.0}
+    j = tmp_path / "jobs.jsonl"
+    with make_executor(workers=2) as ex:
+        first = [r for _, r in run_journaled(_square, jobs[:2], j, ex, key=lambda x: x[0],
+                                             progress=False, extra={"invocation": 0})]
+        second = [r for _, r in run_journaled(_square, jobs, j, ex, key=lambda x: x[0],
+                                              progress=False)]
+    assert sorted(r["id"] for r in first) == ["a", "b"] and first[0]["invocation"] == 0
+    assert sorted(r["id"] for r in second) == ["c", "d"]  # the finished ones are skipped
+    recs = lines(j)
+    assert sorted(r["id"] for r in recs) == ["a", "b", "c", "d"]
+    assert {r["id"]: r["y"] for r in recs} == {"a": 1.0, "b": 4.0, "c": 9.0, "d": 16.0}
+
+
+def _square(job):
+    return {"y": job[1] ** 2}
+
+
+def _kill_own_worker(job):
+    import os
+    import signal
+
+    if job == "die":
+        os.kill(os.getpid(), signal.SIGKILL)
+    return {"job": job}
+
+
+def test_a_dead_local_worker_is_exit_1_saying_what_happened(tmp_path, monkeypatch, capsys):
+    """Issue 13.14 (last point): not 'bad input' (2) but exit 1, naming the worker."""
+    import lindelta.sweep
+    from lindelta.cli import main
+    from lindelta.errors import SimulationError
+    from lindelta.sweep.executors import ExecutionError, make_executor, stream
+
+    assert issubclass(ExecutionError, SimulationError)  # the CLI's exit 1
+
+    def dying_sweep(*args, **kwargs):
+        with make_executor(workers=1) as ex:
+            list(stream(_kill_own_worker, ["ok", "die"], ex, batch_size=1, progress=False))
+
+    monkeypatch.setattr(lindelta.sweep, "run_sweep", dying_sweep)
+    assert main(["sweep", str(write(tmp_path, GRID)), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "lindelta: error: worker process pid" in err and "(killed by signal SIGKILL) died" \
+        in err and "run the same command again to resume" in err and "Traceback" not in err
+
+
+def test_killing_the_parent_kills_the_local_workers(tmp_path):
+    """Issue 13.9: workers die with their parent (parent-death signal)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import contextlib
+
+    psutil = pytest.importorskip("psutil")
+    script = ("import time\n"
+              "from lindelta.sweep.executors import LocalPool, stream\n"
+              "with LocalPool(2) as ex:\n"
+              "    for _ in stream(time.sleep, [0.01, 0.01, 60, 60], ex, batch_size=1,\n"
+              "                    progress=False):\n"
+              "        print('done', flush=True)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "done"
+        assert proc.stdout.readline().strip() == "done"
+        workers = [c for c in psutil.Process(proc.pid).children()
+                   if "resource_tracker" not in " ".join(c.cmdline())]
+        assert len(workers) == 2
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        gone, alive = psutil.wait_procs(workers, timeout=10)
+        alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+        assert not alive, alive
+    finally:
+        proc.kill()
+        for w in locals().get("workers", []):  # a failing run must not leave them behind
+            with contextlib.suppress(psutil.Error):
+                w.kill()
+        proc.stdout.close()
+        proc.stderr.close()

@@ -81,6 +81,7 @@ twice a second; a worker whose parent is gone exits at once.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import itertools
 import json
 import math
@@ -192,6 +193,7 @@ class LocalPool:
         self.n_slots = int(workers)
         self.initializer = initializer
         self._ex = None
+        self._procs = {}  # pid -> Process, every worker started (the pool forgets dead ones)
 
     def __enter__(self):
         ctx = multiprocessing.get_context("spawn")
@@ -214,12 +216,16 @@ class LocalPool:
         return False
 
     def _died(self) -> str:
-        dead = [(pid, p.exitcode) for pid, p in getattr(self._ex, "_processes", {}).items()
-                if p.exitcode is not None]
-        if not dead:
+        """Which worker died, and how (the pool terminates the others with SIGTERM)."""
+        for p in self._procs.values():
+            with contextlib.suppress(Exception):
+                p.join(timeout=1.0)
+        dead = [(pid, p.exitcode) for pid, p in self._procs.items() if p.exitcode is not None]
+        first = [d for d in dead if d[1] != -signal.SIGTERM] or dead
+        if not first:
             return "a worker process died"
-        return "worker process " + ", ".join(f"pid {pid} ({_exit_text(c)})" for pid, c in dead) \
-            + " died"
+        return "worker process " + ", ".join(f"pid {pid} ({_exit_text(c)})"
+                                             for pid, c in first) + " died"
 
     def _submit(self, fn, b):
         # spawned children inherit SIG_IGN: a Ctrl-C while a worker starts up
@@ -231,6 +237,7 @@ class LocalPool:
         finally:
             if main:
                 signal.signal(signal.SIGINT, old)
+            self._procs.update(getattr(self._ex, "_processes", None) or {})
 
     def map_batches(self, fn, batches):
         pending = {}
