@@ -888,3 +888,105 @@ def test_killing_the_parent_kills_the_local_workers(tmp_path):
                 w.kill()
         proc.stdout.close()
         proc.stderr.close()
+
+
+def _slow_square(job):
+    import time
+
+    time.sleep(0.3)
+    return {"y": job[1] ** 2}
+
+
+def test_dask_failure_paths_give_clear_messages_and_resume(tmp_path):
+    """Issue 13.14: a worker that dies too often (KilledWorker) and a scheduler
+    killed mid-run stop with ExecutionError (exit 1, a message, no traceback);
+    the journal then resumes exactly the missing jobs."""
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    import dask
+
+    from lindelta.sweep.executors import DaskExecutor, ExecutionError, run_journaled, stream
+
+    opts = dict(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with distributed.LocalCluster(**opts) as cluster:
+            with DaskExecutor(cluster.scheduler_address, worker_timeout=20) as ex:
+                with pytest.raises(ExecutionError, match=r"a Dask worker died running a batch "
+                                                         r"of 1 runs.*KilledWorker.*run the "
+                                                         r"same command again to resume"):
+                    list(stream(_kill_own_worker, ["die"], ex, batch_size=1, progress=False))
+    jobs = [(f"j{i}", float(i)) for i in range(8)]
+    j = tmp_path / "jobs.jsonl"
+    with distributed.LocalCluster(**opts) as cluster:
+        ex = DaskExecutor(cluster.scheduler_address, worker_timeout=3, connect_timeout=2)
+        with ex:
+            it = run_journaled(_slow_square, jobs, j, ex, key=lambda x: x[0], batch_size=1,
+                               progress=False)
+            next(it)  # one job done and on disk
+            cluster.close()  # the scheduler goes away mid-run
+            t0 = time.monotonic()
+            with pytest.raises(ExecutionError, match="lost the Dask scheduler at tcp://"
+                                                     r".*run the same command again to resume"):
+                list(it)
+            assert time.monotonic() - t0 < 30
+    done = [r["id"] for r in lines(j)]
+    assert 1 <= len(done) < 8
+    with distributed.LocalCluster(**opts) as cluster:
+        with DaskExecutor(cluster.scheduler_address) as ex:
+            rest = [r["id"] for _, r in run_journaled(_slow_square, jobs, j, ex,
+                                                      key=lambda x: x[0], progress=False)]
+    assert sorted(done + rest) == [f"j{i}" for i in range(8)]  # each exactly once
+    assert {r["id"]: r["y"] for r in lines(j)} == {f"j{i}": float(i) ** 2 for i in range(8)}
+
+
+def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
+    """Issue 13.15: Ctrl-C (SIGINT to the whole process group, as a terminal
+    sends it) while one worker is busy and the other idle: exit 130, no
+    KeyboardInterrupt traceback from any process, the journal resumes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    # run 0 is long (it keeps one worker busy), runs 1 and 2 short: the second
+    # worker is idle, waiting for work, when Ctrl-C comes
+    body = """
+    [sweep]
+    mode = "grid"
+    batch_size = 1
+    [sweep.grid]
+    "simulation.duration" = [150.0, 0.1, 0.2]
+    """
+    base = BASE + '[base.trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.6]\n'
+    path = write(tmp_path, body, base=base)
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "lindelta", "sweep", str(path), "--out",
+                             str(out), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        rj = out / "runs.jsonl"
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120 and proc.poll() is None:
+            if rj.exists() and rj.read_text().count("\n") >= 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.5)  # the idle worker is back in its queue
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "interrupted; 2 of 3 runs are saved in" in err and "lindelta: interrupted" in err
+    assert (out / "RUNNING").exists() and not (out / ".lindelta-lock").exists()
+    inv = json.loads((out / "sweep.json").read_text())["invocations"]
+    assert inv[-1]["outcome"] == "interrupted"
+    # resumable: the two short runs are on disk, whole; only the long one is left
+    spec = load_sweep(path)
+    offsets, torn = read_runs(out / "runs.jsonl", spec)
+    assert torn == 0 and sorted(np.flatnonzero(offsets >= 0).tolist()) == [1, 2]

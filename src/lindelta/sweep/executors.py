@@ -372,6 +372,8 @@ class DaskExecutor:
                     done = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED").done
                 except TimeoutError:
                     done = set()
+                except (cf.CancelledError, OSError) as exc:  # the scheduler went away
+                    raise self._lost(exc) from None
                 if not done:
                     if self.client.status not in ("running", "connecting"):
                         raise self._lost(ConnectionError(f"client {self.client.status}"))
