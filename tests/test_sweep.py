@@ -919,6 +919,8 @@ def test_dask_failure_paths_give_clear_messages_and_resume(tmp_path):
                     list(stream(_kill_own_worker, ["die"], ex, batch_size=1, progress=False))
     jobs = [(f"j{i}", float(i)) for i in range(8)]
     j = tmp_path / "jobs.jsonl"
+    # threads in this process (quick to start) are enough to lose a scheduler
+    opts = dict(opts, processes=False, protocol="tcp://")
     with distributed.LocalCluster(**opts) as cluster:
         ex = DaskExecutor(cluster.scheduler_address, worker_timeout=3, connect_timeout=2)
         with ex:
