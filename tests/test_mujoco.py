@@ -300,8 +300,12 @@ def test_gravity_force_holds_it_still(plant, z):
 
 def test_unforced_robot_stays_in_its_assembly_mode():
     """Falling freely for 2 s into the joint limits, the rods never pass
-    horizontal and the platform stays on the forward-kinematics branch
-    (measured min rod elevation 2.4 deg, |p - fk(q)| 1e-8 m, gap 3e-7 m)."""
+    horizontal and the platform stays on the forward-kinematics branch. The
+    universal-joint ranges are the robot's limits (default 89.5 deg, where
+    the rod is 0.5 deg from horizontal, so that every point the workspace
+    check accepts is reachable); the limits are as stiff as the loop
+    closures and hold within 0.2 deg of that (measured min rod elevation
+    0.47 deg, |p - fk(q)| 1e-7 m, gap 3e-7 m)."""
     pl = MujocoPlant(ROBOT)
     pl.reset(kin.inverse(ROBOT, np.array([0.1, -0.05, 0.4])), np.zeros(3))
     min_lz = 1.0
@@ -310,7 +314,7 @@ def test_unforced_robot_stays_in_its_assembly_mode():
         q, _, p = pl.measure()
         min_lz = min(min_lz, float((p[2] - q).min()) / ROBOT.L)
     pf, st = K.fk(ROBOT.packed, q)
-    assert st == K.OK and min_lz > 0.01
+    assert st == K.OK and min_lz > math.sin(math.radians(0.25))
     assert np.abs(p - pf).max() < 1e-6
 
 

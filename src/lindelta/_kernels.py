@@ -444,6 +444,21 @@ PATH_NONFINITE = 1
 PATH_Z_LIMITS = 2
 PATH_UNREACHABLE = 3
 PATH_SINGULAR = 4
+PATH_FAR = 5          # more than FAR_RODS rod lengths from the origin (units?)
+PATH_STROKE = 6       # a carriage beyond the rail stroke [q_min, q_max]
+PATH_INCLINE = 7      # a universal joint beyond its incline range
+PATH_SKEW = 8         # a universal joint beyond its skew range
+PATH_ROD_RAIL = 9     # a rod too close to a rail, or a rail between a limb's rods
+PATH_PLATFORM_RAIL = 10  # the platform too close to a rail
+PATH_RAIL_BETWEEN = 11   # a rail passes between the two rods of a limb
+
+#: A point farther than this many rod lengths from the origin is refused as
+#: a probable units mistake.
+FAR_RODS = 100.0
+
+# packed indices of the limits (lindelta.params.PACK_FIELDS)
+_QMIN, _QMAX, _IMIN, _IMAX, _SKEW = 17, 18, 19, 20, 21
+_A, _C, _D, _W, _RODR, _RAILR = 22, 23, 24, 25, 26, 27
 
 
 @kernel(inline=True)
@@ -477,32 +492,167 @@ def eig3sym(A):
 @kernel
 def cond_jac(J):
     """2-norm condition number of J from the eigenvalues of J^T J."""
-    A = J.T @ J
+    A = np.empty((3, 3))
+    for r in range(3):
+        for k in range(r, 3):
+            A[r, k] = J[0, r] * J[0, k] + J[1, r] * J[1, k] + J[2, r] * J[2, k]
+            A[k, r] = A[r, k]
     ev = eig3sym(A)
     if not ev[0] > 0.0:
         return np.inf
     return np.sqrt(ev[2] / ev[0])
 
 
+@kernel(inline=True)
+def joint_angles(rp, p, q, i):
+    """(incline, skew) of limb i's universal joints, rad: incline from the rail
+    in the radial plane, positive towards the axis, atan2(-l.e_i, l.e_z);
+    skew asin(l.t_i / L), with l = P - R e_i - q_i e_z and t_i = e_z x e_i."""
+    ex, ey = rp[2 + 2 * i], rp[3 + 2 * i]
+    lx = p[0] - rp[0] * ex
+    ly = p[1] - rp[0] * ey
+    lz = p[2] - q[i]
+    le = lx * ex + ly * ey
+    lt = -lx * ey + ly * ex
+    s = lt / rp[1]
+    s = min(max(s, -1.0), 1.0)
+    return np.arctan2(-le, lz), np.arcsin(s)
+
+
+@kernel(inline=True)
+def _seg_dist(px, py, ax, ay, bx, by):
+    """Distance in the plane from point (px, py) to the segment a-b."""
+    dx, dy = bx - ax, by - ay
+    n2 = dx * dx + dy * dy
+    u = 0.0
+    if n2 > 0.0:
+        u = ((px - ax) * dx + (py - ay) * dy) / n2
+        u = min(max(u, 0.0), 1.0)
+    ex, ey = ax + u * dx - px, ay + u * dy - py
+    return np.sqrt(ex * ex + ey * ey)
+
+
+@kernel(inline=True)
+def rail_clearance(rp, p):
+    """Clearance of the rods and the platform from the rails (rails taken as
+    infinite lines along Z through A_j = a e_j).
+
+    Returns (code, limb, rail, margin): code PATH_OK, PATH_ROD_RAIL,
+    PATH_RAIL_BETWEEN or PATH_PLATFORM_RAIL; margin the distance short of the clearance, m (<= 0
+    when ok). A rod of limb i must keep rail_radius + rod_radius from every
+    rail axis (from its own rail: not closer than it starts at the carriage),
+    no rail axis may pass between the two rods of a limb, and the platform
+    disc (radius hypot(d, w / 2)) must keep rail_radius from every rail axis.
+    """
+    a, c, d, w = rp[_A], rp[_C], rp[_D], rp[_W]
+    half = 0.5 * w
+    clr = rp[_RODR] + rp[_RAILR]
+    rplat = np.sqrt(d * d + half * half) + rp[_RAILR]
+    for j in range(3):
+        axj, ayj = a * rp[2 + 2 * j], a * rp[3 + 2 * j]
+        dx, dy = p[0] - axj, p[1] - ayj
+        dp = np.sqrt(dx * dx + dy * dy)
+        if dp < rplat:
+            return PATH_PLATFORM_RAIL, -1, j, rplat - dp
+    for i in range(3):
+        ex, ey = rp[2 + 2 * i], rp[3 + 2 * i]
+        tx, ty = -ey, ex
+        s0x, s0y = (a - c) * ex, (a - c) * ey
+        e0x, e0y = p[0] + d * ex, p[1] + d * ey
+        Dx, Dy = e0x - s0x, e0y - s0y
+        for j in range(3):
+            axj, ayj = a * rp[2 + 2 * j], a * rp[3 + 2 * j]
+            # a rail between the two rods of the limb
+            if half > 0.0:
+                det = Dx * ty - Dy * tx
+                if abs(det) > 1e-15:
+                    rx, ry = axj - s0x, ayj - s0y
+                    al = (rx * ty - ry * tx) / det
+                    be = (Dx * ry - Dy * rx) / det
+                    if 0.0 < al < 1.0 and abs(be) < half:
+                        return PATH_RAIL_BETWEEN, i, j, half - abs(be)
+            for k in range(2):
+                sg = -1.0 if k == 0 else 1.0
+                sx, sy = s0x + sg * half * tx, s0y + sg * half * ty
+                dist = _seg_dist(axj, ayj, sx, sy, e0x + sg * half * tx, e0y + sg * half * ty)
+                need = clr
+                if j == i:
+                    d0 = np.sqrt((axj - sx) ** 2 + (ayj - sy) ** 2)
+                    need = min(clr, d0 * (1.0 - 1e-9))
+                if dist < need:
+                    return PATH_ROD_RAIL, i, j, need - dist
+    return PATH_OK, -1, -1, 0.0
+
+
+@kernel
+def check_one(rp, p, cond_max, tol):
+    """Every workspace test of one platform position p, in a fixed order.
+
+    Returns (code, i, j, value, cond): ``code`` a PATH_* constant (the first
+    test that fails), ``i`` the limb or rail concerned (-1 if none), ``j`` a
+    second index (the rail of PATH_ROD_RAIL, the bound 0 lower / 1 upper of
+    PATH_STROKE and PATH_INCLINE), ``value`` the offending value (q_i m,
+    angle rad, clearance shortfall m) and ``cond`` = cond(J) where known.
+    Order: finite, units (FAR_RODS), z limits, reach, stroke, cond(J),
+    joint incline and skew, rail clearance.
+    """
+    if not (np.isfinite(p[0]) and np.isfinite(p[1]) and np.isfinite(p[2])):
+        return PATH_NONFINITE, -1, -1, np.nan, np.nan
+    far = FAR_RODS * rp[1]
+    if p[0] * p[0] + p[1] * p[1] + p[2] * p[2] > far * far:
+        return PATH_FAR, -1, -1, np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), np.nan
+    if p[2] < rp[8] - tol or p[2] > rp[9] + tol:
+        return PATH_Z_LIMITS, -1, -1, p[2], np.nan
+    q, st = ik(rp, p)
+    if st != OK:
+        for i in range(3):
+            if not np.isfinite(q[i]):
+                return PATH_UNREACHABLE, i, -1, np.nan, np.inf
+    for i in range(3):
+        if q[i] < rp[_QMIN] - tol:
+            return PATH_STROKE, i, 0, q[i], np.nan
+        if q[i] > rp[_QMAX] + tol:
+            return PATH_STROKE, i, 1, q[i], np.nan
+    J, st = jac(rp, p, q)
+    if st != OK:
+        return PATH_SINGULAR, -1, -1, np.nan, np.inf
+    cj = cond_jac(J)
+    if not cj <= cond_max:
+        return PATH_SINGULAR, -1, -1, np.nan, cj
+    for i in range(3):
+        inc, skew = joint_angles(rp, p, q, i)
+        if inc < rp[_IMIN] - tol:
+            return PATH_INCLINE, i, 0, inc, cj
+        if inc > rp[_IMAX] + tol:
+            return PATH_INCLINE, i, 1, inc, cj
+        if abs(skew) > rp[_SKEW] + tol:
+            return PATH_SKEW, i, -1, skew, cj
+    code, i, j, val = rail_clearance(rp, p)
+    if code != PATH_OK:
+        return code, i, j, val, cj
+    return PATH_OK, -1, -1, 0.0, cj
+
+
 @kernel
 def check_path(rp, P, cond_max, tol):
     """First failing sample of a path: returns (k, code, cond), k = -1 if all
-    pass. Codes: PATH_NONFINITE, PATH_Z_LIMITS (outside [z_min - tol,
-    z_max + tol]), PATH_UNREACHABLE, PATH_SINGULAR (cond(J) > cond_max)."""
+    pass. Codes: the PATH_* constants of :func:`check_one`."""
     n = P.shape[0]
     for k in range(n):
-        p = P[k]
-        if not (np.isfinite(p[0]) and np.isfinite(p[1]) and np.isfinite(p[2])):
-            return k, PATH_NONFINITE, np.nan
-        if p[2] < rp[8] - tol or p[2] > rp[9] + tol:
-            return k, PATH_Z_LIMITS, np.nan
-        q, st = ik(rp, p)
-        if st != OK:
-            return k, PATH_UNREACHABLE, np.inf
-        J, st = jac(rp, p, q)
-        if st != OK:
-            return k, PATH_SINGULAR, np.inf
-        cj = cond_jac(J)
-        if not cj <= cond_max:
-            return k, PATH_SINGULAR, cj
+        code, i, j, val, cj = check_one(rp, P[k], cond_max, tol)
+        if code != PATH_OK:
+            return k, code, cj
     return -1, PATH_OK, 0.0
+
+
+@kernel
+def classify_points(rp, P, cond_max):
+    """:func:`check_one` on every row of P (N, 3): (codes (N,) int64, cond (N,))."""
+    n = P.shape[0]
+    codes = np.empty(n, dtype=np.int64)
+    conds = np.empty(n)
+    for k in range(n):
+        code, i, j, val, cj = check_one(rp, P[k], cond_max, 1e-12)
+        codes[k] = code
+        conds[k] = cj
+    return codes, conds

@@ -8,6 +8,8 @@ Subcommands::
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
+    lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -349,6 +351,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
+
+    # workspace analysis and pick-and-place cycle time (lindelta.workspace, lindelta.cycle)
+    from . import cycle as _cycle, workspace as _workspace
+    _workspace.add_parser(sub)
+    _cycle.add_parser(sub)
     return ap
 
 

@@ -277,6 +277,13 @@ def _robot_keys() -> dict:
         "gravity": ("m/s^2", "gravity vector in the base frame"),
         "rod_radius": ("m", "rod radius (multibody plant)"),
         "parallelogram_width": ("m", "distance between the two rods of a limb (multibody plant)"),
+        "q_min": ("m", "rail stroke: lowest carriage position (omitted: no stop)"),
+        "q_max": ("m", "rail stroke: highest carriage position (omitted: no stop)"),
+        "joint_incline_min_deg": ("deg", "universal joints: lowest rod incline from the rail, "
+                                         "positive inwards"),
+        "joint_incline_max_deg": ("deg", "universal joints: highest rod incline from the rail"),
+        "joint_skew_max_deg": ("deg", "universal joints: largest sideways skew of a limb"),
+        "rail_radius": ("m", "rail radius for the rod-rail clearance check"),
     }
     keys = {}
     for name in RobotParams.field_names():
@@ -611,7 +618,9 @@ def _cached_trajectory_check(geometry: tuple, traj, duration: float, dt: float):
 
 
 def _geometry_key(robot: RobotParams) -> tuple:
-    names = ("a", "c", "d", "L", "tower_angles_deg", "z_min", "z_max", "rod_radius")
+    names = ("a", "c", "d", "L", "tower_angles_deg", "z_min", "z_max", "rod_radius",
+             "parallelogram_width", "q_min", "q_max", "joint_incline_min_deg",
+             "joint_incline_max_deg", "joint_skew_max_deg", "rail_radius")
     return tuple((n, getattr(robot, n)) for n in names)
 
 

@@ -151,36 +151,66 @@ class WorkspaceCheck:
 def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceCheck:
     """Say whether platform position p is usable, and why not.
 
-    A point fails if it is outside [z_min, z_max], out of reach of a rod, or
-    near-singular: the condition number of J exceeds ``cond_max``.
+    The tests, in order (the first that fails is reported, naming the limit):
+    a point more than 100 rod lengths away (a units mistake: lindelta uses
+    SI units), the z limits [z_min, z_max], reach of every rod, the rail
+    stroke [q_min, q_max], near-singularity (cond(J) > ``cond_max``), the
+    universal-joint ranges (incline and skew) and the rail clearance of the
+    rods and the platform (``docs/workspace.md``).
     """
     pts, single = _as_points(p, "p")
     if not single:
         raise WorkspaceError(f"check_point takes one point of shape (3,), got {pts.shape}")
     p = pts[0]
-    if not np.isfinite(p).all():
-        return WorkspaceCheck(False, f"p = {p.tolist()} is not finite", float("inf"))
-    if p[2] < robot.z_min - 1e-12 or p[2] > robot.z_max + 1e-12:
-        return WorkspaceCheck(
-            False, f"z = {p[2]:.6g} m is outside the z limits [{robot.z_min}, {robot.z_max}] m",
-            float("nan"))
-    q, st = K.ik(robot.packed, p)
-    if st != K.OK:
-        i = int(np.argmax(~np.isfinite(q)))
-        return WorkspaceCheck(
-            False, f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m",
-            float("inf"))
-    J, st = K.jac(robot.packed, p, q)
-    cond = float(K.cond_jac(J)) if st == K.OK else float("inf")
-    if not cond <= cond_max:
-        return WorkspaceCheck(
-            False, f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "
-                   f"(a rod is close to perpendicular to its rail)", cond)
-    return WorkspaceCheck(True, "", cond)
+    code, i, j, val, cond = K.check_one(robot.packed, p, float(cond_max), 1e-12)
+    return WorkspaceCheck(code == K.PATH_OK, _reason(robot, p, code, i, j, val, cond, cond_max),
+                          float(cond))
+
+
+def _reason(robot: RobotParams, p, code, i, j, val, cond, cond_max) -> str:
+    """The one-line reason of a failed :func:`lindelta._kernels.check_one`."""
+    if code == K.PATH_OK:
+        return ""
+    if code == K.PATH_NONFINITE:
+        return f"p = {p.tolist()} is not finite"
+    if code == K.PATH_FAR:
+        return (f"|p| = {val:.4g} m is more than {K.FAR_RODS:g} rod lengths (L = {robot.L} m) "
+                f"from the origin: a point in millimetres? lindelta uses SI units (m)")
+    if code == K.PATH_Z_LIMITS:
+        return f"z = {p[2]:.6g} m is outside the z limits [{robot.z_min}, {robot.z_max}] m"
+    if code == K.PATH_UNREACHABLE:
+        return f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m"
+    if code == K.PATH_STROKE:
+        name, lim = ("q_min", robot.q_min) if j == 0 else ("q_max", robot.q_max)
+        return (f"rail stroke: carriage {i + 1} would be at q = {val:.6g} m, "
+                f"{'below' if j == 0 else 'above'} {name} = {lim} m")
+    if code == K.PATH_SINGULAR:
+        return (f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "
+                f"(a rod is close to perpendicular to its rail)")
+    if code == K.PATH_INCLINE:
+        name = "joint_incline_min_deg" if j == 0 else "joint_incline_max_deg"
+        return (f"universal-joint limit: limb {i + 1}'s incline {np.degrees(val):.4g} deg is "
+                f"beyond {name} = {getattr(robot, name)} deg")
+    if code == K.PATH_SKEW:
+        return (f"universal-joint limit: limb {i + 1}'s skew {np.degrees(val):.4g} deg is "
+                f"beyond joint_skew_max_deg = {robot.joint_skew_max_deg} deg")
+    if code == K.PATH_ROD_RAIL:
+        return (f"rail clearance: a rod of limb {i + 1} comes {val:.3g} m closer than "
+                f"rail_radius + rod_radius = {robot.rail_radius + robot.rod_radius:.4g} m to "
+                f"rail {j + 1}")
+    if code == K.PATH_RAIL_BETWEEN:
+        return (f"rail clearance: rail {j + 1} would pass between the two rods of limb {i + 1} "
+                f"(the limb reaches past the rail)")
+    if code == K.PATH_PLATFORM_RAIL:
+        rad = float(np.hypot(robot.d, 0.5 * robot.parallelogram_width))
+        return (f"rail clearance: the platform (radius {rad:.4g} m) comes {val:.3g} m closer "
+                f"than rail_radius = {robot.rail_radius} m to rail {j + 1}")
+    return f"workspace check failed (code {code})"
 
 
 def in_workspace(robot: RobotParams, p, cond_max: float = COND_MAX) -> np.ndarray:
-    """Boolean mask (or bool) of points that pass :func:`check_point`."""
+    """Boolean mask (or bool) of points that pass :func:`check_point` (compiled)."""
     pts, single = _as_points(p, "p")
-    ok = np.array([check_point(robot, x, cond_max).ok for x in pts])
+    codes, _ = K.classify_points(robot.packed, np.ascontiguousarray(pts), float(cond_max))
+    ok = codes == K.PATH_OK
     return bool(ok[0]) if single else ok

@@ -28,10 +28,19 @@ from .errors import ParameterError
 
 #: Layout of the packed parameter vector that the compiled kernels read.
 #: ``R = a - c - d`` is the radius of the equivalent sphere centres.
+#: The physical limits follow (angles in rad; a stroke limit that is not
+#: given is -inf / +inf).
 PACK_FIELDS = (
     "R", "L", "e1x", "e1y", "e2x", "e2y", "e3x", "e3y",
     "z_min", "z_max", "m_p", "m_s", "m_l", "m_load", "gx", "gy", "gz",
+    "q_min", "q_max", "incline_min", "incline_max", "skew_max",
+    "a", "c", "d", "w", "rod_radius", "rail_radius",
 )
+#: Index of each packed field, for the kernels.
+PACK = {name: k for k, name in enumerate(PACK_FIELDS)}
+
+#: Rods longer than this (m) are taken for a robot given in millimetres.
+MAX_ROD_LENGTH = 5.0
 
 
 def _finite(name: str, value) -> float:
@@ -71,6 +80,28 @@ class RobotParams:
         the rods as slender).
     parallelogram_width : float
         Distance between the two rods of one limb, m (multibody plant only).
+    q_min, q_max : float or None
+        Rail stroke: the lowest and highest carriage position q_i along the
+        rails, m, the same for the three rails (end stops or homing
+        position). None (default): no stop, the rails are as long as the
+        workspace needs.
+    joint_incline_min_deg, joint_incline_max_deg : float
+        Range of the universal joints' first axis (along t_i = e_z x e_i, the
+        parallelogram's hinge): the rod's inclination from the rail in the
+        radial plane of rail i, degrees, positive inwards (towards the robot's
+        axis; asin(R / L) at the centre). Default -89.5 .. 89.5: no practical
+        limit. Must lie in (-90, 90).
+    joint_skew_max_deg : float
+        Range of the second axis: |skew| of the parallelogram sideways (the
+        rod's angle out of the radial plane), degrees, in (0, 90). Default 89.5.
+        The platform's joints turn through the same two angles (the platform
+        and the carriages only translate), so one range covers both ends.
+    rail_radius : float
+        Radius of the rails, m, for the clearance check: no rod may come
+        closer than ``rail_radius + rod_radius`` to a rail's axis, no rail may
+        pass between the two rods of a limb, and the platform (radius
+        hypot(d, w / 2)) keeps ``rail_radius`` from every rail. Default 0.
+        The rails are taken as infinite vertical lines (docs/workspace.md).
     """
 
     a: float = 0.280
@@ -87,15 +118,27 @@ class RobotParams:
     gravity: tuple = (0.0, -9.81, 0.0)
     rod_radius: float = 0.005
     parallelogram_width: float = 0.040
+    q_min: float | None = None
+    q_max: float | None = None
+    joint_incline_min_deg: float = -89.5
+    joint_incline_max_deg: float = 89.5
+    joint_skew_max_deg: float = 89.5
+    rail_radius: float = 0.0
     _packed: np.ndarray = field(init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ #
     def __post_init__(self):
         scal = {}
         for name in ("a", "c", "d", "L", "z_min", "z_max", "m_p", "m_s", "m_l",
-                     "m_load", "rod_radius", "parallelogram_width"):
+                     "m_load", "rod_radius", "parallelogram_width",
+                     "joint_incline_min_deg", "joint_incline_max_deg", "joint_skew_max_deg",
+                     "rail_radius"):
             scal[name] = _finite(name, getattr(self, name))
             object.__setattr__(self, name, scal[name])
+        for name in ("q_min", "q_max"):
+            if getattr(self, name) is not None:
+                scal[name] = _finite(name, getattr(self, name))
+                object.__setattr__(self, name, scal[name])
         for name in ("tower_angles_deg", "gravity"):
             raw = getattr(self, name)
             try:
@@ -118,9 +161,19 @@ class RobotParams:
         for name in ("a", "L", "m_p", "m_s"):
             if scal[name] <= 0:
                 raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}", keys=name)
-        for name in ("c", "d", "m_l", "m_load", "rod_radius", "parallelogram_width"):
+        if self.L > MAX_ROD_LENGTH:
+            raise ParameterError(
+                f"RobotParams.L = {self.L!r} m: rods longer than {MAX_ROD_LENGTH:g} m look like a "
+                f"robot given in millimetres; lindelta uses SI units (m, kg, s)", keys="L")
+        for name in ("c", "d", "m_l", "m_load", "rod_radius", "parallelogram_width",
+                     "rail_radius"):
             if scal[name] < 0:
                 raise ParameterError(f"RobotParams.{name} must be >= 0, got {scal[name]!r}", keys=name)
+        if self.a <= self.d + self.rail_radius:
+            raise ParameterError(
+                f"RobotParams: the rails (a = {self.a} m, rail_radius = {self.rail_radius} m) "
+                f"sit inside the platform (d = {self.d} m): a must exceed d + rail_radius; "
+                f"check the values (lindelta uses SI units, m)", keys=("a", "d", "rail_radius"))
         R = self.a - self.c - self.d
         if R <= 0:
             raise ParameterError(
@@ -149,13 +202,44 @@ class RobotParams:
             raise ParameterError(
                 f"RobotParams.rod_radius = {self.rod_radius} m is not slender: it must be < L/4",
                 keys=("rod_radius", "L"))
+        self._check_limits()
         e = [(math.cos(t), math.sin(t)) for t in th]
+        qlo = -math.inf if self.q_min is None else self.q_min
+        qhi = math.inf if self.q_max is None else self.q_max
         packed = np.array(
             [R, self.L, e[0][0], e[0][1], e[1][0], e[1][1], e[2][0], e[2][1],
              self.z_min, self.z_max, self.m_p, self.m_s, self.m_l, self.m_load,
-             *self.gravity], dtype=np.float64)
+             *self.gravity, qlo, qhi, math.radians(self.joint_incline_min_deg),
+             math.radians(self.joint_incline_max_deg), math.radians(self.joint_skew_max_deg),
+             self.a, self.c, self.d, self.parallelogram_width, self.rod_radius,
+             self.rail_radius], dtype=np.float64)
         packed.setflags(write=False)
         object.__setattr__(self, "_packed", packed)
+
+    def _check_limits(self) -> None:
+        """The physical limits: stroke, joint ranges, rail clearance at the carriage."""
+        if self.q_min is not None and self.q_max is not None and not self.q_min < self.q_max:
+            raise ParameterError(
+                f"RobotParams: need q_min < q_max (rail stroke), got q_min={self.q_min}, "
+                f"q_max={self.q_max}", keys=("q_min", "q_max"))
+        lo, hi = self.joint_incline_min_deg, self.joint_incline_max_deg
+        if not -90.0 < lo < hi < 90.0:
+            raise ParameterError(
+                f"RobotParams: the universal-joint incline range must satisfy -90 < "
+                f"joint_incline_min_deg < joint_incline_max_deg < 90 (degrees), got {lo} .. {hi}",
+                keys=("joint_incline_min_deg", "joint_incline_max_deg"))
+        if not 0.0 < self.joint_skew_max_deg < 90.0:
+            raise ParameterError(
+                f"RobotParams.joint_skew_max_deg must be in (0, 90) degrees, got "
+                f"{self.joint_skew_max_deg!r}", keys="joint_skew_max_deg")
+        if self.rail_radius > 0:
+            start = math.hypot(self.c, 0.5 * self.parallelogram_width)
+            if start < self.rail_radius + self.rod_radius:
+                raise ParameterError(
+                    f"RobotParams: the rods start {start:.4g} m from their rail's axis "
+                    f"(hypot(c, parallelogram_width / 2)), inside rail_radius + rod_radius = "
+                    f"{self.rail_radius + self.rod_radius:.4g} m",
+                    keys=("rail_radius", "c", "parallelogram_width", "rod_radius"))
 
     # ------------------------------------------------------------------ #
     @classmethod
@@ -173,11 +257,14 @@ class RobotParams:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """Plain dict of the init fields (JSON/TOML friendly)."""
+        """Plain dict of the init fields (JSON/TOML friendly: a stroke limit
+        that is not given, None, is left out)."""
         out = {}
         for f in dataclasses.fields(self):
             if f.init:
                 v = getattr(self, f.name)
+                if v is None:
+                    continue
                 out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 

@@ -1,0 +1,381 @@
+"""The minimum pick-and-place cycle time of a robot against payload.
+
+One cycle is the vendors' test motion: from the pick point up ``height_up``,
+across ``span``, down ``height_down`` to the place point, ``dwell``, and back
+the same way, ``dwell`` (default 25/305/25 mm, scaled down with a warning
+where the workspace is smaller; :func:`lindelta.motion.fit_pick_place`).
+Each move is timed in minimum time under the actuators' force and speed
+limits with the exact rigid-rod model (:func:`lindelta.motion.timing.time_optimal`);
+the cycle time is the sum, picks per minute 60 / cycle time.
+
+``lindelta cycle CONFIG --out DIR`` writes ``cycle.json``, ``cycle_table.md``
+(the table in the shape vendors publish), ``cycle_vs_payload.png``,
+``cycle_forces.png`` and ``cycle_timeseries.csv`` (the force traces of the
+limiting case: the heaviest payload), and ``cycle_sizing.png`` (force
+against speed per axis, with the motor's rated curve when a
+``[transmission]`` gives one).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, LindeltaError, ParameterError
+from .params import RobotParams
+
+__all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
+
+#: tables a cycle file may hold
+_TABLES = {"robot", "actuators", "cycle", "transmission"}
+_CYCLE_KEYS = {"height_up": 0.025, "span": 0.305, "height_down": None, "orientation_deg": 0.0,
+               "dwell": 0.0, "payloads": [0.0, 0.1, 0.5, 1.0], "center": None,
+               "blend_fraction": 0.9}
+_ACT_KEYS = {"force_limit": None, "speed_limit": None}
+
+
+class CycleSpec(dict):
+    """The [cycle] and [actuators] settings (a dict with defaults)."""
+
+
+def _check_number(where, key, v, positive=False, nonneg=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"{where} {key}: must be a finite number, got {v!r}", key=key)
+    if positive and v <= 0 or nonneg and v < 0:
+        raise ConfigError(f"{where} {key}: must be {'> 0' if positive else '>= 0'}, got {v!r}",
+                          key=key)
+    return float(v)
+
+
+def read_robot_file(path):
+    """(robot, data, source) of a robot file for ``workspace`` and ``cycle``.
+
+    The file holds a [robot] table (omitted keys: Table I) and may hold
+    [actuators], [cycle] and [transmission] tables; an experiment file (one
+    with a [controller] table) is read by :func:`lindelta.config.load_robot`.
+    """
+    from ._util import nearest, read_toml
+
+    p = Path(path)
+    data = read_toml(p, "config")
+    src = str(p)
+    if isinstance(data, dict) and "controller" in data:
+        from .config import load_robot
+
+        return load_robot(p), {}, src
+    for k, v in data.items():
+        if k == "description":
+            continue
+        if k not in _TABLES:
+            near = nearest(k, sorted(_TABLES))
+            raise ConfigError(f"{src}: unknown table [{k}]" + (f"; did you mean [{near}]?" if near
+                              else "") + f"; allowed: {', '.join(f'[{t}]' for t in sorted(_TABLES))}"
+                              " (or an experiment file with [controller])",
+                              source=src, table=k)
+        if not isinstance(v, dict):
+            raise ConfigError(f"{src}: [{k}] must be a table", source=src, table=k)
+    rob = {k: tuple(v) if isinstance(v, list) else v for k, v in data.get("robot", {}).items()}
+    bad = sorted(set(rob) - set(RobotParams.field_names()))
+    if bad:
+        near = nearest(bad[0], RobotParams.field_names())
+        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (f"; did you mean {near!r}?"
+                          if near else ""), source=src, table="robot", key=bad[0])
+    try:
+        robot = RobotParams(**rob)
+    except ParameterError as exc:
+        raise ConfigError(f"{src}: [robot] {', '.join(exc.keys) or ''}: robot parameters cannot "
+                          f"be built: {exc}", source=src, table="robot",
+                          key=", ".join(exc.keys) or None) from None
+    return robot, data, src
+
+
+def load_cycle_config(path):
+    """(robot, spec, transmission) of a cycle file: [robot], [actuators]
+    (force_limit N and speed_limit m/s, one value or three, required),
+    [cycle] (geometry, dwell, payloads) and an optional [transmission]."""
+    from ._util import nearest
+    from .sizing import Transmission
+
+    robot, data, src = read_robot_file(path)
+    if not data:
+        raise ConfigError(f"{src}: an experiment file has no [actuators] and [cycle]; write a "
+                          f"cycle file ([robot], [actuators], [cycle]; see "
+                          f"examples/pick_and_place.toml)", source=src)
+    spec = CycleSpec()
+    for table, keys in (("cycle", _CYCLE_KEYS), ("actuators", _ACT_KEYS)):
+        raw = data.get(table, {})
+        for k in raw:
+            if k not in keys:
+                near = nearest(k, sorted(keys))
+                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (f"; did you mean {near!r}?"
+                                  if near else f"; allowed: {', '.join(sorted(keys))}"),
+                                  source=src, table=table, key=k)
+        for k, dflt in keys.items():
+            spec[k] = raw.get(k, dflt)
+    where = f"{src}: [actuators]"
+    for k in ("force_limit", "speed_limit"):
+        v = spec[k]
+        if v is None:
+            raise ConfigError(f"{where} {k}: missing required key ({'N' if k == 'force_limit' else 'm/s'}, "
+                              f"one value or a list of 3)", source=src, table="actuators", key=k)
+        vals = v if isinstance(v, list) else [v]
+        if len(vals) not in (1, 3):
+            raise ConfigError(f"{where} {k}: one value or a list of 3, got {v!r}", key=k)
+        spec[k] = [_check_number(where, k, x, positive=True) for x in vals]
+    where = f"{src}: [cycle]"
+    for k in ("height_up", "span"):
+        spec[k] = _check_number(where, k, spec[k], positive=True)
+    if spec["height_down"] is not None:
+        spec["height_down"] = _check_number(where, "height_down", spec["height_down"], positive=True)
+    spec["orientation_deg"] = _check_number(where, "orientation_deg", spec["orientation_deg"])
+    spec["dwell"] = _check_number(where, "dwell", spec["dwell"], nonneg=True)
+    bf = _check_number(where, "blend_fraction", spec["blend_fraction"], positive=True)
+    if bf > 1.0:
+        raise ConfigError(f"{where} blend_fraction: must be in (0, 1], got {bf}", key="blend_fraction")
+    spec["blend_fraction"] = bf
+    pl = spec["payloads"]
+    if not isinstance(pl, list) or not 1 <= len(pl) <= 100:
+        raise ConfigError(f"{where} payloads: a list of 1 to 100 masses (kg), got {pl!r}",
+                          key="payloads")
+    spec["payloads"] = [_check_number(where, "payloads", x, nonneg=True) for x in pl]
+    if spec["center"] is not None:
+        c = spec["center"]
+        if not isinstance(c, list) or len(c) != 3:
+            raise ConfigError(f"{where} center: a list of 3 numbers (m), got {c!r}", key="center")
+        spec["center"] = [_check_number(where, "center", x) for x in c]
+    tr = None
+    if "transmission" in data:
+        t = dict(data["transmission"])
+        try:
+            if "rated_curve" in t and isinstance(t["rated_curve"], list):
+                t["rated_curve"] = tuple(tuple(r) if isinstance(r, list) else r
+                                         for r in t["rated_curve"])
+            tr = Transmission(**t)
+        except TypeError as exc:
+            raise ConfigError(f"{src}: [transmission]: {exc}", source=src,
+                              table="transmission") from None
+        except ParameterError as exc:
+            raise ConfigError(f"{src}: [transmission] {', '.join(exc.keys)}: {exc}", source=src,
+                              table="transmission", key=", ".join(exc.keys) or None) from None
+    return robot, spec, tr
+
+
+def cycle_time(robot: RobotParams, f_max, v_max, payload: float | None = None,
+               height_up=0.025, span=0.305, height_down=None, orientation_deg=0.0,
+               dwell=0.0, center=None, blend_fraction=0.9, method="own"):
+    """Minimum cycle time of the pick-and-place cycle for one payload.
+
+    Returns
+    -------
+    dict: cycle_time_s, picks_per_minute, move_times_s (there, back),
+    geometry (of :func:`~lindelta.motion.fit_pick_place`), payload_kg,
+    limiting (the actuator and limit most used, and its share of the time),
+    and ``moves``: the two :class:`~lindelta.motion.timing.TimedPath`.
+    """
+    from .motion import BlendedPath, fit_pick_place
+    from .motion.timing import forces_along, time_optimal
+
+    rob = robot if payload is None else robot.replace(m_load=float(payload))
+    path, info = fit_pick_place(rob, height_up, span, height_down, orientation_deg, center,
+                                blend_fraction)
+    back = BlendedPath(path.points[::-1], path.blend)
+    moves = [time_optimal(rob, pp, f_max, v_max, method=method) for pp in (path, back)]
+    T = sum(m.duration for m in moves) + 2.0 * dwell
+    # which limit is active, share of the moving time
+    f_lim = np.broadcast_to(np.asarray(f_max, dtype=float), (3,))
+    v_lim = np.broadcast_to(np.asarray(v_max, dtype=float), (3,))
+    share = np.zeros(6)
+    for m in moves:
+        t = np.linspace(0.0, m.duration, 2001)
+        _, qd, _, f = forces_along(rob, m, t)
+        use = np.concatenate([np.abs(f) / f_lim, np.abs(qd) / v_lim], axis=1)
+        share += (use >= 0.99).mean(axis=0) * m.duration
+    share /= sum(m.duration for m in moves)
+    names = [f"force {i + 1}" for i in range(3)] + [f"speed {i + 1}" for i in range(3)]
+    return {"payload_kg": rob.m_load, "cycle_time_s": T, "picks_per_minute": 60.0 / T,
+            "move_times_s": [m.duration for m in moves], "dwell_s": float(dwell),
+            "geometry": info, "limit_active_share": dict(zip(names, share.round(4).tolist())),
+            "grid": [m.meta for m in moves], "moves": moves, "robot": rob}
+
+
+def cycle_table(robot: RobotParams, f_max, v_max, payloads, **geometry):
+    """:func:`cycle_time` for each payload (kg); a list of its dicts."""
+    return [cycle_time(robot, f_max, v_max, payload=m, **geometry) for m in payloads]
+
+
+def _table_md(rows, spec, robot) -> str:
+    g = rows[0]["geometry"]
+    lines = [
+        f"Pick-and-place cycle {g['height_up_m'] * 1e3:.1f} / {g['span_m'] * 1e3:.1f} / "
+        f"{g['height_down_m'] * 1e3:.1f} mm (up / across / down), dwell {spec['dwell']:.3g} s "
+        f"at each end, actuator limits {spec['force_limit']} N and {spec['speed_limit']} m/s, "
+        f"time-optimal with the exact rigid-rod model.",
+        "",
+        "| payload (kg) | cycle time (s) | picks per minute | move there (s) | move back (s) | "
+        "limit used most |",
+        "|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        top = max(r["limit_active_share"].items(), key=lambda kv: kv[1])
+        lines.append(f"| {r['payload_kg']:.3g} | {r['cycle_time_s']:.4f} | "
+                     f"{r['picks_per_minute']:.1f} | {r['move_times_s'][0]:.4f} | "
+                     f"{r['move_times_s'][1]:.4f} | {top[0]} ({top[1] * 100:.0f} % of the time) |")
+    if g.get("warning"):
+        lines += ["", f"Note: {g['warning']}."]
+    return "\n".join(lines) + "\n"
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "cycle", help="minimum pick-and-place cycle time against payload",
+        description="Minimum cycle time and picks per minute of the pick-and-place cycle "
+                    "against payload, under the actuators' force and speed limits.")
+    p.add_argument("config", help="TOML file: [robot], [actuators], [cycle], optional "
+                                  "[transmission]")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--verify", action="store_true",
+                   help="also play the limiting case on the MuJoCo plant under CTC and report "
+                        "its peak force")
+    p.add_argument("--force", action="store_true", help="overwrite earlier lindelta results")
+    p.set_defaults(func=run)
+    return p
+
+
+def _plots(rows, limiting, path_payload, path_forces, t, f, qd, spec):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_savefig
+
+    m = [r["payload_kg"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    ax.plot(m, [r["cycle_time_s"] for r in rows], "o-", color="C0")
+    ax.set_xlabel("payload (kg)")
+    ax.set_ylabel("minimum cycle time (s)", color="C0")
+    ax2 = ax.twinx()
+    ax2.plot(m, [r["picks_per_minute"] for r in rows], "s--", color="C1")
+    ax2.set_ylabel("picks per minute", color="C1")
+    g = rows[0]["geometry"]
+    ax.set_title(f"Pick-and-place {g['height_up_m'] * 1e3:.0f}/{g['span_m'] * 1e3:.0f}/"
+                 f"{g['height_down_m'] * 1e3:.0f} mm, limits {spec['force_limit']} N, "
+                 f"{spec['speed_limit']} m/s", fontsize=10)
+    ax.grid(alpha=0.3)
+    atomic_savefig(fig, path_payload, dpi=110)
+    plt.close(fig)
+    fmax = np.broadcast_to(np.asarray(spec["force_limit"], dtype=float), (3,))
+    vmax = np.broadcast_to(np.asarray(spec["speed_limit"], dtype=float), (3,))
+    fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
+    for i in range(3):
+        axs[0].plot(t, f[:, i], color=f"C{i}", label=f"axis {i + 1}")
+        axs[1].plot(t, qd[:, i], color=f"C{i}", label=f"axis {i + 1}")
+    for s_ in (1, -1):
+        axs[0].plot(t, s_ * np.full_like(t, fmax.max()), "k--", lw=0.8,
+                    label="force limit" if s_ == 1 else None)
+        axs[1].plot(t, s_ * np.full_like(t, vmax.max()), "k--", lw=0.8,
+                    label="speed limit" if s_ == 1 else None)
+    axs[0].set_ylabel("actuator force (N)")
+    axs[1].set_ylabel("carriage speed (m/s)")
+    axs[1].set_xlabel("time (s)")
+    axs[0].legend(fontsize=8, ncol=4)
+    axs[0].set_title(f"Limiting case: payload {limiting['payload_kg']:.3g} kg, cycle "
+                     f"{limiting['cycle_time_s']:.4f} s (forces from the exact model)")
+    for a in axs:
+        a.grid(alpha=0.3)
+    atomic_savefig(fig, path_forces, dpi=110)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    """Run ``lindelta cycle``; returns the exit status."""
+    from . import __version__
+    from ._util import jsonable
+    from .io import OutputDir, atomic_open, atomic_write_json, atomic_write_text
+    from .motion import PickPlaceCycle
+    from .motion.timing import forces_along
+    from .sizing import plot_sizing, sizing
+
+    robot, spec, tr = load_cycle_config(args.config)
+    out = OutputDir(args.out, force=args.force)
+    names = ["cycle.json", "cycle_table.md", "cycle_vs_payload.png", "cycle_forces.png",
+             "cycle_timeseries.csv", "cycle_sizing.png"]
+    paths = {n: out.file(n) for n in names}
+    out.start()
+    t0 = time.perf_counter()
+    geo = {k: spec[k] for k in ("height_up", "span", "height_down", "orientation_deg", "dwell",
+                                "center", "blend_fraction")}
+    f_max, v_max = spec["force_limit"], spec["speed_limit"]
+    f_max = f_max[0] if len(f_max) == 1 else f_max
+    v_max = v_max[0] if len(v_max) == 1 else v_max
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rows = cycle_table(robot, f_max, v_max, spec["payloads"], **geo)
+    scaled = [str(w.message) for w in caught]
+    elapsed = time.perf_counter() - t0
+    limiting = max(rows, key=lambda r: r["cycle_time_s"])
+    cyc = PickPlaceCycle(limiting["moves"][0].path, spec["dwell"], timed=limiting["moves"])
+    t = np.linspace(0.0, cyc.duration, max(int(cyc.duration * 2000), 200) + 1)
+    q, qd, qdd, f = forces_along(limiting["robot"], cyc, t)
+
+    class _Run:
+        pass
+
+    run_ = _Run()
+    run_.t, run_.q, run_.qd, run_.f = t, q, qd, f
+    size = sizing(run_, tr, limiting["robot"])
+    verify = None
+    if args.verify:
+        verify = verify_on_mujoco(limiting["robot"], cyc, f_max)
+    _plots(rows, limiting, paths["cycle_vs_payload.png"], paths["cycle_forces.png"], t, f, qd,
+           spec)
+    plot_sizing(run_, paths["cycle_sizing.png"], tr,
+                title=f"Limiting case (payload {limiting['payload_kg']:.3g} kg): force against "
+                      f"speed per axis")
+    with atomic_open(paths["cycle_timeseries.csv"]) as fh:
+        fh.write("t,x,y,z,q1,q2,q3,qd1,qd2,qd3,f1,f2,f3\n")
+        p, _, _ = cyc.evaluate(t)
+        for k in range(t.size):
+            fh.write(",".join(f"{v:.9g}" for v in (t[k], *p[k], *q[k], *qd[k], *f[k])) + "\n")
+    table = [{k: v for k, v in r.items() if k not in ("moves", "robot")} for r in rows]
+    doc = {"lindelta_version": __version__, "complete": True, "source": str(args.config),
+           "robot": robot.to_dict(), "actuators": {"force_limit_N": spec["force_limit"],
+                                                   "speed_limit_m_s": spec["speed_limit"]},
+           "cycle": {k: spec[k] for k in _CYCLE_KEYS}, "table": table,
+           "limiting_case": {"payload_kg": limiting["payload_kg"], "sizing": size,
+                             "peak_force_over_limit": float(np.abs(f).max() /
+                                                            np.max(spec["force_limit"]))},
+           "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed}
+    atomic_write_text(paths["cycle_table.md"], _table_md(rows, spec, robot))
+    atomic_write_json(paths["cycle.json"], jsonable(doc, nonfinite="none"))
+    out.finish()
+    for r in rows:
+        print(f"payload {r['payload_kg']:.3g} kg: cycle {r['cycle_time_s']:.4f} s, "
+              f"{r['picks_per_minute']:.1f} picks/min")
+    for w in sorted(set(scaled)):
+        print(f"lindelta: warning: {w}")
+    if verify is not None:
+        print(f"MuJoCo under CTC, limiting case: peak force {verify['peak_force_over_limit']:.4f} "
+              f"of the limit, max tracking error {verify['max_error_m'] * 1e3:.3f} mm")
+    return 0
+
+
+def verify_on_mujoco(robot: RobotParams, traj, f_max, kp=1500.0, kv=200.0):
+    """Play a timed trajectory on the MuJoCo plant under CTC with the exact
+    model: returns peak force over the limit and the tracking error."""
+    import lindelta as ld
+
+    plant = ld.plants.make_plant("mujoco", robot)
+    ctc = ld.ComputedTorque(ld.RigidRodModel(robot), kp=kp, kv=kv)
+    p0 = traj.evaluate(np.array([0.0]))[0][0]
+    res = ld.simulate(plant, ctc, traj, duration=float(np.ceil(traj.duration * 1000) / 1000),
+                      control_rate=1000.0, start=p0)
+    if not res.complete:
+        raise LindeltaError(f"the MuJoCo check did not complete: {res.message}")
+    fl = np.broadcast_to(np.asarray(f_max, dtype=float), (3,))
+    return {"peak_force_over_limit": float((np.abs(res.f[:-1]) / fl).max()),
+            "max_error_m": float(np.abs(res.p - res.p_ref).max()), "kp": kp, "kv": kv}
