@@ -369,10 +369,13 @@ def verify_on_mujoco(robot: RobotParams, traj, f_max, kp=1500.0, kv=200.0):
     model: returns peak force over the limit and the tracking error."""
     import lindelta as ld
 
+    from .motion.timing import HeldReference
+
     plant = ld.plants.make_plant("mujoco", robot)
     ctc = ld.ComputedTorque(ld.RigidRodModel(robot), kp=kp, kv=kv)
     p0 = traj.evaluate(np.array([0.0]))[0][0]
-    res = ld.simulate(plant, ctc, traj, duration=float(np.ceil(traj.duration * 1000) / 1000),
+    ref = HeldReference(traj, 1e-3)
+    res = ld.simulate(plant, ctc, ref, duration=float(np.floor(traj.duration * 1000) / 1000),
                       control_rate=1000.0, start=p0)
     if not res.complete:
         raise LindeltaError(f"the MuJoCo check did not complete: {res.message}")

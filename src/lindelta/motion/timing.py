@@ -454,3 +454,35 @@ def collocation_time(robot: RobotParams, path, f_max, v_max, n_grid: int = 300, 
     sol = opti.solve()
     bs = np.maximum(np.asarray(sol.value(b)).ravel(), 0.0)
     return float(np.sum(2 * ds / (np.sqrt(bs[:-1]) + np.sqrt(bs[1:]))))
+
+
+class HeldReference:
+    """A trajectory as a digital controller with zero-order hold should see it.
+
+    The force a controller computes at tick t_k is held until t_k + dt. For
+    the platform to arrive at t_k + dt with the reference's velocity, the
+    acceleration asked for at t_k must be the mean over the coming period,
+    pdd_k = (pd(t_k + dt) - pd(t_k)) / dt, not the sample pdd(t_k): on a
+    time-optimal path, whose acceleration jumps where the active limit
+    changes, the sample overshoots and the feedback then needs more than the
+    limit (measured: 26 % over at 1 kHz with samples, docs/planning.md).
+    Positions and velocities are the trajectory's own.
+
+    Parameters
+    ----------
+    trajectory : any trajectory (``evaluate(t) -> (p, pd, pdd)``, ``duration``)
+    dt : float, s, the control period
+    """
+
+    def __init__(self, trajectory, dt: float):
+        self.trajectory = trajectory
+        self.dt = float(dt)
+        if not self.dt > 0:
+            raise ParameterError(f"dt must be > 0 s, got {dt!r}", keys="dt")
+        self.duration = trajectory.duration
+
+    def evaluate(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, pd, _ = self.trajectory.evaluate(t)
+        _, pd1, _ = self.trajectory.evaluate(t + self.dt)
+        return p, pd, (pd1 - pd) / self.dt
