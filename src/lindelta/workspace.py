@@ -357,43 +357,51 @@ def _codes(robot, P, cond_max):
     return _maps_kernel(robot.packed, np.ascontiguousarray(P), cond_max)[0]
 
 
-def _disc_radius(robot: RobotParams, z: float, cond_max: float, n_ang: int = 360,
-                 r_max: float | None = None) -> float:
-    """Largest radius r of the disc about the Z axis at height z whose every
-    point (checked on n_ang rays, each bisected to 1e-6 m) is in the workspace.
+def _disc_radii(robot: RobotParams, z, cond_max: float, n_ang: int = 360, n_rad: int = 201,
+                r_max: float | None = None) -> np.ndarray:
+    """Largest radius r(z) of the disc about the Z axis at each height z (n,)
+    whose every point (checked on n_ang rays) is in the workspace.
+
     The workspace along a ray from the axis is not always an interval, so
-    every ray is also sampled on 200 radii before the bisection."""
+    each ray is first sampled at n_rad radii; the disc ends before the
+    nearest failing sample, and that radius is then bisected to 1e-6 m (all
+    heights at once, one compiled call per halving)."""
+    z = np.atleast_1d(np.asarray(z, dtype=float))
     r_max = _xy_bound(robot) if r_max is None else r_max
     ang = np.linspace(0.0, 2 * np.pi, n_ang, endpoint=False)
     c, s = np.cos(ang), np.sin(ang)
-    rad = np.linspace(0.0, r_max, 201)
-    P = np.stack([np.outer(c, rad).ravel(), np.outer(s, rad).ravel(),
-                  np.full(ang.size * rad.size, z)], axis=1)
-    codes = _codes(robot, P, float(cond_max))
-    ok = (codes == K.PATH_OK).reshape(ang.size, rad.size)
-    if not ok[:, 0].all():
-        return 0.0
-    # first failing sample on each ray; the disc ends before the nearest one
-    first = np.where(ok.all(axis=1), rad.size, np.argmin(ok, axis=1))
-    kmin = int(first.min())
-    if kmin >= rad.size:
-        return float(r_max)
-    lo, hi = rad[kmin - 1], rad[kmin]
+    rad = np.linspace(0.0, r_max, n_rad)
+    X = (c[:, None] * rad[None, :]).ravel()
+    Y = (s[:, None] * rad[None, :]).ravel()
+    P = np.column_stack([np.tile(X, z.size), np.tile(Y, z.size), np.repeat(z, X.size)])
+    ok = (_codes(robot, P, float(cond_max)) == K.PATH_OK).reshape(z.size, n_ang, n_rad)
+    out = np.zeros(z.size)
+    first = np.where(ok.all(axis=2), n_rad, np.argmin(ok, axis=2))   # (nz, n_ang)
+    kmin = first.min(axis=1)
+    centre_ok = ok[:, :, 0].all(axis=1)
+    todo = centre_ok & (kmin < n_rad) & (kmin > 0)
+    out[centre_ok & (kmin >= n_rad)] = r_max
+    lo = np.where(todo, rad[np.maximum(kmin - 1, 0)], 0.0)
+    hi = np.where(todo, rad[np.minimum(kmin, n_rad - 1)], 0.0)
+    idx = np.where(todo)[0]
     for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        Pm = np.stack([mid * c, mid * s, np.full(ang.size, z)], axis=1)
-        cm = _codes(robot, Pm, float(cond_max))
-        lo, hi = (mid, hi) if (cm == K.PATH_OK).all() else (lo, mid)
-        if hi - lo < 1e-6:
+        if idx.size == 0 or (hi[idx] - lo[idx]).max() < 1e-6:
             break
-    return float(lo)
+        mid = 0.5 * (lo[idx] + hi[idx])
+        Pm = np.column_stack([(mid[:, None] * c[None, :]).ravel(),
+                              (mid[:, None] * s[None, :]).ravel(), np.repeat(z[idx], n_ang)])
+        good = (_codes(robot, Pm, float(cond_max)) == K.PATH_OK).reshape(idx.size, n_ang).all(1)
+        lo[idx] = np.where(good, mid, lo[idx])
+        hi[idx] = np.where(good, hi[idx], mid)
+    out[todo] = lo[todo]
+    return out
 
 
 def inscribed_cylinder(robot: RobotParams, cond_max: float = COND_MAX, n_z: int = 41):
     """Largest vertical cylinder (axis along the rails, on the robot's axis)
     inside the workspace, by volume.
 
-    The disc radius r(z) is found at n_z heights (:func:`_disc_radius`;
+    The disc radius r(z) is found at n_z heights (:func:`_disc_radii`;
     once, without a rail stroke: then only the z limits depend on z);
     the cylinder of radius r and height h maximises pi r^2 h over the runs of
     heights with r(z) >= r.
@@ -407,10 +415,10 @@ def inscribed_cylinder(robot: RobotParams, cond_max: float = COND_MAX, n_z: int 
     r_max = _xy_bound(robot)
     if robot.q_min is None and robot.q_max is None:
         # without a stroke every test but the z limits depends on x, y only
-        r = np.full(n_z, _disc_radius(robot, 0.5 * (robot.z_min + robot.z_max), cond_max,
-                                      r_max=r_max))
+        r = np.full(n_z, _disc_radii(robot, 0.5 * (robot.z_min + robot.z_max), cond_max,
+                                     r_max=r_max)[0])
     else:
-        r = np.array([_disc_radius(robot, zz, cond_max, r_max=r_max) for zz in z])
+        r = _disc_radii(robot, z, cond_max, n_ang=180, n_rad=101, r_max=r_max)
     best = (0.0, 0.0, z[0], z[0])
     dz = z[1] - z[0]
     for cand in np.unique(r[r > 0]):
