@@ -30,7 +30,7 @@ def test_the_fast_maps_kernel_agrees_with_the_check():
     P = np.column_stack([rng.uniform(-0.2, 0.2, 20000), rng.uniform(-0.2, 0.2, 20000),
                          rng.uniform(0.2, 0.5, 20000)])
     codes, cond, vel, frc = evaluate_points(LIMITED, P)
-    ref, ref_cond = K.classify_points(LIMITED.packed, P, 100.0)
+    ref, ref_cond = K.classify_points(LIMITED.packed_workspace, P, 100.0)
     assert (codes == ref).all()
     inside = codes == K.PATH_OK
     np.testing.assert_allclose(cond[inside], ref_cond[inside], rtol=1e-9)

@@ -176,7 +176,7 @@ def test_rail_clearance_against_sampled_rods():
                          np.full(3000, 0.4)])
     n_rod = 0
     for p in P:
-        code, i, j, val, _ = K.check_one(robot.packed, p, 1e12, 1e-12)
+        code, i, j, val, _ = K.check_one(robot.packed_workspace, p, 1e12, 1e-12)
         if code in (K.PATH_UNREACHABLE, K.PATH_PLATFORM_RAIL, K.PATH_RAIL_BETWEEN):
             continue
         worst = _rail_clearance_brute(robot, p)
@@ -210,12 +210,12 @@ def test_compiled_path_check_agrees_with_check_point():
     mask = kin.in_workspace(robot, P)
     ref = np.array([kin.check_point(robot, p).ok for p in P])
     assert (mask == ref).all()
-    codes, _ = K.classify_points(robot.packed, P, 100.0)
+    codes, _ = K.classify_points(robot.packed_workspace, P, 100.0)
     seen = set(np.unique(codes).tolist())
     for c in (K.PATH_OK, K.PATH_Z_LIMITS, K.PATH_STROKE, K.PATH_UNREACHABLE, K.PATH_ROD_RAIL):
         assert c in seen, c
     k_first = int(np.argmin(mask))
-    k, code, _ = K.check_path(robot.packed, P, 100.0, 1e-12)
+    k, code, _ = K.check_path(robot.packed_workspace, P, 100.0, 1e-12)
     assert k == k_first and code == codes[k_first]
 
 

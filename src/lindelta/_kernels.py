@@ -594,8 +594,12 @@ def check_one(rp, p, cond_max, tol):
     PATH_STROKE and PATH_INCLINE), ``value`` the offending value (q_i m,
     angle rad, clearance shortfall m) and ``cond`` = cond(J) where known.
     Order: finite, units (FAR_RODS), z limits, reach, stroke, cond(J),
-    joint incline and skew, rail clearance.
+    joint incline and skew, rail clearance. ``rp`` is
+    ``RobotParams.packed_workspace`` (the dynamics vector followed by the
+    limits).
     """
+    if rp.shape[0] < _RAILR + 1:
+        raise ValueError("check_one needs RobotParams.packed_workspace (with the limits)")
     if not (np.isfinite(p[0]) and np.isfinite(p[1]) and np.isfinite(p[2])):
         return PATH_NONFINITE, -1, -1, np.nan, np.nan
     far = FAR_RODS * rp[1]
@@ -642,7 +646,7 @@ def check_path(rp, P, cond_max, tol):
         code, i, j, val, cj = check_one(rp, P[k], cond_max, tol)
         if code != PATH_OK:
             return k, code, cj
-    return -1, PATH_OK, 0.0
+    return -1, PATH_OK, 0.0  # rp: RobotParams.packed_workspace
 
 
 @kernel

@@ -162,7 +162,7 @@ def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceC
     if not single:
         raise WorkspaceError(f"check_point takes one point of shape (3,), got {pts.shape}")
     p = pts[0]
-    code, i, j, val, cond = K.check_one(robot.packed, p, float(cond_max), 1e-12)
+    code, i, j, val, cond = K.check_one(robot.packed_workspace, p, float(cond_max), 1e-12)
     return WorkspaceCheck(code == K.PATH_OK, _reason(robot, p, code, i, j, val, cond, cond_max),
                           float(cond))
 
@@ -211,6 +211,7 @@ def _reason(robot: RobotParams, p, code, i, j, val, cond, cond_max) -> str:
 def in_workspace(robot: RobotParams, p, cond_max: float = COND_MAX) -> np.ndarray:
     """Boolean mask (or bool) of points that pass :func:`check_point` (compiled)."""
     pts, single = _as_points(p, "p")
-    codes, _ = K.classify_points(robot.packed, np.ascontiguousarray(pts), float(cond_max))
+    codes, _ = K.classify_points(robot.packed_workspace, np.ascontiguousarray(pts),
+                                 float(cond_max))
     ok = codes == K.PATH_OK
     return bool(ok[0]) if single else ok

@@ -38,6 +38,9 @@ PACK_FIELDS = (
 )
 #: Index of each packed field, for the kernels.
 PACK = {name: k for k, name in enumerate(PACK_FIELDS)}
+#: ``RobotParams.packed`` holds the first N_DYNAMICS fields (up to gz), what
+#: the kinematics and dynamics kernels read; ``packed_workspace`` all of them.
+N_DYNAMICS = 17
 
 #: Rods longer than this (m) are taken for a robot given in millimetres.
 MAX_ROD_LENGTH = 5.0
@@ -291,5 +294,15 @@ class RobotParams:
 
     @property
     def packed(self) -> np.ndarray:
-        """Read-only float64 vector in the layout ``PACK_FIELDS`` for the kernels."""
+        """Read-only float64 vector of the first :data:`N_DYNAMICS` fields of
+        ``PACK_FIELDS`` (geometry, masses, gravity): what the kinematics and
+        dynamics kernels read (17 values; plants and controllers copy it into
+        fixed-size parameter vectors)."""
+        return self._packed[:N_DYNAMICS]
+
+    @property
+    def packed_workspace(self) -> np.ndarray:
+        """Read-only float64 vector of all of ``PACK_FIELDS``: :attr:`packed`
+        followed by the physical limits, for the workspace kernels
+        (:func:`lindelta._kernels.check_one`, ``check_path``)."""
         return self._packed

@@ -29,7 +29,7 @@ from . import _kernels as K
 from ._jit import JIT_ENABLED
 from .errors import ConfigError, WorkspaceError
 from .kinematics import COND_MAX, _reason, check_point
-from .params import RobotParams
+from .params import PACK_FIELDS, RobotParams
 
 __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analyse",
            "WorkspaceMaps", "plot", "add_parser", "run"]
@@ -119,7 +119,7 @@ def check_run(robot: RobotParams, result, cond_max: float = COND_MAX, tol: float
     hi = math.inf if robot.q_max is None else robot.q_max + tol
     bad = ((q < lo) | (q > hi)).any(axis=1)
     k_stroke = int(np.argmax(bad)) if bad.any() else t.size
-    k, code, _ = K.check_path(robot.packed, p[:k_stroke], float(cond_max), 1e-9)
+    k, code, _ = K.check_path(robot.packed_workspace, p[:k_stroke], float(cond_max), 1e-9)
     if k >= 0:
         chk = check_point(robot, p[k], cond_max)
         return f"the run passes a limit at t = {t[k]:.6g} s, p = {p[k].tolist()} m: {chk.reason}"
@@ -276,6 +276,8 @@ def _maps_kernel(rp, P, cond_max):
     1 / |J^-T e_a|_inf (platform force per unit actuator force); worst
     1 / max_i |(J^-1)_{:, i}|_2.
     """
+    if rp.shape[0] < len(PACK_FIELDS):
+        raise WorkspaceError("the workspace maps need RobotParams.packed_workspace")
     n = P.shape[0]
     codes = np.empty(n, dtype=np.int64)
     conds = np.empty(n)
@@ -303,7 +305,7 @@ def evaluate_points(robot: RobotParams, P, cond_max: float = COND_MAX):
     P = np.ascontiguousarray(P, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
         raise WorkspaceError(f"points must have shape (N, 3), got {P.shape}")
-    return _maps_kernel(robot.packed, P, float(cond_max))
+    return _maps_kernel(robot.packed_workspace, P, float(cond_max))
 
 
 def _xy_box(robot: RobotParams):
@@ -354,7 +356,7 @@ def grid_points(robot: RobotParams, n: int = 1_000_000):
 
 
 def _codes(robot, P, cond_max):
-    return _maps_kernel(robot.packed, np.ascontiguousarray(P), cond_max)[0]
+    return _maps_kernel(robot.packed_workspace, np.ascontiguousarray(P), cond_max)[0]
 
 
 def _disc_radii(robot: RobotParams, z, cond_max: float, n_ang: int = 360, n_rad: int = 201,

@@ -7,6 +7,9 @@ from .base import (TRAJECTORIES, Trajectory, check_points, check_trajectory, joi
                    joint_reference_points, make_trajectory)
 from .helix import Helix
 from .hold import Hold
+from .motion_kinds import (PickPlaceTrajectory, PointToPointTrajectory, RecordedTrajectory,
+                           WaypointsTrajectory)
 
-__all__ = ["Trajectory", "TRAJECTORIES", "Helix", "Hold", "make_trajectory", "joint_reference",
+__all__ = ["Trajectory", "TRAJECTORIES", "Helix", "Hold", "PointToPointTrajectory",
+           "WaypointsTrajectory", "RecordedTrajectory", "PickPlaceTrajectory", "make_trajectory", "joint_reference",
            "joint_reference_points", "check_trajectory", "check_points"]

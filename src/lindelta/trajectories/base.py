@@ -130,7 +130,8 @@ def check_trajectory(robot: RobotParams, trajectory, duration: float, dt: float 
 
 def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
     """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
-    k, _, _ = K.check_path(robot.packed, np.ascontiguousarray(p, dtype=float), float(cond_max),
+    k, _, _ = K.check_path(robot.packed_workspace, np.ascontiguousarray(p, dtype=float),
+                           float(cond_max),
                            1e-12)
     if k >= 0:
         chk = check_point(robot, p[k], cond_max)
