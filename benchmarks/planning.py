@@ -63,6 +63,26 @@ def bench_cycle(repeats):
     return timed(lambda: cycle_table(PAPER, 150.0, 3.0, PAYLOADS), repeats)
 
 
+def bench_planning(repeats=5):
+    """The three targets as rows of benchmarks/run.py (BENCHMARKS.md)."""
+    from run import row
+
+    out = []
+    (m, lo, hi), n = bench_workspace(repeats)
+    out.append(row("workspace maps, 1e6 points", "<= 2 s", f"{m:.3f} s", f"{lo:.3f} .. {hi:.3f} s",
+                   met=m <= 2.0, note=f"{n} points, paper's robot: every workspace test, cond(J), "
+                                      f"velocity and force capability; compiled, both cores"))
+    m, lo, hi = bench_timing(repeats)
+    out.append(row("time-optimal pick-and-place cycle", "<= 1 s", f"{m:.3f} s",
+                   f"{lo:.3f} .. {hi:.3f} s", met=m <= 1.0,
+                   note="both moves, paper's robot, 0.1 kg, 150 N, 3 m/s; grid refined until the "
+                        "exact-model forces stay within 0.05 %"))
+    m, lo, hi = bench_cycle(max(1, repeats // 2))
+    out.append(row("cycle over 10 payloads", "<= 30 s", f"{m:.2f} s", f"{lo:.2f} .. {hi:.2f} s",
+                   met=m <= 30.0, note="lindelta.cycle.cycle_table, 0 .. 5 kg, paper's robot"))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)

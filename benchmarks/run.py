@@ -329,8 +329,11 @@ def bench_memory():
     return out
 
 
+from planning import bench_planning  # noqa: E402  (issue 11: workspace, timing, cycle)
+
 BENCHES = {"control": bench_control, "run10s": bench_run10s, "mujoco": bench_mujoco,
-           "reproduce": bench_reproduce, "sweep": bench_sweep, "memory": bench_memory}
+           "reproduce": bench_reproduce, "sweep": bench_sweep, "memory": bench_memory,
+           "planning": bench_planning}
 
 
 def write_md(rows, info, path, elapsed):

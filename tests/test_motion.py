@@ -174,3 +174,53 @@ def test_pick_place_cycle_evaluates_the_whole_cycle():
     np.testing.assert_allclose(p[2], path.points[0], atol=1e-9)   # back after one period
     assert np.abs(pd[1]).max() == 0 and np.abs(pd[3]).max() == 0
     check_trajectory(PAPER, cyc, cyc.duration)
+
+
+# --------------------------------------------------------------------------- #
+# the same kinds as trajectory plug-ins of an experiment file
+
+
+def _experiment(traj, duration=1.0):
+    from lindelta.config import Experiment
+
+    return Experiment.from_dict({
+        "robot": {}, "trajectory": traj,
+        "controller": {"type": "ctc", "model": "rigid-rod", "kp": 1500.0, "kv": 200.0},
+        "plant": {"type": "rigid-rod"},
+        "simulation": {"duration": duration, "start": "reference"}})
+
+
+@pytest.mark.parametrize("traj", [
+    {"type": "point_to_point", "start": [0, 0, 0.5], "goal": [0.05, 0.02, 0.55],
+     "profile": "jerk", "v_max": 0.5, "a_max": 5.0, "j_max": 100.0},
+    {"type": "waypoints", "points": [[0, 0, 0.5], [0.05, 0, 0.5], [0.05, 0.05, 0.55]],
+     "blend": 0.01, "v_max": 0.3, "a_max": 3.0},
+    {"type": "pick_place", "center": [0, 0, 0.6], "up": [0, 1, 0], "v_max": 1.0, "a_max": 10.0,
+     "dwell": 0.05},
+    {"type": "recorded", "samples": [[t, 0.01 * math.sin(t), 0, 0.5] for t in np.linspace(0, 1, 20)]},
+])
+def test_plugins_run_from_a_config(traj):
+    from lindelta.config import run_experiment
+
+    exp = _experiment(traj)
+    res = run_experiment(exp)
+    assert res.complete and np.abs(res.p - res.p_ref).max() < 2e-4
+    assert 0 < exp.trajectory.duration_hint <= 1.5
+    # the plug-in evaluates what the motion class evaluates
+    t = np.linspace(0, 1, 7)
+    for a, b in zip(exp.trajectory.evaluate(t), exp.trajectory.motion.evaluate(t)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_plugins_refuse_bad_input_naming_the_key(tmp_path):
+    from lindelta.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"\[trajectory\].*unreachable"):
+        _experiment({"type": "pick_place", "center": [0, 0, 0.6], "up": [0, 1, 0], "span": 0.5,
+                     "v_max": 1.0, "a_max": 10.0})
+    with pytest.raises(ConfigError, match=r"\[trajectory\] v_max, a_max|v_max"):
+        _experiment({"type": "waypoints", "points": [[0, 0, 0.5], [0.05, 0, 0.5]]})
+    with pytest.raises(ConfigError, match=r"\[trajectory\] file.*cannot read"):
+        _experiment({"type": "recorded", "file": str(tmp_path / "missing.csv")})
+    with pytest.raises(ConfigError, match=r"\[trajectory\] points"):
+        _experiment({"type": "waypoints", "points": [[0, 0, 0.5]], "v_max": 1.0, "a_max": 1.0})

@@ -207,12 +207,19 @@ def cycle_table(robot: RobotParams, f_max, v_max, payloads, **geometry):
     return [cycle_time(robot, f_max, v_max, payload=m, **geometry) for m in payloads]
 
 
+def _lim(v) -> str:
+    """A limit of one value or three for a title."""
+    v = list(v) if isinstance(v, (list, tuple)) else [v]
+    return f"{v[0]:g}" if len(v) == 1 else "/".join(f"{x:g}" for x in v)
+
+
 def _table_md(rows, spec, robot) -> str:
     g = rows[0]["geometry"]
     lines = [
         f"Pick-and-place cycle {g['height_up_m'] * 1e3:.1f} / {g['span_m'] * 1e3:.1f} / "
         f"{g['height_down_m'] * 1e3:.1f} mm (up / across / down), dwell {spec['dwell']:.3g} s "
-        f"at each end, actuator limits {spec['force_limit']} N and {spec['speed_limit']} m/s, "
+        f"at each end, actuator limits {_lim(spec['force_limit'])} N and "
+        f"{_lim(spec['speed_limit'])} m/s, "
         f"time-optimal with the exact rigid-rod model.",
         "",
         "| payload (kg) | cycle time (s) | picks per minute | move there (s) | move back (s) | "
@@ -263,8 +270,8 @@ def _plots(rows, limiting, path_payload, path_forces, t, f, qd, spec):
     ax2.set_ylabel("picks per minute", color="C1")
     g = rows[0]["geometry"]
     ax.set_title(f"Pick-and-place {g['height_up_m'] * 1e3:.0f}/{g['span_m'] * 1e3:.0f}/"
-                 f"{g['height_down_m'] * 1e3:.0f} mm, limits {spec['force_limit']} N, "
-                 f"{spec['speed_limit']} m/s", fontsize=10)
+                 f"{g['height_down_m'] * 1e3:.0f} mm, dwell {spec['dwell']:g} s, limits "
+                 f"{_lim(spec['force_limit'])} N, {_lim(spec['speed_limit'])} m/s", fontsize=10)
     ax.grid(alpha=0.3)
     atomic_savefig(fig, path_payload, dpi=110)
     plt.close(fig)

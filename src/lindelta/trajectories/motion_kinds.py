@@ -99,7 +99,8 @@ class RecordedTrajectory(_Delegating):
     name = "recorded"
     summary = "a recorded path (CSV t,x,y,z), derivatives from a quintic smoothing spline"
     schema = Schema(
-        file=Field(optional(text()), None, "", "CSV file with header t,x,y,z (s, m)"),
+        file=Field(optional(text()), None, "",
+                   "CSV file with header t,x,y,z (s, m), relative to the working directory"),
         samples=Field(optional(points(min_rows=6, cols=4)), None, "s, m",
                       "the samples [[t, x, y, z], ...] instead of a file"),
         smoothing_m=Field(real(nonneg=True), 0.0, "m",
