@@ -166,7 +166,35 @@ def _cond_rows(ax, ay, bx, by, cx, cy):
     return np.sqrt(hi / lo)
 
 
-def _maps_point(rp, p, cond_max, q, J, out_v, out_f):
+def _clearance_fast(rp, x, y):
+    """:func:`lindelta._kernels.rail_clearance`'s verdict (code only), with a
+    quick rejection: a rail farther than w/2 + clearance from a limb's
+    mid-line segment is clear of both its rods and not between them."""
+    a, c, d, w = rp[K._A], rp[K._C], rp[K._D], rp[K._W]
+    half = 0.5 * w
+    clr = rp[K._RODR] + rp[K._RAILR]
+    rplat = np.sqrt(d * d + half * half) + rp[K._RAILR]
+    for j in range(3):
+        dx, dy = x - a * rp[2 + 2 * j], y - a * rp[3 + 2 * j]
+        if dx * dx + dy * dy < rplat * rplat:
+            return K.PATH_PLATFORM_RAIL
+    for i in range(3):
+        ex, ey = rp[2 + 2 * i], rp[3 + 2 * i]
+        s0x, s0y = (a - c) * ex, (a - c) * ey
+        e0x, e0y = x + d * ex, y + d * ey
+        for j in range(3):
+            dm = K._seg_dist(a * rp[2 + 2 * j], a * rp[3 + 2 * j], s0x, s0y, e0x, e0y)
+            if dm > half + clr:
+                continue
+            # close: the full test of the kernel for this point
+            p = np.empty(3)
+            p[0], p[1], p[2] = x, y, 0.0
+            code, _, _, _ = K.rail_clearance(rp, p)
+            return code
+    return K.PATH_OK
+
+
+def _maps_point(rp, p, cond_max, q, J, out_v, out_f, lim):
     """One point of :func:`_maps_kernel`, allocation-free: the tests of
     :func:`lindelta._kernels.check_one` in the same order (the tests compare
     the two on random points), then the capabilities. Writes q (3,), J (3, 3)
@@ -197,13 +225,19 @@ def _maps_point(rp, p, cond_max, q, J, out_v, out_f):
     cj = _cond_rows(J[0, 0], J[0, 1], J[1, 0], J[1, 1], J[2, 0], J[2, 1])
     if not cj <= cond_max:
         return K.PATH_SINGULAR, cj
+    # joint ranges without trigonometry: with l_z > 0, incline = atan(-l_e / l_z)
+    # is monotonic in -l_e / l_z, and |skew| <= s_max iff |l_t| <= L sin(s_max)
     for i in range(3):
-        inc, skew = K.joint_angles(rp, p, q, i)
-        if inc < rp[K._IMIN] - 1e-12 or inc > rp[K._IMAX] + 1e-12:
+        ex, ey = rp[2 + 2 * i], rp[3 + 2 * i]
+        lx = x - R * ex
+        ly = y - R * ey
+        lz = z - q[i]
+        ne = -(lx * ex + ly * ey)
+        if ne < lz * lim[0] - 1e-12 * L or ne > lz * lim[1] + 1e-12 * L:
             return K.PATH_INCLINE, cj
-        if abs(skew) > rp[K._SKEW] + 1e-12:
+        if abs(-lx * ey + ly * ex) > L * lim[2] + 1e-12 * L:
             return K.PATH_SKEW, cj
-    code, i, j, val = K.rail_clearance(rp, p)
+    code = _clearance_fast(rp, x, y)
     if code != K.PATH_OK:
         return code, cj
     # capabilities: J^-1 by the adjugate (J has its third column all ones)
@@ -235,8 +269,9 @@ def _maps_point(rp, p, cond_max, q, J, out_v, out_f):
 def _maps_loop(rp, P, cond_max, codes, conds, vel, frc, lo, hi):
     q = np.empty(3)
     J = np.empty((3, 3))
+    lim = np.array([np.tan(rp[K._IMIN]), np.tan(rp[K._IMAX]), np.sin(rp[K._SKEW])])
     for k in range(lo, hi):
-        code, cj = _maps_point(rp, P[k], cond_max, q, J, vel[k], frc[k])
+        code, cj = _maps_point(rp, P[k], cond_max, q, J, vel[k], frc[k], lim)
         codes[k] = code
         if code == K.PATH_OK:
             conds[k] = cj
@@ -259,6 +294,7 @@ if JIT_ENABLED:
 
     _prange = numba.prange
     _cond_rows = numba.njit(cache=True, inline="always")(_cond_rows)
+    _clearance_fast = numba.njit(cache=True)(_clearance_fast)
     _maps_point = numba.njit(cache=True, inline="always")(_maps_point)
     _maps_loop = numba.njit(cache=True)(_maps_loop)
     _maps_chunks = numba.njit(cache=True, parallel=True)(_maps_chunks)
