@@ -11,6 +11,8 @@ Subcommands::
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS]
                    [--worker-timeout S] [--force]
     lindelta calibrate --plan CONFIG.toml --out DIR | MEASUREMENTS.csv --config CONFIG.toml --out DIR
+    lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
+    lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -405,6 +407,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .calibration.cli import add_parser as _add_calibrate  # lindelta calibrate
 
     _add_calibrate(sub)
+    # workspace analysis and pick-and-place cycle time (lindelta.workspace, lindelta.cycle)
+    from . import cycle as _cycle, workspace as _workspace
+    _workspace.add_parser(sub)
+    _cycle.add_parser(sub)
     return ap
 
 
