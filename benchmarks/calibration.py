@@ -22,7 +22,7 @@ import numpy as np
 import lindelta as ld
 from lindelta import kinematics as kin
 from lindelta.calibration.estimate import fit
-from lindelta.calibration.model import Geometry, GeometryErrors
+from lindelta.geometry import Geometry, GeometryErrors
 from lindelta.calibration.plan import workspace_grid
 from lindelta.calibration.study import simulate_full, simulate_probe
 

@@ -14,7 +14,7 @@ from lindelta.calibration.data import check_full, read_measurements, write_csv
 from lindelta.calibration.firmware import (FIRMWARE6, KlipperDelta, best_klipper, fit_klipper,
                                            printer_cfg)
 from lindelta.calibration.estimate import FitError, fit, residual_jacobian, scales
-from lindelta.calibration.model import NAMES, Geometry, GeometryErrors
+from lindelta.geometry import NAMES, Geometry, GeometryErrors
 from lindelta.calibration.plan import plan, workspace_grid
 from lindelta.calibration.report import load_geometry
 from lindelta.calibration.study import simulate_full, simulate_probe, study

@@ -8,7 +8,7 @@ import pytest
 
 import lindelta as ld
 from lindelta import kinematics as kin
-from lindelta.calibration.model import Geometry, GeometryErrors
+from lindelta.geometry import Geometry, GeometryErrors
 from lindelta.errors import ParameterError
 from lindelta.plants.mjcf import assemble as assemble_closed_form
 from lindelta.plants.mjcf import build_mjcf, build_spec

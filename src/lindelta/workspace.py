@@ -28,7 +28,7 @@ import numpy as np
 from . import _kernels as K
 from ._jit import JIT_ENABLED
 from .errors import ConfigError, WorkspaceError
-from .kinematics import COND_MAX, _reason, check_point
+from .kinematics import COND_MAX, _reason, check_point, joint_ranges  # noqa: F401
 from .params import PACK_FIELDS, RobotParams
 
 __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analyse",
@@ -37,63 +37,6 @@ __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analy
 
 # --------------------------------------------------------------------------- #
 # joint ranges of the multibody plant
-
-
-def _rest_pose(robot: RobotParams):
-    p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
-    q0, _ = K.ik(robot.packed, p0)
-    return p0, q0
-
-
-def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
-    """Joint ranges of the multibody plant from the robot's limits.
-
-    The slide joints get the rail stroke [q_min, q_max] exactly (the end
-    stops); where no stroke is given, the slider positions any workspace
-    point can need, [z_min - L, z_max - L cos(skew_max) min cos(incline)],
-    widened by ``slider_margin``. The two hinges of each universal joint
-    (MuJoCo's hinge coordinates, zero at the rest pose p0 = (0, 0, (z_min +
-    z_max) / 2)) get the joint ranges exactly: hinge 1 = incline(p0) -
-    incline over [joint_incline_min_deg, joint_incline_max_deg], hinge 2 =
-    skew over [-joint_skew_max_deg, joint_skew_max_deg]. Both ranges lie
-    inside (-90, 90) deg, so no rod can pass horizontal (the assembly mode
-    is kept).
-
-    Parameters
-    ----------
-    robot : RobotParams
-    slider_margin : float, m
-        Widening of the derived slider range (not of a given stroke).
-
-    Returns
-    -------
-    q_range : (2,) m
-    hinge : (3, 2, 2) rad
-        (limb, hinge 1 / 2, lower / upper).
-    p0, q0 : (3,) the rest pose (platform position m, slider positions m).
-    """
-    p0, q0 = _rest_pose(robot)
-    inc_lo, inc_hi = math.radians(robot.joint_incline_min_deg), \
-        math.radians(robot.joint_incline_max_deg)
-    skew = math.radians(robot.joint_skew_max_deg)
-    cos_inc = min(math.cos(inc_lo), math.cos(inc_hi))  # smallest cos over the range
-    lo = robot.z_min - robot.L - slider_margin if robot.q_min is None else robot.q_min
-    hi = (robot.z_max - robot.L * math.cos(skew) * cos_inc + slider_margin
-          if robot.q_max is None else robot.q_max)
-    if robot.q_min is None and robot.q_max is not None:
-        lo = min(lo, hi - slider_margin)
-    if robot.q_max is None and robot.q_min is not None:
-        hi = max(hi, lo + slider_margin)
-    hinge = np.empty((3, 2, 2))
-    for i in range(3):
-        inc0, _ = K.joint_angles(robot.packed, p0, q0, i)
-        hinge[i, 0] = inc0 - inc_hi, inc0 - inc_lo
-        hinge[i, 1] = -skew, skew
-    return np.array([lo, hi]), hinge, p0, q0
-
-
-# --------------------------------------------------------------------------- #
-# a finished run against the limits
 
 
 def check_run(robot: RobotParams, result, cond_max: float = COND_MAX, tol: float = 1e-4):

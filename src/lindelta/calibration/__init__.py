@@ -9,7 +9,7 @@
 """
 
 from .estimate import FitError, FitResult, Identifiability, fit, identifiability
-from .model import NAMES, Geometry, GeometryErrors
+from ..geometry import NAMES, Geometry, GeometryErrors
 from .report import load_geometry
 
 __all__ = ["Geometry", "GeometryErrors", "NAMES", "fit", "identifiability", "FitError",

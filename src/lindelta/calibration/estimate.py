@@ -22,7 +22,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..errors import LindeltaError, ParameterError
-from .model import GROUPS, N_PARAMS, NAMES, Geometry, GeometryErrors, param_kind
+from ..geometry import GROUPS, N_PARAMS, NAMES, Geometry, GeometryErrors, param_kind
 
 #: Prior size of an error, used to scale the Jacobian's columns: m or rad.
 PRIOR_SCALE = {"length": 1e-3, "angle": math.radians(0.5)}

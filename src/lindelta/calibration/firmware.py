@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
-from .model import trilaterate
+from ..geometry import trilaterate
 
 #: Klipper stepper section of lindelta tower i (index 0..2).
 STEPPER_OF_TOWER = ("stepper_b", "stepper_a", "stepper_c")

@@ -20,7 +20,7 @@ from .. import kinematics as kin
 from ..errors import ParameterError
 from ..params import RobotParams
 from .estimate import identifiability, residual_jacobian, scales
-from .model import NAMES, Geometry
+from ..geometry import NAMES, Geometry
 
 #: cond(J) bound of the calibration workspace (the MuJoCo plant's default).
 COND_MAX = 10.0

@@ -12,7 +12,7 @@ from .._util import read_toml
 from ..errors import ConfigError, ParameterError
 from ..io import atomic_savefig, atomic_write_text
 from ..params import RobotParams
-from .model import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
+from ..geometry import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
 
 
 def _toml_value(v) -> str:

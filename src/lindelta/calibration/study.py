@@ -12,7 +12,7 @@ from ..params import RobotParams
 from .data import check_full, check_probe
 from .firmware import FIRMWARE6, KlipperDelta, fit_klipper
 from .estimate import fit
-from .model import NAMES, Geometry, GeometryErrors
+from ..geometry import NAMES, Geometry, GeometryErrors
 from .plan import plan, workspace_grid
 
 

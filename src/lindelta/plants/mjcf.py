@@ -36,9 +36,146 @@ except ImportError as exc:  # pragma: no cover
 
     raise LindeltaError(f"the MJCF builder needs the 'mujoco' package: {exc}") from exc
 
-from .mujoco import DEFAULT_SOLIMP, _three, slider_ranges
 
-__all__ = ["build_spec", "build_mjcf", "rest_frames", "assemble"]
+#: Equality-constraint impedance. MuJoCo's default (0.9 0.95 ...) makes the
+#: connect rows 5-10 % soft; because the rods are light (80 g against a 560 g
+#: slider) that softness made the slider accelerations at rest 50-100 % wrong
+#: in the measurements of research/simulation-engines.md. 0.9999 makes the
+#: constraint regularisation 1e-4 of the constraint-space inertia.
+DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+
+
+# --------------------------------------------------------------------------- #
+# geometry helpers
+
+
+def _frames(robot: RobotParams):
+    """Per limb i: e_i, t_i = e_z x e_i (both (3,))."""
+    e = robot.e
+    t = np.stack([-e[:, 1], e[:, 0], np.zeros(3)], axis=1)
+    return e, t
+
+
+def _rod_rest_frames(robot: RobotParams, p0, q0):
+    """Rotation R0_i (3, 3) of each limb's rods at the assembled reference pose:
+    columns (t_i, n_i x t_i, n_i) with n_i the rod direction at (p0, q0)."""
+    e, t = _frames(robot)
+    R0 = np.empty((3, 3, 3))
+    for i in range(3):
+        n = (p0 - robot.R * e[i] - q0[i] * np.array([0.0, 0.0, 1.0])) / robot.L
+        R0[i] = np.stack([t[i], np.cross(n, t[i]), n], axis=1)
+    return R0
+
+
+def _hinge_angles(R0, l):
+    """Universal-joint angles (theta1 about t, theta2 about the rotated second
+    axis) that point the rod along unit vector l: l = R0 Rx(th1) Ry(th2) e_z."""
+    v = R0.T @ l
+    th2 = math.asin(max(-1.0, min(1.0, v[0])))
+    th1 = math.atan2(-v[1], v[2])
+    return th1, th2, v
+
+
+def _workspace_samples(robot: RobotParams, xy_radius: float, n_ang=181, n_rad=6, n_z=6):
+    ang = np.linspace(0.0, 2.0 * np.pi, n_ang)
+    pts = [np.array([0.0, 0.0, z]) for z in np.linspace(robot.z_min, robot.z_max, n_z)]
+    for z in np.linspace(robot.z_min, robot.z_max, n_z):
+        for rad in np.linspace(xy_radius / n_rad, xy_radius, n_rad):
+            pts.extend(np.stack([rad * np.cos(ang), rad * np.sin(ang), np.full(n_ang, z)], 1))
+    return np.array(pts)
+
+
+def reachable_radius(robot: RobotParams, cond_max: float = 10.0) -> float:
+    """Radius (m) of the largest XY disc centred on the Z axis on which
+    cond(J) <= cond_max (J depends on the platform's XY only, not on z)."""
+    ang = np.linspace(0.0, 2.0 * np.pi, 361)
+    rp = robot.packed
+
+    def ok(rad):
+        for a in ang:
+            p = np.array([rad * math.cos(a), rad * math.sin(a), robot.z_max])
+            q, st = K.ik(rp, p)
+            if st != K.OK:
+                return False
+            J, st = K.jac(rp, p, q)
+            if st != K.OK or not np.linalg.cond(J) <= cond_max:
+                return False
+        return True
+
+    lo, hi = 0.0, robot.L + robot.R
+    if not ok(0.0):
+        raise ParameterError(f"the robot's centre point has cond(J) > {cond_max}")
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def slider_ranges(robot: RobotParams, xy_radius: float | None = None, margin: float = 0.01,
+                  hinge_margin_deg: float = 3.0, cond_max: float = 10.0):
+    """Joint ranges of the generated model.
+
+    Slider range: the slider positions used by platform positions with z in
+    [z_min, z_max] over the centred XY disc of radius ``xy_radius`` (default:
+    the disc with cond(J) <= ``cond_max``), widened by ``margin`` (m).
+    Universal-joint ranges: the hinge angles used over the same workspace,
+    widened by ``hinge_margin_deg``. The hinge ranges are what keep an
+    unforced robot in its assembly mode (rods cannot pass horizontal); the
+    function checks that every rod keeps a positive elevation over the whole
+    hinge box and raises ParameterError otherwise.
+
+    Returns
+    -------
+    q_range : (2,) m, xy_radius : float m, hinge_ranges : (3, 2, 2) rad
+        (limb, hinge 1/2, lo/hi), p0, q0 : (3,) the assembled reference pose.
+    """
+    if xy_radius is None:
+        xy_radius = reachable_radius(robot, cond_max)
+    xy_radius = float(xy_radius)
+    pts = _workspace_samples(robot, xy_radius)
+    qs = np.empty_like(pts)
+    rp = robot.packed
+    for k, p in enumerate(pts):
+        qs[k], st = K.ik(rp, p)
+        if st != K.OK:
+            raise WorkspaceError(f"xy_radius = {xy_radius} m: p = {p.tolist()} is out of reach")
+    q_range = np.array([qs.min() - margin, qs.max() + margin])
+    p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
+    q0, _ = K.ik(rp, p0)
+    R0 = _rod_rest_frames(robot, p0, q0)
+    e = robot.e
+    hinge = np.empty((3, 2, 2))
+    mg = math.radians(hinge_margin_deg)
+    for i in range(3):
+        l = (pts - robot.R * e[i] - qs[:, i:i + 1] * np.array([0.0, 0.0, 1.0])) / robot.L
+        v = l @ R0[i]
+        th2 = np.arcsin(np.clip(v[:, 0], -1, 1))
+        th1 = np.arctan2(-v[:, 1], v[:, 2])
+        hinge[i, 0] = th1.min() - mg, th1.max() + mg
+        hinge[i, 1] = th2.min() - mg, th2.max() + mg
+        # elevation of the rod over the whole hinge box must stay positive
+        a1 = np.linspace(*hinge[i, 0], 41)[:, None]
+        a2 = np.linspace(*hinge[i, 1], 41)[None, :]
+        vb = np.stack([np.sin(a2) + 0 * a1, -np.sin(a1) * np.cos(a2), np.cos(a1) * np.cos(a2)], -1)
+        lz = vb @ R0[i][2]
+        if not lz.min() > 0.0:
+            raise ParameterError(
+                f"the universal-joint range of limb {i + 1} (workspace xy_radius {xy_radius:.4g} m "
+                f"plus {hinge_margin_deg} deg) lets a rod pass horizontal; use a smaller "
+                f"xy_radius or hinge margin")
+    return q_range, xy_radius, hinge, p0, q0
+
+
+def _three(value, name):
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ParameterError(f"{name} must be >= 0 and finite (one value or three), got {value!r}")
+    return arr
+
+
+
+__all__ = ["build_spec", "build_mjcf", "export_mjcf", "rest_frames", "assemble", "slider_ranges",
+           "DEFAULT_SOLIMP"]
 
 _INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
                 "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -72,9 +209,9 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     -------
     spec : mujoco.MjSpec
     info : dict with ``q0`` (3,) m, ``p0`` (3,) m, ``R0`` (3, 3, 3),
-        ``geometry`` (the :class:`~lindelta.calibration.model.Geometry`)
+        ``geometry`` (the :class:`~lindelta.geometry.Geometry`)
     """
-    from ..calibration.model import Geometry, GeometryErrors
+    from ..geometry import Geometry, GeometryErrors
 
     if not isinstance(robot, RobotParams):
         raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
@@ -103,8 +240,12 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
                              f"{type(geometry_errors).__name__}")
     geom = Geometry(robot, geometry_errors)
 
-    q_range, xy_radius, hinge, p0, q0 = slider_ranges(robot, xy_radius, slider_margin,
-                                                     hinge_margin_deg)
+    if xy_radius is None:  # the robot's own limits: every accepted point is reachable
+        from ..kinematics import joint_ranges
+        q_range, hinge, p0, q0 = joint_ranges(robot, slider_margin)
+    else:
+        q_range, xy_radius, hinge, p0, q0 = slider_ranges(robot, xy_radius, slider_margin,
+                                                         hinge_margin_deg)
     if not geometry_errors.is_zero():
         p0 = geom.forward(q0)
     R0 = rest_frames(geom, p0, q0)
@@ -171,9 +312,11 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
                               quat=quat)
             h1, h2 = hinge[i]
             rod.add_joint(name=f"rod{tag}_u1", type=mujoco.mjtJoint.mjJNT_HINGE,
-                          axis=[1.0, 0.0, 0.0], range=h1, limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+                          axis=[1.0, 0.0, 0.0], range=h1, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                          solref_limit=list(solref), solimp_limit=list(solimp))
             rod.add_joint(name=f"rod{tag}_u2", type=mujoco.mjtJoint.mjJNT_HINGE,
-                          axis=[0.0, 1.0, 0.0], range=h2, limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+                          axis=[0.0, 1.0, 0.0], range=h2, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                          solref_limit=list(solref), solimp_limit=list(solimp))
             rod.mass = m_rod
             rod.ipos = [0.0, 0.0, L / 2]
             rod.inertia = [I_t, I_t, I_a]
@@ -222,7 +365,6 @@ def assemble(model, data, info, q) -> np.ndarray:
     each rod along ``D_i - C_i`` through its universal-joint angles (the
     closed-form counterpart of ``MujocoPlant.reset`` for a robot with
     errors). Runs ``mj_forward``; returns the platform position (3,) m."""
-    from .mujoco import _hinge_angles
 
     q = np.asarray(q, dtype=float).reshape(3)
     geom = info["geometry"]
@@ -308,3 +450,14 @@ class _xml_precision:
         if self._old is not None:
             self._lib()[1](self._old)
         return False
+
+
+def export_mjcf(robot: RobotParams, path, **options) -> Path:
+    """Write :func:`build_mjcf` of ``robot`` to ``path`` (checked to load)."""
+    from ..io import atomic_write_text
+
+    xml = build_mjcf(robot, **options)
+    mujoco.MjModel.from_xml_string(xml)  # refuse to write a model that does not load
+    return atomic_write_text(Path(path), xml)
+
+

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError, WorkspaceError
-from ..params import RobotParams
+from .errors import ParameterError, WorkspaceError
+from .params import RobotParams
 
 #: Parameter groups, in the order of the vector form (group-major, tower-minor).
 GROUPS = ("dtheta", "da", "dq0", "tilt_r", "tilt_t", "dL")
