@@ -1,0 +1,408 @@
+"""Exciting trajectories for identification: a finite Fourier series per axis.
+
+The platform position, per axis j (x, y, z), is the periodic series
+
+    p_j(t) = c_j + sum_k [ a_jk / (k w) sin(k w t) - b_jk / (k w) cos(k w t) ]
+    pd_j   = sum_k [ a_jk cos(k w t) + b_jk sin(k w t) ]
+    pdd_j  = sum_k k w [ -a_jk sin(k w t) + b_jk cos(k w t) ]
+
+with base angular frequency ``w = 2 pi / period`` and k = 1..K (Swevers et
+al.'s form; periodic, so a log can hold whole periods). Two linear
+constraints per axis, ``sum_k a_jk = 0`` and ``sum_k k b_jk = 0``, make the
+path start (and end every period) at rest with zero acceleration, so a real
+controller can start it from standstill.
+
+:func:`design` chooses the coefficients with ``scipy.optimize.minimize``
+(SLSQP) to minimise the condition number of the column-normalised stacked
+regressor of the exact model (:func:`lindelta.identification.regressor.condition_number`)
+over one period, under constraints on a grid of samples: z within the
+workspace limits (with a margin), the platform's XY inside the disc on which
+cond(J) stays below ``cond_max`` (the disc MuJoCo's joint ranges are built
+on), slider speeds below ``v_max`` and actuator forces of the nominal exact
+model below ``f_max``. The result is checked on a 1 kHz grid with lindelta's
+own workspace check; if the fine grid violates a limit the oscillation is
+shrunk about its centre until it does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import _kernels as K
+from .._jit import kernel
+from .._util import real_number
+from ..errors import ParameterError, WorkspaceError
+from ..params import RobotParams
+from . import regressor as R
+
+
+@kernel
+def fourier_batch(center, A, B, omega, t):
+    """(p, pd, pdd), each (N, 3), of the series at times t (N,)."""
+    n = t.shape[0]
+    nk = A.shape[1]
+    P = np.empty((n, 3))
+    PD = np.empty((n, 3))
+    PDD = np.empty((n, 3))
+    for m in range(n):
+        for j in range(3):
+            x = center[j]
+            v = 0.0
+            a = 0.0
+            for k in range(nk):
+                kw = (k + 1) * omega
+                s = np.sin(kw * t[m])
+                c = np.cos(kw * t[m])
+                x += (A[j, k] * s - B[j, k] * c) / kw
+                v += A[j, k] * c + B[j, k] * s
+                a += kw * (B[j, k] * c - A[j, k] * s)
+            P[m, j] = x
+            PD[m, j] = v
+            PDD[m, j] = a
+    return P, PD, PDD
+
+
+@dataclass(frozen=True)
+class FourierExcitation:
+    """A finite Fourier series per task-space axis (module docstring).
+
+    Parameters
+    ----------
+    center : (3,) m
+        Offset c of the series (not the start point: see :attr:`start`).
+    a, b : (3, K) m/s
+        Velocity amplitudes of the cosine and sine terms, axis by harmonic.
+        They must satisfy ``sum_k a_jk = 0`` and ``sum_k k b_jk = 0`` (start
+        and end at rest), checked to 1e-9 m/s.
+    period : float, s
+        Period of the base harmonic.
+    """
+
+    center: tuple
+    a: tuple
+    b: tuple
+    period: float
+    _arrays: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        c = np.asarray(self.center, dtype=float)
+        A = np.atleast_2d(np.asarray(self.a, dtype=float))
+        B = np.atleast_2d(np.asarray(self.b, dtype=float))
+        if c.shape != (3,) or A.ndim != 2 or A.shape[0] != 3 or A.shape != B.shape or A.shape[1] < 1:
+            raise ParameterError(f"FourierExcitation: center must have shape (3,), a and b the "
+                                 f"same shape (3, K), K >= 1; got {c.shape}, {A.shape}, {B.shape}",
+                                 keys=("center", "a", "b"))
+        if not (np.isfinite(c).all() and np.isfinite(A).all() and np.isfinite(B).all()):
+            raise ParameterError("FourierExcitation: center, a and b must be finite",
+                                 keys=("center", "a", "b"))
+        period = real_number("FourierExcitation.period", self.period)
+        if not period > 0:
+            raise ParameterError(f"FourierExcitation.period must be > 0 s, got {period!r}",
+                                 keys=("period",))
+        k = np.arange(1, A.shape[1] + 1)
+        if np.abs(A.sum(axis=1)).max() > 1e-9 or np.abs(B @ k).max() > 1e-9:
+            raise ParameterError("FourierExcitation: the coefficients must satisfy sum_k a_jk = 0 "
+                                 "and sum_k k b_jk = 0 (start at rest); use "
+                                 "FourierExcitation.from_free", keys=("a", "b"))
+        object.__setattr__(self, "center", tuple(float(x) for x in c))
+        object.__setattr__(self, "a", tuple(tuple(float(x) for x in row) for row in A))
+        object.__setattr__(self, "b", tuple(tuple(float(x) for x in row) for row in B))
+        object.__setattr__(self, "period", period)
+        object.__setattr__(self, "_arrays", (np.ascontiguousarray(c), np.ascontiguousarray(A),
+                                             np.ascontiguousarray(B)))
+
+    # ------------------------------------------------------------------ #
+    @classmethod
+    def from_free(cls, center, free, harmonics: int, period: float) -> "FourierExcitation":
+        """Build from the free coefficients: ``free`` (3, 2 (K - 1)) holds a_j2..K
+        then b_j2..K per axis; a_j1 and b_j1 follow from the rest constraints."""
+        A, B = _complete(np.asarray(free, dtype=float).reshape(3, 2 * (harmonics - 1)), harmonics)
+        return cls(tuple(center), A, B, period)
+
+    @property
+    def harmonics(self) -> int:
+        return len(self.a[0])
+
+    @property
+    def omega(self) -> float:
+        """Base angular frequency 2 pi / period, rad/s."""
+        return 2.0 * math.pi / self.period
+
+    @property
+    def start(self) -> np.ndarray:
+        """p(0), m: where the robot must be, at rest, when the path starts."""
+        return self.evaluate([0.0])[0][0]
+
+    def evaluate(self, t):
+        """(p, pd, pdd), each (N, 3) in m, m/s, m/s^2, at times t (N,) s."""
+        t = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+        c, A, B = self._arrays
+        return fourier_batch(c, A, B, self.omega, t)
+
+    def to_dict(self) -> dict:
+        return {"type": "fourier", "center": list(self.center), "a": [list(r) for r in self.a],
+                "b": [list(r) for r in self.b], "period": self.period}
+
+
+def _complete(free: np.ndarray, K_: int):
+    """(A, B) (3, K) from the free coefficients (3, 2 (K - 1))."""
+    n = K_ - 1
+    A = np.empty((3, K_))
+    B = np.empty((3, K_))
+    A[:, 1:] = free[:, :n]
+    B[:, 1:] = free[:, n:]
+    k = np.arange(2, K_ + 1)
+    A[:, 0] = -A[:, 1:].sum(axis=1)
+    B[:, 0] = -(B[:, 1:] * k).sum(axis=1)
+    return A, B
+
+
+# --------------------------------------------------------------------------- #
+def xy_radius(robot: RobotParams, cond_max: float = 10.0) -> float:
+    """Radius (m) of the largest XY disc about the Z axis on which cond(J)
+    <= cond_max (J depends on the platform's XY only). Bisection on 361
+    directions; the same disc that MuJoCo's joint ranges are built on."""
+    ang = np.linspace(0.0, 2.0 * np.pi, 361)
+    rp = robot.packed
+
+    def ok(rad):
+        for a in ang:
+            p = np.array([rad * math.cos(a), rad * math.sin(a), robot.z_max])
+            q, st = K.ik(rp, p)
+            if st != K.OK:
+                return False
+            J, st = K.jac(rp, p, q)
+            if st != K.OK or not K.cond_jac(J) <= cond_max:
+                return False
+        return True
+
+    if not ok(0.0):
+        raise ParameterError(f"the robot's centre point has cond(J) > {cond_max}")
+    lo, hi = 0.0, robot.L + robot.R
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits an excitation must respect.
+
+    Parameters
+    ----------
+    v_max : float, m/s      largest slider speed |qd_i|
+    f_max : float, N        largest actuator force |f_i| of the nominal exact model
+    cond_max : float        cond(J) bound that defines the usable XY disc
+    xy_fraction : float     share of that disc's radius the path may use
+    z_margin : float, m     distance kept from z_min and z_max
+    """
+
+    v_max: float = 0.5
+    f_max: float = 50.0
+    cond_max: float = 10.0
+    xy_fraction: float = 0.85
+    z_margin: float = 0.01
+
+    def __post_init__(self):
+        for name in ("v_max", "f_max", "cond_max", "xy_fraction"):
+            v = real_number(f"excitation.{name}", getattr(self, name))
+            if not v > 0:
+                raise ParameterError(f"excitation.{name} must be > 0, got {v!r}", keys=(name,))
+        if not self.xy_fraction <= 1:
+            raise ParameterError(f"excitation.xy_fraction must be in (0, 1], got "
+                                 f"{self.xy_fraction!r}", keys=("xy_fraction",))
+        if not real_number("excitation.z_margin", self.z_margin) >= 0:
+            raise ParameterError(f"excitation.z_margin must be >= 0 m, got {self.z_margin!r}",
+                                 keys=("z_margin",))
+
+
+def _path_quantities(robot, traj, t, theta_nom, v_eps=0.0):
+    """(p, q, qd, qdd, Y_exact (N, 3, 9), f_nominal (N, 3)) along traj at t."""
+    p, pd, pdd = traj.evaluate(t)
+    q, qd, qdd, bad = K.joint_ref_batch(robot.packed, p, pd, pdd)
+    if bad >= 0:
+        return p, q, qd, qdd, None, None
+    Y, bad = R.regressor_batch(robot.packed, q, qd, qdd, v_eps)
+    if bad >= 0:
+        return p, q, qd, qdd, None, None
+    Ym = Y @ R.PARAMETRISATIONS["exact"].full_matrix()
+    return p, q, qd, qdd, Ym, Ym @ theta_nom
+
+
+def excitation_condition(robot: RobotParams, trajectory, duration: float, n: int = 2000,
+                         model: str = "exact") -> float:
+    """Condition number of the column-normalised stacked regressor of
+    ``model`` along ``trajectory`` over [0, duration], n samples."""
+    t = np.linspace(0.0, duration, n)
+    p, pd, pdd = trajectory.evaluate(t)
+    q, qd, qdd, bad = K.joint_ref_batch(robot.packed, np.ascontiguousarray(p),
+                                        np.ascontiguousarray(pd), np.ascontiguousarray(pdd))
+    if bad >= 0:
+        raise WorkspaceError(f"the trajectory leaves the workspace at t = {t[bad]:.6g} s")
+    W = R.stack(R.model_regressor(robot, q, qd, qdd, model))
+    return R.condition_number(W)
+
+
+@dataclass
+class Design:
+    """Outcome of :func:`design`.
+
+    Attributes
+    ----------
+    trajectory : FourierExcitation
+    cond : float               scaled condition number of the exact-model regressor over one period
+    cond_initial : float       the same for the starting guess
+    max_speed, max_force : float   m/s and N over one period (1 kHz grid)
+    xy_max, z_range : float, (2,)  m
+    shrink : float             factor applied after the optimiser (1: none)
+    optimizer : dict           scipy's message, iterations, evaluations
+    """
+
+    trajectory: FourierExcitation
+    cond: float
+    cond_initial: float
+    max_speed: float
+    max_force: float
+    xy_max: float
+    z_range: tuple
+    shrink: float
+    optimizer: dict
+
+
+def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
+           period: float = 5.0, n_eval: int = 100, starts: int = 3, seed: int = 0,
+           maxiter: int = 150, friction=None) -> Design:
+    """Optimise a :class:`FourierExcitation` for identification (module docstring).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        Geometry, gravity and the nominal masses (for the force limit).
+    limits : Limits
+    harmonics : int >= 2
+    period : float, s
+    n_eval : int
+        Samples per period at which the objective and constraints are evaluated.
+    starts : int
+        Random starting points; the best result is kept.
+    seed : int
+    maxiter : int
+        SLSQP iterations per start.
+    friction : None or (6,)
+        Nominal friction (b_1..3 N s/m, F_1..3 N) added to the force limit check.
+
+    Returns
+    -------
+    Design
+    """
+    from scipy.optimize import minimize
+
+    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or harmonics < 2:
+        raise ParameterError(f"harmonics must be an integer >= 2, got {harmonics!r}",
+                             keys=("harmonics",))
+    period = real_number("period", period)
+    if not period > 0:
+        raise ParameterError(f"period must be > 0 s, got {period!r}", keys=("period",))
+    if not isinstance(limits, Limits):
+        raise ParameterError("limits must be a Limits", keys=("limits",))
+    theta = R.physical_parameters(robot, "exact", friction)
+    rxy = limits.xy_fraction * xy_radius(robot, limits.cond_max)
+    zlo, zhi = robot.z_min + limits.z_margin, robot.z_max - limits.z_margin
+    if not zhi > zlo:
+        raise ParameterError(f"z_margin {limits.z_margin} m leaves no room in [z_min, z_max]",
+                             keys=("z_margin",))
+    zc = 0.5 * (zlo + zhi)
+    t = np.linspace(0.0, period, n_eval, endpoint=False)
+    nf = 2 * (harmonics - 1)
+    w = 2.0 * math.pi / period
+    kk = np.arange(2, harmonics + 1)
+    # scale of the free variables: a velocity amplitude that would move
+    # each harmonic over a fraction of the workspace
+    span = np.array([rxy, rxy, 0.5 * (zhi - zlo)])
+
+    def unpack(x):
+        center = np.array([x[0] * rxy, x[1] * rxy, zc + x[2] * 0.5 * (zhi - zlo)])
+        free = x[3:].reshape(3, nf) * (span[:, None] * w)
+        return FourierExcitation.from_free(center, free, harmonics, period)
+
+    cache = {}
+
+    def evaluate(x):
+        key = x.tobytes()
+        if key not in cache:
+            try:
+                traj = unpack(x)
+            except ParameterError:
+                cache[key] = None
+                return None
+            p, q, qd, qdd, Y, f = _path_quantities(robot, traj, t, theta, v_eps=0.01)
+            cache[key] = (p, qd, Y, f)
+            if len(cache) > 64:
+                cache.pop(next(iter(cache)))
+        return cache[key]
+
+    def objective(x):
+        r = evaluate(x)
+        if r is None or r[2] is None:
+            return 1e3
+        return math.log(R.condition_number(R.stack(r[2])))
+
+    def constraints(x):
+        r = evaluate(x)
+        if r is None or r[2] is None:
+            return -np.ones(n_eval * 9)
+        p, qd, Y, f = r
+        g = [(p[:, 2] - zlo) / (zhi - zlo), (zhi - p[:, 2]) / (zhi - zlo),
+             1.0 - (p[:, 0] ** 2 + p[:, 1] ** 2) / rxy ** 2]
+        g += [1.0 - (qd[:, i] / limits.v_max) ** 2 for i in range(3)]
+        g += [1.0 - (f[:, i] / limits.f_max) ** 2 for i in range(3)]
+        return np.concatenate(g)
+
+    rng = np.random.default_rng(seed)
+    best = None
+    for s in range(max(1, starts)):
+        # a small feasible start: random amplitudes, shrunk until feasible
+        x0 = np.r_[0.0, 0.0, 0.0, rng.normal(0.0, 0.15, 3 * nf) / np.tile(kk, 6)]
+        for _ in range(30):
+            if constraints(x0).min() >= 0:
+                break
+            x0[3:] *= 0.7
+        c0 = objective(x0)
+        res = minimize(objective, x0, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": constraints}],
+                       options={"maxiter": maxiter, "ftol": 1e-6})
+        x = res.x if constraints(res.x).min() >= -1e-6 else x0
+        val = objective(x)
+        if best is None or val < best[0]:
+            best = (val, x, c0, res)
+    val, x, c0, res = best
+    traj = unpack(x)
+    # check on a 1 kHz grid; shrink about the centre until the limits hold
+    shrink = 1.0
+    tf = np.arange(0.0, period, 1e-3)
+    for _ in range(60):
+        p, q, qd, qdd, Y, f = _path_quantities(robot, traj, tf, theta)
+        ok = Y is not None
+        if ok:
+            k, code, _ = K.check_path(robot.packed, np.ascontiguousarray(p), limits.cond_max, 0.0)
+            ok = (k < 0 and p[:, 2].min() >= zlo - 1e-9 and p[:, 2].max() <= zhi + 1e-9
+                  and np.hypot(p[:, 0], p[:, 1]).max() <= rxy + 1e-9
+                  and np.abs(qd).max() <= limits.v_max and np.abs(f).max() <= limits.f_max)
+        if ok:
+            break
+        shrink *= 0.97
+        free = np.concatenate([np.asarray(traj.a)[:, 1:], np.asarray(traj.b)[:, 1:]], axis=1)
+        traj = FourierExcitation.from_free(traj.center, free * 0.97, harmonics, period)
+    else:
+        raise WorkspaceError("could not make the excitation respect the limits; relax them "
+                             "(v_max, f_max) or lengthen the period")
+    cond = R.condition_number(R.stack(Y))
+    return Design(traj, cond, math.exp(c0), float(np.abs(qd).max()), float(np.abs(f).max()),
+                  float(np.hypot(p[:, 0], p[:, 1]).max()),
+                  (float(p[:, 2].min()), float(p[:, 2].max())), shrink,
+                  {"message": str(res.message), "iterations": int(res.nit),
+                   "evaluations": int(res.nfev), "success": bool(res.success)})
