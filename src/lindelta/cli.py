@@ -8,6 +8,8 @@ Subcommands::
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
+    lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -349,6 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
+
+    from .identification import cli as _ident_cli  # excite, identify (issue 10)
+
+    _ident_cli.add_parser(sub)
     return ap
 
 

@@ -30,8 +30,13 @@ The fit
    ``filter_force=True`` they pass the same filter as the positions.
 2. The first and last ``3 / cutoff`` s are dropped (filter edges), and so is
    each rail equation of a sample whose slider moves slower than ``v_min``
-   (:data:`DEFAULT_V_MIN`; near standstill the Coulomb term is ill-defined
-   and the filtered velocity's sign lags the true one).
+   (:data:`DEFAULT_V_MIN`; near standstill the Coulomb term is ill-defined),
+   and every sample closer than ``reversal_window`` (default ``1 / cutoff``)
+   to a reversal of any slider: there Coulomb friction makes the true
+   acceleration jump, and the filtered acceleration smears the jump over the
+   filter's impulse response. Without this window the friction estimates on
+   MuJoCo were 2-8 % off; with it, within 1.2 % (tests and
+   ``examples/identify_mujoco.py``).
 3. The last ``holdout`` share of the log (by time) is kept out of the fit and
    used to measure the force-prediction RMSE.
 4. The stacked regressor is checked: the condition number of its
@@ -62,9 +67,9 @@ from ..params import RobotParams
 from . import regressor as R
 
 #: Default low-pass cut-off, Hz.
-DEFAULT_CUTOFF = 10.0
+DEFAULT_CUTOFF = 20.0
 #: Default speed below which a rail equation is not fitted, m/s.
-DEFAULT_V_MIN = 0.02
+DEFAULT_V_MIN = 0.01
 #: Largest accepted condition number of the column-normalised regressor.
 DEFAULT_COND_MAX = 1000.0
 #: Fewest samples a fit accepts (after trimming), per parameter.
@@ -329,7 +334,7 @@ def _bounded_fit(W, F, se_factor=1.0):
 def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float = DEFAULT_CUTOFF,
              v_min: float = DEFAULT_V_MIN, holdout: float = 0.2,
              cond_max: float = DEFAULT_COND_MAX, coulomb_velocity: float = 0.0,
-             filter_force: bool = False) -> Identification:
+             filter_force: bool = False, reversal_window: float | None = None) -> Identification:
     """Identify the parameters of ``model`` from ``log`` (module docstring).
 
     Parameters
@@ -342,6 +347,10 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
     cutoff : float, Hz
     v_min : float, m/s
         Rail equations of samples with |qd_i| below this are not fitted.
+    reversal_window : float or None, s
+        Samples closer than this to a reversal of any slider are not fitted
+        (the filtered acceleration smears the jump that Coulomb friction
+        makes there); None: ``1 / cutoff``.
     holdout : float in (0, 0.5]
         Share of the log (its end) kept out of the fit for validation.
     cond_max : float
@@ -373,6 +382,18 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
     fit_s = pre.keep & (t < t_split)
     val_s = pre.keep & (t >= t_split)
     moving = np.abs(pre.qd) >= v_min                       # (N, 3) rail equations
+    win = 1.0 / pre.cutoff if reversal_window is None else float(reversal_window)
+    if win > 0:
+        sgn = np.sign(pre.qd)
+        flips = np.flatnonzero((sgn[1:] * sgn[:-1] < 0).any(axis=1))
+        near = np.zeros(t.size, dtype=bool)
+        if flips.size:
+            tf = 0.5 * (t[flips] + t[flips + 1])
+            idx = np.searchsorted(tf, t)
+            lo = np.abs(t - tf[np.clip(idx - 1, 0, tf.size - 1)])
+            hi = np.abs(t - tf[np.clip(idx, 0, tf.size - 1)])
+            near = np.minimum(lo, hi) < win
+        moving &= ~near[:, None]
     rows_fit = (fit_s[:, None] & moving).ravel()
     W_all = R.stack(Y)
     F_all = pre.f.ravel()
@@ -381,7 +402,7 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
     if W.shape[0] < need:
         raise ConfigError(f"{log.source}: only {W.shape[0]} usable rail equations in the fitted "
                           f"part (moving faster than v_min = {v_min} m/s, away from the filter "
-                          f"edges); at least {need} are needed", source=log.source)
+                          f"edges and from reversals); at least {need} are needed", source=log.source)
     cond = R.condition_number(W)
     if not cond <= cond_max:
         groups = poorly_excited(W, par.names, cond_max)
@@ -427,6 +448,7 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
                                    "(docs/derivations.md 7.3)")
     settings = {"cutoff_hz": pre.cutoff, "filter": "Butterworth order 4, zero-phase (sosfiltfilt)",
                 "sample_rate_hz": pre.fs, "v_min_m_s": v_min, "holdout": holdout,
+                "reversal_window_s": win,
                 "cond_max": cond_max, "rail_equations_fitted": int(W.shape[0]),
                 "samples_held_out": int(val_s.sum()), "t_split_s": float(t_split),
                 "coulomb_velocity_m_s": coulomb_velocity, "log": log.source,

@@ -330,30 +330,35 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
         return FourierExcitation.from_free(center, free, harmonics, period)
 
     cache = {}
+    rp = robot.packed
+    T = R.PARAMETRISATIONS["exact"].full_matrix()
 
     def evaluate(x):
         key = x.tobytes()
         if key not in cache:
-            try:
-                traj = unpack(x)
-            except ParameterError:
-                cache[key] = None
-                return None
-            p, q, qd, qdd, Y, f = _path_quantities(robot, traj, t, theta, v_eps=0.01)
-            cache[key] = (p, qd, Y, f)
-            if len(cache) > 64:
+            center = np.array([x[0] * rxy, x[1] * rxy, zc + x[2] * 0.5 * (zhi - zlo)])
+            A, B = _complete(x[3:].reshape(3, nf) * (span[:, None] * w), harmonics)
+            p, pd, pdd = fourier_batch(center, A, B, w, t)
+            q, qd, qdd, bad = K.joint_ref_batch(rp, p, pd, pdd)
+            Y = None
+            if bad < 0:
+                Yf, bad = R.regressor_batch(rp, q, qd, qdd, 0.01)
+                if bad < 0:
+                    Y = Yf @ T
+            cache[key] = (p, qd, Y, None if Y is None else Y @ theta)
+            if len(cache) > 256:
                 cache.pop(next(iter(cache)))
         return cache[key]
 
     def objective(x):
         r = evaluate(x)
-        if r is None or r[2] is None:
+        if r[2] is None:
             return 1e3
         return math.log(R.condition_number(R.stack(r[2])))
 
     def constraints(x):
         r = evaluate(x)
-        if r is None or r[2] is None:
+        if r[2] is None:
             return -np.ones(n_eval * 9)
         p, qd, Y, f = r
         g = [(p[:, 2] - zlo) / (zhi - zlo), (zhi - p[:, 2]) / (zhi - zlo),
@@ -375,7 +380,8 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
         res = minimize(objective, x0, method="SLSQP",
                        constraints=[{"type": "ineq", "fun": constraints}],
                        options={"maxiter": maxiter, "ftol": 1e-6})
-        x = res.x if constraints(res.x).min() >= -1e-6 else x0
+        # a slightly infeasible optimum is kept: the check below shrinks it
+        x = res.x if np.all(np.isfinite(res.x)) and objective(res.x) < c0 else x0
         val = objective(x)
         if best is None or val < best[0]:
             best = (val, x, c0, res)
@@ -384,7 +390,7 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
     # check on a 1 kHz grid; shrink about the centre until the limits hold
     shrink = 1.0
     tf = np.arange(0.0, period, 1e-3)
-    for _ in range(60):
+    for _ in range(100):
         p, q, qd, qdd, Y, f = _path_quantities(robot, traj, tf, theta)
         ok = Y is not None
         if ok:
@@ -406,3 +412,55 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
                   (float(p[:, 2].min()), float(p[:, 2].max())), shrink,
                   {"message": str(res.message), "iterations": int(res.nit),
                    "evaluations": int(res.nfev), "success": bool(res.success)})
+
+
+# --------------------------------------------------------------------------- #
+def trajectory_table(robot: RobotParams, trajectory, duration: float, rate: float = 1000.0):
+    """Samples a controller can play: (names, array (N, 19)) with t and the
+    platform's p, pd, pdd, then the joints' q, qd, qdd (qd = J pd,
+    qdd = J pdd + h), at ``rate`` Hz over [0, duration]."""
+    n = int(round(duration * rate))
+    t = np.arange(n + 1) / rate
+    p, pd, pdd = trajectory.evaluate(t)
+    q, qd, qdd, bad = K.joint_ref_batch(robot.packed, p, pd, pdd)
+    if bad >= 0:
+        raise WorkspaceError(f"the excitation leaves the workspace at t = {t[bad]:.6g} s")
+    names = ["t_s", "x_m", "y_m", "z_m", "xd_m_s", "yd_m_s", "zd_m_s", "xdd_m_s2", "ydd_m_s2",
+             "zdd_m_s2", "q1_m", "q2_m", "q3_m", "qd1_m_s", "qd2_m_s", "qd3_m_s",
+             "qdd1_m_s2", "qdd2_m_s2", "qdd3_m_s2"]
+    return names, np.column_stack([t, p, pd, pdd, q, qd, qdd])
+
+
+def write_trajectory_csv(path, robot: RobotParams, trajectory, duration: float,
+                         rate: float = 1000.0):
+    """Write :func:`trajectory_table` as CSV (atomically)."""
+    import io as _io
+
+    from ..io import atomic_write_text
+
+    names, data = trajectory_table(robot, trajectory, duration, rate)
+    buf = _io.StringIO()
+    buf.write(f"# lindelta excitation trajectory, {rate:g} Hz, {duration:g} s; platform position "
+              f"p = (x, y, z) and slider positions q with first and second derivatives; SI "
+              f"units; starts and ends at rest\n")
+    buf.write(",".join(names) + "\n")
+    np.savetxt(buf, data, fmt="%.12g", delimiter=",")
+    return atomic_write_text(path, buf.getvalue())
+
+
+def load_excitation(path) -> FourierExcitation:
+    """The :class:`FourierExcitation` of an ``excitation.json`` written by
+    ``lindelta excite`` (its ``"trajectory"`` entry)."""
+    import json
+    from pathlib import Path
+
+    from ..errors import ConfigError
+
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+        tr = doc["trajectory"]
+        return FourierExcitation(tr["center"], tr["a"], tr["b"], tr["period"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"{p}: not an excitation file written by 'lindelta excite' ({exc})",
+                          source=str(p)) from None

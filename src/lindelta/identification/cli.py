@@ -1,0 +1,213 @@
+"""The ``excite`` and ``identify`` sub-commands (wired into ``lindelta.cli``).
+
+    lindelta excite CONFIG.toml --out DIR [--period S] [--periods N] [--harmonics K]
+                    [--v-max M_S] [--f-max N] [--seed N] [--force]
+    lindelta identify LOG.csv --out DIR [--robot ROBOT.toml] [--model exact|lumped]
+                    [--cutoff HZ] [--v-min M_S] [--holdout F] [--cond-max C] [--force]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def add_parser(subparsers) -> None:
+    """Add ``excite`` and ``identify`` to lindelta's sub-command parser."""
+    p = subparsers.add_parser(
+        "excite", help="design an exciting trajectory for identification (Fourier series "
+                       "optimised for the regressor's condition number)")
+    p.add_argument("config", metavar="CONFIG.toml",
+                   help="robot or experiment file; its [robot] table gives geometry, gravity and "
+                        "nominal masses")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--period", type=_positive, default=5.0, help="base period, s (default 5)")
+    p.add_argument("--periods", type=_count, default=4,
+                   help="periods in the CSV to play (default 4)")
+    p.add_argument("--harmonics", type=_count, default=5, help="harmonics per axis (default 5)")
+    p.add_argument("--v-max", type=_positive, default=0.5, help="slider speed limit, m/s")
+    p.add_argument("--f-max", type=_positive, default=50.0,
+                   help="actuator force limit of the nominal model, N")
+    p.add_argument("--rate", type=_positive, default=1000.0, help="CSV sample rate, Hz")
+    p.add_argument("--starts", type=_count, default=3, help="optimiser starting points")
+    p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite lindelta's own results in DIR (never other files)")
+    p.set_defaults(func=run_excite)
+
+    p = subparsers.add_parser(
+        "identify", help="identify masses and rail friction from a log (t, q1..q3, f1..f3)")
+    p.add_argument("log", metavar="LOG.csv")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--robot", metavar="ROBOT.toml", default=None,
+                   help="geometry and gravity of the logged robot (its masses are reported as "
+                        "nominal); default Table I")
+    p.add_argument("--model", choices=("exact", "lumped"), default="exact")
+    from .estimation import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN
+
+    p.add_argument("--cutoff", type=_positive, default=DEFAULT_CUTOFF,
+                   help=f"low-pass cut-off for the positions, Hz (default {DEFAULT_CUTOFF:g})")
+    p.add_argument("--v-min", type=float, default=DEFAULT_V_MIN,
+                   help=f"rail equations slower than this are not fitted, m/s (default "
+                        f"{DEFAULT_V_MIN:g})")
+    p.add_argument("--holdout", type=float, default=0.2,
+                   help="share of the log (its end) held out for validation (default 0.2)")
+    p.add_argument("--cond-max", type=_positive, default=DEFAULT_COND_MAX,
+                   help=f"refuse a log whose regressor condition number exceeds this "
+                        f"(default {DEFAULT_COND_MAX:g})")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite lindelta's own results in DIR (never other files)")
+    p.set_defaults(func=run_identify)
+
+
+def run(args) -> int:
+    """Run the parsed ``excite`` or ``identify`` command; returns the exit status."""
+    return args.func(args)
+
+
+def run_excite(args) -> int:
+    from .. import Helix
+    from .._util import jsonable
+    from ..config import load_robot
+    from ..experiments.outputs import provenance
+    from ..io import OutputDir, atomic_write_json
+    from . import excitation as E
+
+    robot = load_robot(args.config)
+    limits = E.Limits(v_max=args.v_max, f_max=args.f_max)
+    out = OutputDir(args.out, force=args.force)
+    names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png")}
+    out.start()
+    d = E.design(robot, limits, harmonics=args.harmonics, period=args.period,
+                 starts=args.starts, seed=args.seed)
+    duration = args.periods * args.period
+    E.write_trajectory_csv(names["excitation.csv"], robot, d.trajectory, duration, args.rate)
+    helix = Helix.paper()
+    try:
+        hc = E.excitation_condition(robot, helix, 10.0, n=2000)
+    except Exception:  # the helix may not fit another robot's workspace
+        hc = float("nan")
+    doc = {
+        "trajectory": d.trajectory.to_dict(),
+        "start_m": d.trajectory.start.tolist(),
+        "duration_s": duration, "rate_hz": args.rate,
+        "condition_number": d.cond,
+        "condition_number_initial_guess": d.cond_initial,
+        "condition_number_paper_helix": hc,
+        "condition_number_definition": "2-norm condition number of the column-normalised "
+                                       "stacked regressor of the exact model (masses and "
+                                       "friction) over one period",
+        "max_slider_speed_m_s": d.max_speed, "max_force_n": d.max_force,
+        "xy_max_m": d.xy_max, "z_range_m": list(d.z_range), "shrink": d.shrink,
+        "limits": {"v_max_m_s": args.v_max, "f_max_n": args.f_max,
+                   "cond_max_J": limits.cond_max, "xy_fraction": limits.xy_fraction,
+                   "z_margin_m": limits.z_margin},
+        "optimizer": d.optimizer, "robot": robot.to_dict(), "config": str(args.config),
+        "provenance": provenance(),
+    }
+    atomic_write_json(names["excitation.json"], jsonable(doc))
+    _plot_excitation(robot, d, duration, names["excitation.png"])
+    out.finish()
+    print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hc:.4g}); period "
+          f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s, max "
+          f"force {d.max_force:.3g} N; written to {args.out}")
+    return 0
+
+
+def _plot_excitation(robot, d, duration, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..io import atomic_savefig
+    from . import excitation as E
+
+    names, data = E.trajectory_table(robot, d.trajectory, d.trajectory.period, 200.0)
+    t = data[:, 0]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5))
+    ax = axes[0, 0]
+    for j, lab in enumerate("xyz"):
+        ax.plot(t, data[:, 1 + j] * 1e3 - (0 if lab != "z" else 1e3 * d.trajectory.center[2]),
+                label=lab if lab != "z" else "z - z_c")
+    ax.set(xlabel="t (s)", ylabel="platform position (mm)",
+           title=f"one period ({d.trajectory.period:g} s)")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    ax.plot(data[:, 1] * 1e3, data[:, 2] * 1e3)
+    ax.plot(data[0, 1] * 1e3, data[0, 2] * 1e3, "ko", label="start (at rest)")
+    ang = np.linspace(0, 2 * np.pi, 200)
+    r = d.xy_max * 1e3
+    ax.plot(r * np.cos(ang), r * np.sin(ang), "k:", lw=0.8, label=f"r = {r:.0f} mm")
+    ax.set(xlabel="x (mm)", ylabel="y (mm)", title="platform path, top view", aspect="equal")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    for i in range(3):
+        ax.plot(t, data[:, 13 + i], label=f"qd{i + 1}")
+    ax.set(xlabel="t (s)", ylabel="slider speed (m/s)", title="slider speeds")
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    for i in range(3):
+        ax.plot(t, data[:, 16 + i], label=f"qdd{i + 1}")
+    ax.set(xlabel="t (s)", ylabel="slider acceleration (m/s^2)", title="slider accelerations")
+    ax.legend(fontsize=8)
+    for a in axes.ravel():
+        a.grid(alpha=0.3)
+    fig.suptitle(f"Excitation: {d.trajectory.harmonics} harmonics per axis, condition number "
+                 f"{d.cond:.3g}")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def run_identify(args) -> int:
+    from .._util import jsonable
+    from ..config import load_robot
+    from ..experiments.outputs import provenance
+    from ..io import OutputDir, atomic_write_json, atomic_write_text
+    from ..params import RobotParams
+    from . import estimation as S
+
+    robot = load_robot(args.robot) if args.robot else RobotParams.paper()
+    log = S.read_log(args.log)
+    ident = S.identify(log, robot, model=args.model, cutoff=args.cutoff, v_min=args.v_min,
+                       holdout=args.holdout, cond_max=args.cond_max)
+    out = OutputDir(args.out, force=args.force)  # after the fit: a refused log writes nothing
+    files = {k: out.file(k) for k in ("identified_robot.toml", "report.md", "report.json",
+                                      "forces.png")}
+    out.start()
+    atomic_write_text(files["identified_robot.toml"], S.robot_toml(ident))
+    atomic_write_text(files["report.md"], S.report_markdown(ident))
+    doc = ident.summary()
+    doc["robot_file"] = args.robot
+    doc["identified_robot"] = ident.robot.to_dict()
+    doc["provenance"] = provenance()
+    atomic_write_json(files["report.json"], jsonable(doc))
+    S.plot_forces(ident, files["forces.png"])
+    out.finish()
+    masses = ", ".join(f"{n} = {v:.5g} +- {s:.2g} {u}" for n, v, s, u in
+                       zip(ident.names, ident.theta, ident.se, ident.units))
+    print(f"{args.log}: {ident.model} model, condition number {ident.cond:.4g}; {masses}; "
+          f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of peak; written to {args.out}")
+    return 0
