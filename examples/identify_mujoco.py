@@ -40,7 +40,7 @@ visc, coul = np.array([2.0, 2.5, 1.8]), np.array([0.3, 0.4, 0.5])
 # 1-2: excitation, run, log
 design = E.design(nominal, E.Limits(v_max=0.5, f_max=50.0), harmonics=5, period=5.0, starts=2)
 traj = design.trajectory
-plant = ld.plants.make_plant("mujoco", true, viscous=visc, coulomb=coul)
+plant = ld.plants.make_plant("mujoco", true, viscous=visc.tolist(), coulomb=coul.tolist())
 paper_ctc = ld.ComputedTorque(ld.MassSplitModel(nominal, 0.5), kp=1500, kv=200)
 run = ld.simulate(plant, paper_ctc, traj, duration=4 * traj.period, control_rate=1000,
                   start=list(traj.start), sensor=ld.SensorModel(quantization=1e-6, seed=1))
@@ -74,7 +74,7 @@ models = {
 ctc_rmse = {}
 for start in ("reference", "paper"):
     for name, model in models.items():
-        plant = ld.plants.make_plant("mujoco", true, viscous=visc, coulomb=coul)
+        plant = ld.plants.make_plant("mujoco", true, viscous=visc.tolist(), coulomb=coul.tolist())
         res = ld.simulate(plant, ld.ComputedTorque(model, kp=1500, kv=200), ld.Helix.paper(),
                           duration=10.0, control_rate=1000, start=start)
         e = res.task_error

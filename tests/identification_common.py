@@ -62,7 +62,7 @@ def simulated_run(robot_name: str, plant: str = "rigid-rod", periods: int = 3,
     if robot_name == "printer":
         visc, coul = visc * 0.5, coul * 0.5
     traj = excitation(robot_name)
-    pl = ld.plants.make_plant(plant, true, viscous=visc, coulomb=coul)
+    pl = ld.plants.make_plant(plant, true, viscous=list(visc), coulomb=list(coul))
     ctc = ld.ComputedTorque(ld.MassSplitModel(nominal, 0.5), kp=1500, kv=200)
     res = ld.simulate(pl, ctc, traj, duration=periods * traj.period, control_rate=1000,
                       start=list(traj.start), sensor=ld.SensorModel(quantization=1e-6, seed=1))
