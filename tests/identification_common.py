@@ -48,7 +48,7 @@ _STORED = {
 
 def excitation(robot_name: str) -> E.FourierExcitation:
     d = _STORED[robot_name]
-    return E.FourierExcitation(d["center"], d["a"], d["b"], d["period"])
+    return E.FourierExcitation(**d)
 
 
 @functools.lru_cache(maxsize=None)

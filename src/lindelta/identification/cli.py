@@ -51,6 +51,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--rate", type=_positive, default=1000.0, help="CSV sample rate, Hz")
     p.add_argument("--starts", type=_count, default=3, help="optimiser starting points")
     p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
+    p.add_argument("--iterations", type=_count, default=150,
+                   help="optimiser iterations per start (default 150)")
     p.add_argument("--force", action="store_true",
                    help="overwrite lindelta's own results in DIR (never other files)")
     p.set_defaults(func=run_excite)
@@ -99,13 +101,17 @@ def run_excite(args) -> int:
     names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png")}
     out.start()
     d = E.design(robot, limits, harmonics=args.harmonics, period=args.period,
-                 starts=args.starts, seed=args.seed)
+                 starts=args.starts, seed=args.seed, maxiter=args.iterations)
     duration = args.periods * args.period
     E.write_trajectory_csv(names["excitation.csv"], robot, d.trajectory, duration, args.rate)
+    from ..errors import WorkspaceError
+    from ..trajectories import check_trajectory
+
     helix = Helix.paper()
     try:
+        check_trajectory(robot, helix, 10.0)
         hc = E.excitation_condition(robot, helix, 10.0, n=2000)
-    except Exception:  # the helix may not fit another robot's workspace
+    except WorkspaceError:  # the paper's helix does not fit another robot's workspace
         hc = float("nan")
     doc = {
         "trajectory": d.trajectory.to_dict(),
@@ -128,7 +134,8 @@ def run_excite(args) -> int:
     atomic_write_json(names["excitation.json"], jsonable(doc))
     _plot_excitation(robot, d, duration, names["excitation.png"])
     out.finish()
-    print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hc:.4g}); period "
+    hs = f"{hc:.4g}" if math.isfinite(hc) else "outside this robot's workspace"
+    print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hs}); period "
           f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s, max "
           f"force {d.max_force:.3g} N; written to {args.out}")
     return 0

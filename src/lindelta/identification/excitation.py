@@ -27,137 +27,16 @@ shrunk about its centre until it does not.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _kernels as K
-from .._jit import kernel
 from .._util import real_number
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
+from ..trajectories.fourier import FourierExcitation, complete as _complete, fourier_batch
 from . import regressor as R
-
-
-@kernel
-def fourier_batch(center, A, B, omega, t):
-    """(p, pd, pdd), each (N, 3), of the series at times t (N,)."""
-    n = t.shape[0]
-    nk = A.shape[1]
-    P = np.empty((n, 3))
-    PD = np.empty((n, 3))
-    PDD = np.empty((n, 3))
-    for m in range(n):
-        for j in range(3):
-            x = center[j]
-            v = 0.0
-            a = 0.0
-            for k in range(nk):
-                kw = (k + 1) * omega
-                s = np.sin(kw * t[m])
-                c = np.cos(kw * t[m])
-                x += (A[j, k] * s - B[j, k] * c) / kw
-                v += A[j, k] * c + B[j, k] * s
-                a += kw * (B[j, k] * c - A[j, k] * s)
-            P[m, j] = x
-            PD[m, j] = v
-            PDD[m, j] = a
-    return P, PD, PDD
-
-
-@dataclass(frozen=True)
-class FourierExcitation:
-    """A finite Fourier series per task-space axis (module docstring).
-
-    Parameters
-    ----------
-    center : (3,) m
-        Offset c of the series (not the start point: see :attr:`start`).
-    a, b : (3, K) m/s
-        Velocity amplitudes of the cosine and sine terms, axis by harmonic.
-        They must satisfy ``sum_k a_jk = 0`` and ``sum_k k b_jk = 0`` (start
-        and end at rest), checked to 1e-9 m/s.
-    period : float, s
-        Period of the base harmonic.
-    """
-
-    center: tuple
-    a: tuple
-    b: tuple
-    period: float
-    _arrays: tuple = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self):
-        c = np.asarray(self.center, dtype=float)
-        A = np.atleast_2d(np.asarray(self.a, dtype=float))
-        B = np.atleast_2d(np.asarray(self.b, dtype=float))
-        if c.shape != (3,) or A.ndim != 2 or A.shape[0] != 3 or A.shape != B.shape or A.shape[1] < 1:
-            raise ParameterError(f"FourierExcitation: center must have shape (3,), a and b the "
-                                 f"same shape (3, K), K >= 1; got {c.shape}, {A.shape}, {B.shape}",
-                                 keys=("center", "a", "b"))
-        if not (np.isfinite(c).all() and np.isfinite(A).all() and np.isfinite(B).all()):
-            raise ParameterError("FourierExcitation: center, a and b must be finite",
-                                 keys=("center", "a", "b"))
-        period = real_number("FourierExcitation.period", self.period)
-        if not period > 0:
-            raise ParameterError(f"FourierExcitation.period must be > 0 s, got {period!r}",
-                                 keys=("period",))
-        k = np.arange(1, A.shape[1] + 1)
-        if np.abs(A.sum(axis=1)).max() > 1e-9 or np.abs(B @ k).max() > 1e-9:
-            raise ParameterError("FourierExcitation: the coefficients must satisfy sum_k a_jk = 0 "
-                                 "and sum_k k b_jk = 0 (start at rest); use "
-                                 "FourierExcitation.from_free", keys=("a", "b"))
-        object.__setattr__(self, "center", tuple(float(x) for x in c))
-        object.__setattr__(self, "a", tuple(tuple(float(x) for x in row) for row in A))
-        object.__setattr__(self, "b", tuple(tuple(float(x) for x in row) for row in B))
-        object.__setattr__(self, "period", period)
-        object.__setattr__(self, "_arrays", (np.ascontiguousarray(c), np.ascontiguousarray(A),
-                                             np.ascontiguousarray(B)))
-
-    # ------------------------------------------------------------------ #
-    @classmethod
-    def from_free(cls, center, free, harmonics: int, period: float) -> "FourierExcitation":
-        """Build from the free coefficients: ``free`` (3, 2 (K - 1)) holds a_j2..K
-        then b_j2..K per axis; a_j1 and b_j1 follow from the rest constraints."""
-        A, B = _complete(np.asarray(free, dtype=float).reshape(3, 2 * (harmonics - 1)), harmonics)
-        return cls(tuple(center), A, B, period)
-
-    @property
-    def harmonics(self) -> int:
-        return len(self.a[0])
-
-    @property
-    def omega(self) -> float:
-        """Base angular frequency 2 pi / period, rad/s."""
-        return 2.0 * math.pi / self.period
-
-    @property
-    def start(self) -> np.ndarray:
-        """p(0), m: where the robot must be, at rest, when the path starts."""
-        return self.evaluate([0.0])[0][0]
-
-    def evaluate(self, t):
-        """(p, pd, pdd), each (N, 3) in m, m/s, m/s^2, at times t (N,) s."""
-        t = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
-        c, A, B = self._arrays
-        return fourier_batch(c, A, B, self.omega, t)
-
-    def to_dict(self) -> dict:
-        return {"type": "fourier", "center": list(self.center), "a": [list(r) for r in self.a],
-                "b": [list(r) for r in self.b], "period": self.period}
-
-
-def _complete(free: np.ndarray, K_: int):
-    """(A, B) (3, K) from the free coefficients (3, 2 (K - 1))."""
-    n = K_ - 1
-    A = np.empty((3, K_))
-    B = np.empty((3, K_))
-    A[:, 1:] = free[:, :n]
-    B[:, 1:] = free[:, n:]
-    k = np.arange(2, K_ + 1)
-    A[:, 0] = -A[:, 1:].sum(axis=1)
-    B[:, 0] = -(B[:, 1:] * k).sum(axis=1)
-    return A, B
 
 
 # --------------------------------------------------------------------------- #
@@ -460,7 +339,7 @@ def load_excitation(path) -> FourierExcitation:
     try:
         doc = json.loads(p.read_text())
         tr = doc["trajectory"]
-        return FourierExcitation(tr["center"], tr["a"], tr["b"], tr["period"])
+        return FourierExcitation(center=tr["center"], a=tr["a"], b=tr["b"], period=tr["period"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(f"{p}: not an excitation file written by 'lindelta excite' ({exc})",
                           source=str(p)) from None

@@ -7,6 +7,7 @@ from .base import (TRAJECTORIES, Trajectory, check_points, check_trajectory, joi
                    joint_reference_points, make_trajectory)
 from .helix import Helix
 from .hold import Hold
+from .fourier import FourierExcitation  # identification's exciting trajectory (issue 10)
 
-__all__ = ["Trajectory", "TRAJECTORIES", "Helix", "Hold", "make_trajectory", "joint_reference",
+__all__ = ["Trajectory", "TRAJECTORIES", "Helix", "Hold", "FourierExcitation", "make_trajectory", "joint_reference",
            "joint_reference_points", "check_trajectory", "check_points"]
