@@ -7,8 +7,9 @@ See :mod:`lindelta.controllers.base` for what a controller declares, and
 from .base import (CONTROLLERS, LAW_SIG, Controller, JointReference, as_force_limit, as_gain,
                    law, make_controller)
 from . import ctc as _ctc, pid as _pid  # noqa: F401  (register the built-ins)
+from .adaptive import AdaptiveComputedTorque  # noqa: E402  (issue 10)
 from .ctc import ComputedTorque
 from .pid import PID
 
-__all__ = ["Controller", "ComputedTorque", "PID", "JointReference", "CONTROLLERS", "LAW_SIG",
+__all__ = ["Controller", "ComputedTorque", "PID", "AdaptiveComputedTorque", "JointReference", "CONTROLLERS", "LAW_SIG",
            "law", "make_controller", "as_gain", "as_force_limit"]

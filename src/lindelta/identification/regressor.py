@@ -351,3 +351,77 @@ def base_parameters(W: np.ndarray, names, rtol: float = 1e-8) -> BaseParameters:
     base = tuple(names[i] for i in piv[:rank])
     dep = tuple(names[i] for i in piv[rank:])
     return BaseParameters(names, rank, base, dep, rd, s, null)
+
+
+# --------------------------------------------------------------------------- #
+# the Slotine-Li regressor (adaptive control, docs/derivations.md 7.4)
+
+
+@kernel(inline=True)
+def sl_regressor_at(rp, q, qd, v, a, v_eps, Y):
+    """Fill Y (3, 11) with Y(q, qd, v, a): ``Y theta = M a + C(q, qd) v + G
+    + b v + F tanh(v / v_eps)`` with the C of section 7.4 (Mdot - 2C skew).
+
+    With v = qd and a = qdd it is :func:`regressor_at` (up to the Coulomb
+    smoothing). Returns the kinematics status."""
+    p, status = K.fk(rp, q)
+    if status != K.OK:
+        Y[:, :] = np.nan
+        return status
+    J, status = K.jac(rp, p, q)
+    A, det = K.inv3(J)
+    if status != K.OK or not np.isfinite(det):
+        Y[:, :] = np.nan
+        return K.SINGULAR
+    R_ = rp[0]
+    # platform velocity and w = A v
+    pdx = A[0, 0] * qd[0] + A[0, 1] * qd[1] + A[0, 2] * qd[2]
+    pdy = A[1, 0] * qd[0] + A[1, 1] * qd[1] + A[1, 2] * qd[2]
+    pdz = A[2, 0] * qd[0] + A[2, 1] * qd[1] + A[2, 2] * qd[2]
+    wx = A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2]
+    wy = A[1, 0] * v[0] + A[1, 1] * v[1] + A[1, 2] * v[2]
+    # Jdot w, row i: (pdx wx + pdy wy)/dz - dzdot ((x - R e_ix) wx + (y - R e_iy) wy)/dz^2
+    b = np.empty(3)
+    for i in range(3):
+        dz = p[2] - q[i]
+        dzd = pdz - qd[i]
+        rx = p[0] - R_ * rp[2 + 2 * i]
+        ry = p[1] - R_ * rp[3 + 2 * i]
+        b[i] = a[i] - ((pdx * wx + pdy * wy) / dz - dzd * (rx * wx + ry * wy) / (dz * dz))
+    # Z = A a + Adot v = A (a - Jdot A v)
+    z0 = A[0, 0] * b[0] + A[0, 1] * b[1] + A[0, 2] * b[2]
+    z1 = A[1, 0] * b[0] + A[1, 1] * b[1] + A[1, 2] * b[2]
+    z2 = A[2, 0] * b[0] + A[2, 1] * b[1] + A[2, 2] * b[2]
+    g0, g1, g2 = rp[14], rp[15], rp[16]
+    sa = a[0] + a[1] + a[2]
+    for r in range(3):
+        Y[r, 0] = a[r]
+        Y[r, 1] = A[0, r] * z0 + A[1, r] * z1 + A[2, r] * z2
+        Y[r, 2] = z2 + sa * A[2, r]
+        Y[r, 3] = -g2
+        Y[r, 4] = -(A[0, r] * g0 + A[1, r] * g1 + A[2, r] * g2)
+        for k in range(6):
+            Y[r, 5 + k] = 0.0
+        Y[r, 5 + r] = v[r]
+        if v_eps > 0.0:
+            Y[r, 8 + r] = np.tanh(v[r] / v_eps)
+        else:
+            Y[r, 8 + r] = np.sign(v[r])
+    return K.OK
+
+
+def sl_regressor(robot: RobotParams, q, qd, v, a, coulomb_velocity: float = 0.0) -> np.ndarray:
+    """Slotine-Li regressor (3, 11) at one state: ``Y theta = M(q) a + C(q, qd) v
+    + G(q) + b v + F sign(v)``, theta as :data:`COEF_NAMES` (section 7.4)."""
+    Y = np.empty((3, 11))
+    arrs = [np.ascontiguousarray(np.asarray(x, dtype=float).reshape(3)) for x in (q, qd, v, a)]
+    st = _sl_one(robot.packed, *arrs, float(coulomb_velocity), Y)
+    if st != K.OK:
+        raise WorkspaceError(f"q = {arrs[0].tolist()} has no forward kinematics or a singular "
+                             f"Jacobian")
+    return Y
+
+
+@kernel
+def _sl_one(rp, q, qd, v, a, v_eps, Y):
+    return sl_regressor_at(rp, q, qd, v, a, v_eps, Y)
