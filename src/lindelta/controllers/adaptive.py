@@ -69,7 +69,13 @@ def adaptive_law(t, q, qd, qr, qdr, qddr, params, state, f):
         for i in range(3):
             f[i] = np.nan
         return 0
-    Y = Yf @ T
+    Y = np.empty((3, 9))
+    for i in range(3):
+        for j in range(9):
+            acc = 0.0
+            for c in range(11):
+                acc += Yf[i, c] * T[c, j]
+            Y[i, j] = acc
     th = state[:9]
     for i in range(3):
         acc = Kd[i, 0] * s[0] + Kd[i, 1] * s[1] + Kd[i, 2] * s[2]

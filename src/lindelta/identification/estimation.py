@@ -42,8 +42,9 @@ The fit
 4. The stacked regressor is checked: the condition number of its
    column-normalised form must not exceed ``cond_max``, else the log is
    refused, naming the parameter combinations that are barely excited.
-5. ``scipy.optimize.lsq_linear`` with masses and friction >= 0, on the
-   column-normalised regressor.
+5. Least squares on the column-normalised regressor; if the unconstrained
+   solution has a negative mass or friction, ``scipy.optimize.lsq_linear``
+   (bounded-variable least squares) with all parameters >= 0 instead.
 
 Standard errors are ``sqrt(diag(s^2 (Y^T Y)^-1))`` with ``s^2`` the residual
 variance (times ``sqrt(fs / (2 cutoff))`` when the forces are filtered:
@@ -305,6 +306,8 @@ def poorly_excited(W: np.ndarray, names, cond_max: float, tol: float = 0.2):
     below s_max / cond_max, the parameters with a component above ``tol``
     (relative to the largest). Returns a list of (sigma ratio, names)."""
     A = W / R.column_scales(W)
+    if A.shape[0] > 20 * A.shape[1]:
+        A = np.linalg.qr(A, mode="r")      # same singular values and right vectors
     _, s, Vt = np.linalg.svd(A, full_matrices=False)
     out = []
     for sv, v in zip(s, Vt):
@@ -322,13 +325,18 @@ def _bounded_fit(W, F, se_factor=1.0):
     n = W.shape[1]
     scale = R.column_scales(W)
     A = W / scale
-    res = lsq_linear(A, F, bounds=(np.zeros(n), np.full(n, np.inf)), method="bvls")
-    theta = res.x / scale
+    G = A.T @ A
+    x = np.linalg.solve(G, A.T @ F)     # unconstrained (cond(G) = cond(A)^2 <= 1e6 here)
+    active = np.zeros(n, dtype=bool)
+    if (x < 0).any():                   # a bound is active: bounded least squares
+        res = lsq_linear(A, F, bounds=(np.zeros(n), np.full(n, np.inf)), method="bvls")
+        x, active = res.x, res.active_mask != 0
+    theta = x / scale
     r = F - W @ theta
     s2 = float(r @ r) / max(1, W.shape[0] - n)
-    cov = s2 * np.linalg.inv(A.T @ A) / np.outer(scale, scale)
+    cov = s2 * np.linalg.inv(G) / np.outer(scale, scale)
     se = np.sqrt(np.clip(np.diag(cov), 0, None)) * se_factor
-    return theta, se, res.active_mask != 0
+    return theta, se, active
 
 
 def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float = DEFAULT_CUTOFF,

@@ -247,6 +247,28 @@ def regressor(robot: RobotParams, q, qd, qdd, coulomb_velocity: float = 0.0) -> 
     return Y[0] if single else Y
 
 
+@kernel
+def model_regressor_batch(rp, Q, QD, QDD, v_eps, T):
+    """``Y T`` (N, 3, n) along N samples without the (N, 3, 11) intermediate,
+    and the first sample without kinematics (-1 if none)."""
+    n = Q.shape[0]
+    m = T.shape[1]
+    Y = np.empty((n, 3, m))
+    Yk = np.empty((3, 11))
+    bad = -1
+    for k in range(n):
+        st = regressor_at(rp, Q[k], QD[k], QDD[k], v_eps, Yk)
+        if st != K.OK and bad < 0:
+            bad = k
+        for r in range(3):
+            for j in range(m):
+                acc = 0.0
+                for c in range(11):
+                    acc += Yk[r, c] * T[c, j]
+                Y[k, r, j] = acc
+    return Y, bad
+
+
 def model_regressor(robot: RobotParams, q, qd, qdd, model: str = "exact",
                     coulomb_velocity: float = 0.0) -> np.ndarray:
     """Regressor of one model's physical parameters: ``Y_model = Y T``.
@@ -259,8 +281,18 @@ def model_regressor(robot: RobotParams, q, qd, qdd, model: str = "exact",
     -------
     array (3, n) or (N, 3, n), n = 9 (exact), 8 (lumped), 11 (free)
     """
-    T = parametrisation(model).full_matrix()
-    return regressor(robot, q, qd, qdd, coulomb_velocity) @ T
+    T = np.ascontiguousarray(parametrisation(model).full_matrix())
+    Q, single = _samples(q, "q")
+    QD, _ = _samples(qd, "qd")
+    QDD, _ = _samples(qdd, "qdd")
+    if not (Q.shape == QD.shape == QDD.shape):
+        raise ParameterError(f"q, qd and qdd must have the same shape, got {Q.shape}, "
+                             f"{QD.shape}, {QDD.shape}")
+    Y, bad = model_regressor_batch(robot.packed, Q, QD, QDD, float(coulomb_velocity), T)
+    if bad >= 0:
+        raise WorkspaceError(f"sample {bad}: q = {Q[bad].tolist()} has no forward kinematics "
+                             f"or a singular Jacobian")
+    return Y[0] if single else Y
 
 
 def stack(Y: np.ndarray) -> np.ndarray:
@@ -286,6 +318,10 @@ def condition_number(W: np.ndarray, scaled: bool = True) -> float:
     within sqrt(n) of the best over all column scalings (van der Sluis).
     """
     A = W / column_scales(W) if scaled else W
+    if A.shape[0] > 20 * A.shape[1]:
+        # tall: the singular values of A are those of R in A = QR (one
+        # Householder pass, cheaper than the SVD of A)
+        A = np.linalg.qr(A, mode="r")
     s = np.linalg.svd(A, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
