@@ -94,7 +94,19 @@ def main():
             law(k * 1e-3, qm, z, qr, qd_r, qdd_r, params, state, f)
 
     med, lo, hi = timed(raw, 7)
-    show("adaptive law, the compiled law called directly", 10e-6, med / n, lo / n, hi / n,
+    show("adaptive law, the compiled law called from Python", 10e-6, med / n, lo / n, hi / n,
+         unit="us", scale=1e6)
+    import numba
+
+    @numba.njit(cache=False)
+    def loop(law_, n_, qm_, z_, qr_, qdr_, qddr_, params_, state_, f_):
+        for k in range(n_):
+            law_(k * 1e-3, qm_, z_, qr_, qdr_, qddr_, params_, state_, f_)
+        return f_[0]
+
+    loop(law, 10, qm, z, qr, qd_r, qdd_r, params, state, f)
+    med, lo, hi = timed(lambda: loop(law, n, qm, z, qr, qd_r, qdd_r, params, state, f), 7)
+    show("adaptive law, per call inside compiled code", 10e-6, med / n, lo / n, hi / n,
          unit="us", scale=1e6)
     ctc = ld.ComputedTorque(ld.RigidRodModel(PAPER), 1500, 200)
     med_c, lo_c, hi_c = timed(lambda: [ctc(k * 1e-3, qm, z, ref) for k in range(n)], 7)

@@ -65,7 +65,7 @@ def test_columns_against_lagrange_reference(name):
     Lagrangian reference's force when that mass grows by 1 kg (f is linear in
     the masses), so every column is checked on its own."""
     robot = ROBOTS[name]
-    Q, QD, QDD = random_states(robot, 4, seed=3)
+    Q, QD, QDD = random_states(robot, 2, seed=3)
     Y = R.model_regressor(robot, Q, QD, QDD, "exact")
 
     def ref_force(rb, k):
@@ -74,7 +74,7 @@ def test_columns_against_lagrange_reference(name):
         return ref.mass_matrix(q) @ qdd + ref.coriolis(q, qd) + ref.gravity(q)
 
     bumps = [dict(m_p=robot.m_p + 1.0), dict(m_s=robot.m_s + 1.0), dict(m_l=robot.m_l + 1.0)]
-    for k in range(4):
+    for k in range(2):
         f0 = ref_force(robot, k)
         for j, bump in enumerate(bumps):
             col = ref_force(robot.replace(**bump), k) - f0

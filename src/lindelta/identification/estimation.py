@@ -525,7 +525,10 @@ def report_markdown(ident: Identification) -> str:
     if s["active_bounds"]:
         out.append("")
         out.append(f"At their bound (0): {', '.join(s['active_bounds'])}.")
-    out += ["", "Standard errors assume white force noise (corrected for the filter bandwidth); "
+    out += ["", "forces.png: measured and predicted force per rail over the held-out part; the "
+                "short residual spikes sit at slider reversals, where Coulomb friction jumps "
+                "faster than the position filter follows.",
+            "", "Standard errors assume white force noise (corrected for the filter bandwidth); "
                 "they do not include model error.", ""]
     return "\n".join(out)
 
@@ -543,7 +546,8 @@ def plot_forces(ident: Identification, path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     t = ident.t_holdout
     for i, ax in enumerate(axes):
-        ax.plot(t, ident.f_holdout[:, i], color="0.2", lw=1.2, label="measured (filtered)")
+        meas = "measured (filtered)" if ident.settings.get("filter_force") else "measured"
+        ax.plot(t, ident.f_holdout[:, i], color="0.2", lw=1.2, label=meas)
         ax.plot(t, ident.f_pred[:, i], color="tab:orange", lw=1.0, ls="--", label="predicted")
         ax.plot(t, ident.f_holdout[:, i] - ident.f_pred[:, i], color="tab:red", lw=0.8,
                 label="residual")
@@ -551,10 +555,12 @@ def plot_forces(ident: Identification, path) -> Path:
         ax.set_title(f"rail {i + 1}: held-out RMSE {ident.rmse[i]:.3g} N "
                      f"({100 * ident.rmse[i] / ident.peak_force:.2g} % of peak)", fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8, ncol=3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.955), ncol=3,
+               fontsize=8, frameon=False)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(f"Measured vs predicted actuator force, held-out part ({ident.model} model)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     out = atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
     return out
