@@ -122,3 +122,12 @@ def test_identify_refuses_the_helix(tmp_path, capsys):
                                  str(tmp_path / "o")])
     one_line_error(code, err, "excitation too poor", "cannot be told apart", "lindelta excite")
     assert not (tmp_path / "o").exists()
+
+
+def test_identify_wrong_robot(tmp_path, capsys):
+    """A printer log identified with the Table I geometry: refused, saying why."""
+    res, _, _ = simulated_run("printer", "rigid-rod")
+    S.write_log(tmp_path / "log.csv", res.t, res.q * 10.0, res.f)
+    code, so, err = run(capsys, ["identify", str(tmp_path / "log.csv"), "--out",
+                                 str(tmp_path / "o")])
+    one_line_error(code, err, "log.csv", "do not fit the robot's geometry")

@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, LindeltaError, ParameterError
+from ..errors import ConfigError, ParameterError, WorkspaceError
 from ..io import atomic_write_text
 from ..params import RobotParams
 from . import regressor as R
@@ -383,7 +383,11 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
     if not (isinstance(cond_max, (int, float)) and cond_max > 1):
         raise ParameterError(f"cond_max must be > 1, got {cond_max!r}", keys=("cond_max",))
     pre = prepare(log, cutoff, filter_force=filter_force)
-    Y = R.model_regressor(robot, pre.q, pre.qd, pre.qdd, model, coulomb_velocity)
+    try:
+        Y = R.model_regressor(robot, pre.q, pre.qd, pre.qdd, model, coulomb_velocity)
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"{log.source}: the logged positions do not fit the robot's "
+                             f"geometry (wrong --robot file, or q not in m?): {exc}") from None
     n = par.n
     t = pre.t
     t_split = t[pre.keep][0] + (1.0 - holdout) * (t[pre.keep][-1] - t[pre.keep][0])
@@ -528,7 +532,8 @@ def report_markdown(ident: Identification) -> str:
     out += ["", "forces.png: measured and predicted force per rail over the held-out part; the "
                 "short residual spikes sit at slider reversals, where Coulomb friction jumps "
                 "faster than the position filter follows.",
-            "", "Standard errors assume white force noise (corrected for the filter bandwidth); "
+            "", "Standard errors assume white force noise (corrected for the filter bandwidth "
+                "when the forces are filtered); "
                 "they do not include model error.", ""]
     return "\n".join(out)
 
