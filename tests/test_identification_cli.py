@@ -58,6 +58,13 @@ def test_excite(tmp_path, capsys, printer_toml):
     data = np.loadtxt(out / "excitation.csv", delimiter=",", skiprows=2)
     assert data.shape == (6001, 19)
     assert (out / "excitation.png").stat().st_size > 20_000
+    # the experiment file runs the excitation; its time series is a log
+    from lindelta.config import load_experiment, run_experiment
+    exp = load_experiment(out / "experiment.toml").with_overrides(
+        {"plant.type": "rigid-rod", "simulation.duration": 3.0})
+    res = run_experiment(exp)
+    assert res.complete
+    assert np.allclose(res.p_ref[0], tr.start) and np.abs(res.task_error).max() < 1e-3
     # again without --force: refused, nothing lost
     code, so, err = run(capsys, ["excite", str(printer_toml), "--out", str(out)])
     one_line_error(code, err, "already holds lindelta results")

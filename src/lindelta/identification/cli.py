@@ -92,13 +92,14 @@ def run_excite(args) -> int:
     from .._util import jsonable
     from ..config import load_robot
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_json
+    from ..io import OutputDir, atomic_write_json, atomic_write_text
     from . import excitation as E
 
     robot = load_robot(args.config)
     limits = E.Limits(v_max=args.v_max, f_max=args.f_max)
     out = OutputDir(args.out, force=args.force)
-    names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png")}
+    names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png",
+                                      "experiment.toml")}
     out.start()
     d = E.design(robot, limits, harmonics=args.harmonics, period=args.period,
                  starts=args.starts, seed=args.seed, maxiter=args.iterations)
@@ -133,12 +134,36 @@ def run_excite(args) -> int:
     }
     atomic_write_json(names["excitation.json"], jsonable(doc))
     _plot_excitation(robot, d, duration, names["excitation.png"])
+    atomic_write_text(names["experiment.toml"], _experiment_toml(robot, d, duration, args))
     out.finish()
     hs = f"{hc:.4g}" if math.isfinite(hc) else "outside this robot's workspace"
     print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hs}); period "
           f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s, max "
           f"force {d.max_force:.3g} N; written to {args.out}")
     return 0
+
+
+def _experiment_toml(robot, d, duration, args) -> str:
+    """An experiment that plays the excitation under the paper's CTC (for
+    ``lindelta simulate``; its timeseries.csv is then a log for ``identify``)."""
+    import json
+
+    tr = d.trajectory.config()
+    lines = [f"# The excitation designed by 'lindelta excite {args.config}' (condition number "
+             f"{d.cond:.4g}), played under CTC:",
+             "#   lindelta simulate experiment.toml --out run/ && lindelta identify "
+             "run/timeseries.csv --out id/ --robot experiment.toml",
+             'description = "identification run: exciting trajectory under CTC"', "", "[robot]"]
+    lines += [f"{k} = {json.dumps(v)}" for k, v in robot.to_dict().items()]
+    lines += ["", "[trajectory]", 'type = "fourier"',
+              f"center = {json.dumps(tr['center'])}", f"a = {json.dumps(tr['a'])}",
+              f"b = {json.dumps(tr['b'])}", f"period = {json.dumps(tr['period'])}", "",
+              "[controller]", 'type = "ctc"', 'model = "rigid-rod"', "kp = 1500.0", "kv = 200.0",
+              "", "[plant]", 'type = "mujoco"', "", "[simulation]",
+              f"duration = {json.dumps(float(duration))}", "control_rate = 1000.0",
+              f"start = {json.dumps([float(x) for x in d.trajectory.start])}  # at rest, p(0)",
+              ""]
+    return "\n".join(lines)
 
 
 def _plot_excitation(robot, d, duration, path):
