@@ -13,6 +13,8 @@ Subcommands::
     lindelta calibrate --plan CONFIG.toml --out DIR | MEASUREMENTS.csv --config CONFIG.toml --out DIR
     lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
     lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
+    lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
+    lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -411,6 +413,10 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cycle as _cycle, workspace as _workspace
     _workspace.add_parser(sub)
     _cycle.add_parser(sub)
+
+    from .identification import cli as _ident_cli  # excite, identify (issue 10)
+
+    _ident_cli.add_parser(sub)
     return ap
 
 
