@@ -11,7 +11,7 @@ the law is
 
 where ``Y theta = M(q) a + C(q, qd) v + G(q) + b v + F tanh(v / v_c)`` is the
 Slotine-Li regressor of the exact (rigid-rod) model
-(:func:`lindelta.identification.regressor.sl_regressor_at`) with a C for
+(:func:`lindelta.regressor.sl_regressor_at`) with a C for
 which Mdot - 2C is skew (docs/derivations.md, section 7.4). The parameters
 are the exact model's base parameters theta = (m_P, m_s, m_l, b_1..3,
 F_1..3). With ``adapt = "payload"`` only m_P = m_p + m_load adapts (the rest
@@ -33,7 +33,7 @@ import numpy as np
 
 from ..dynamics import DynamicModel, RigidRodModel
 from ..errors import ParameterError
-from ..identification.regressor import PARAMETRISATIONS, physical_parameters, sl_regressor_at
+from ..regressor import PARAMETRISATIONS, physical_parameters, sl_regressor_at
 from ..params import RobotParams
 from ..schema import Field, Schema, choice, gain, real
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law

@@ -65,7 +65,7 @@ import numpy as np
 from ..errors import ConfigError, ParameterError, WorkspaceError
 from ..io import atomic_write_text
 from ..params import RobotParams
-from . import regressor as R
+from .. import regressor as R
 
 #: Default low-pass cut-off, Hz.
 DEFAULT_CUTOFF = 20.0

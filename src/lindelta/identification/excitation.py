@@ -36,7 +36,7 @@ from .._util import real_number
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..trajectories.fourier import FourierExcitation, complete as _complete, fourier_batch
-from . import regressor as R
+from .. import regressor as R
 
 
 # --------------------------------------------------------------------------- #

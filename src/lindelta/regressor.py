@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _kernels as K
-from .._jit import kernel
-from ..errors import ParameterError, WorkspaceError
-from ..params import RobotParams
+from . import _kernels as K
+from ._jit import kernel
+from .errors import ParameterError, WorkspaceError
+from .params import RobotParams
 
 #: Names of the 11 free coefficients, in column order of :func:`regressor`.
 COEF_NAMES = ("alpha", "beta", "gamma", "sigma", "pi",
