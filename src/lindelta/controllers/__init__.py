@@ -7,8 +7,16 @@ See :mod:`lindelta.controllers.base` for what a controller declares, and
 from .base import (CONTROLLERS, LAW_SIG, Controller, JointReference, as_force_limit, as_gain,
                    law, make_controller)
 from . import ctc as _ctc, pid as _pid  # noqa: F401  (register the built-ins)
+from . import adrc, esopd, pdff, pdg, smc, tsctc  # noqa: F401  (issue 9's controllers)
 from .ctc import ComputedTorque
 from .pid import PID
+from .adrc import ADRC
+from .esopd import ESOPDPlus
+from .pdff import PDFeedforward
+from .pdg import PDGravity
+from .smc import SlidingMode
+from .tsctc import TaskSpaceCTC
 
-__all__ = ["Controller", "ComputedTorque", "PID", "JointReference", "CONTROLLERS", "LAW_SIG",
+__all__ = ["Controller", "ComputedTorque", "PID", "PDGravity", "PDFeedforward", "TaskSpaceCTC",
+           "SlidingMode", "ADRC", "ESOPDPlus", "JointReference", "CONTROLLERS", "LAW_SIG",
            "law", "make_controller", "as_gain", "as_force_limit"]

@@ -4,7 +4,9 @@
 
 with M, c, G of the controller's own model at the measured state (p by
 forward kinematics of q, pd = J^-1 qd). On a plant equal to its model the
-joint error obeys e'' + Kv e' + Kp e = 0.
+joint error obeys e'' + Kv e' + Kp e = 0. The gains may be given as a
+natural frequency and damping ratio instead: Kp = omega_n^2, Kv = 2 zeta
+omega_n (:mod:`lindelta.controllers._gains`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import numpy as np
 from .. import _kernels as K
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
-from ..schema import REQUIRED, Field, Schema, choice, gain, real
+from ..schema import Field, Schema, choice, real
+from . import _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
 # layout of the packed parameters: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
@@ -44,6 +47,8 @@ class ComputedTorque(Controller):
         user's choice).
     kp, kv : scalar, (3,) or (3, 3)
         Proportional (1/s^2) and derivative (1/s) gains.
+    omega_n, zeta : scalar or (3,), rad/s and -
+        Instead of kp, kv: Kp = omega_n^2, Kv = 2 zeta omega_n.
     force_limit : None, float or (3,), N
         Command saturation (the output is clipped to +-limit).
     """
@@ -57,16 +62,17 @@ class ComputedTorque(Controller):
                     "the controller's own dynamic model"),
         w=Field(real(lo=0.0, hi=1.0), 0.5, "", "mass proportion ratio of the mass-split model "
                                                 "(only with model = 'mass-split')"),
-        kp=Field(gain(), REQUIRED, "1/s^2", "proportional gain Kp"),
-        kv=Field(gain(), REQUIRED, "1/s", "derivative gain Kv"),
+        **_gains.fields(),
         force_limit=FORCE_LIMIT,
     )
 
-    def __init__(self, model: DynamicModel, kp, kv, force_limit=None):
+    def __init__(self, model: DynamicModel, kp=None, kv=None, force_limit=None, *,
+                 omega_n=None, zeta=None):
         if not isinstance(model, DynamicModel):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        kp, kv = _gains.to_kp_kv(kp, kv, omega_n, zeta)
         self.kp = as_gain(kp, "kp")
         self.kv = as_gain(kv, "kv")
         self.force_limit = as_force_limit(force_limit)
@@ -79,12 +85,14 @@ class ComputedTorque(Controller):
                 reason = "applies only to model = 'mass-split' (the rigid-rod model has no mass split)"
                 raise ParameterError(f"w {reason}", keys="w", reason=reason)
             values = {k: v for k, v in values.items() if k != "w"}
+        _gains.check_pair(values, _gains.given_keys(values, given))
         return values
 
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values["kp"], values["kv"], force_limit=values["force_limit"])
+        return cls(model, values.get("kp"), values.get("kv"), force_limit=values["force_limit"],
+                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
 
     def pack(self):
         return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),

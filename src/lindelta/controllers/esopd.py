@@ -1,0 +1,120 @@
+"""ESO-PD+: computed-torque PD+ with an extended state observer's
+disturbance estimate (the paper's [21], there for a revolute delta robot).
+
+    a = qdd_d + Kv e' + Kp e - z3                          (m/s^2)
+    f = M(q) a + c(q, qd) + G(q)
+
+with M, c, G of the controller's own model at the measured state (the
+paper's eq. (8)) and z3 (3,) the estimate, by a per-joint ESO
+(:mod:`lindelta.controllers._eso`, poles at -omega_o), of what the model
+misses: the true joint acceleration minus the one the model predicts for
+the force applied (qdd = a_applied + delta). With delta estimated, the
+closed loop is e'' + Kv e' + Kp e = delta - z3 -> 0: the paper's error
+dynamics kept despite model error. With a perfect model delta = 0, z3 stays
+near 0 and the law is CTC: the same limit. omega_o below the loop's natural
+frequency sqrt(Kp) is refused.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels as K
+from ..dynamics import DynamicModel, make_model
+from ..errors import ParameterError
+from ..schema import Field, Schema, real
+from . import _eso, _gains
+from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+
+# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | omega_o
+_RP, _CO, _KP, _KV, _FM, _WO, _N = 0, 17, 22, 31, 40, 43, 44
+
+
+@law
+def esopd_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    st = _eso.eso_tick(t, q, qd, state, params[_WO])
+    if st != 0:
+        return st
+    M, c, G, p, pd, s2 = K.terms(params[_RP:_CO], params[_CO:_KP], q, qd)
+    if s2 != K.OK:
+        for i in range(3):
+            f[i] = np.nan
+        return 0
+    Kp = params[_KP:_KV].reshape((3, 3))
+    Kv = params[_KV:_FM].reshape((3, 3))
+    a = qddr + K.matvec3(Kv, qdr - qd) + K.matvec3(Kp, qr - q)
+    for i in range(3):
+        a[i] -= state[6 + i]
+    out = K.matvec3(M, a) + c + G
+    fs = K.saturate(out, params[_FM:_WO])
+    clipped = False
+    for i in range(3):
+        f[i] = fs[i]
+        if fs[i] != out[i]:
+            clipped = True
+    if clipped:  # the acceleration the model predicts for the force applied
+        a = K.solve3(M, fs - c - G)
+    for i in range(3):
+        state[9 + i] = a[i]
+    return 0
+
+
+class ESOPDPlus(Controller):
+    """ESO-PD+ (see the module docstring).
+
+    Parameters
+    ----------
+    model : DynamicModel
+    kp, kv : scalar, (3,) or (3, 3), 1/s^2 and 1/s (or omega_n, zeta)
+    omega_o : float, rad/s, >= sqrt(max eigenvalue of Kp)
+    force_limit : None, float or (3,), N
+    """
+
+    name = "eso-pd"
+    summary = "ESO-PD+: computed-torque PD+ with an extended state observer (the paper's [21])"
+    has_model = True
+    law = esopd_law
+    state_size = _eso.STATE_SIZE
+    schema = Schema(**_gains.model_fields(), **_gains.fields(),
+                    omega_o=Field(real(positive=True), 200.0, "rad/s",
+                                  "observer bandwidth (>= sqrt(Kp))"),
+                    force_limit=FORCE_LIMIT)
+
+    def __init__(self, model: DynamicModel, kp=None, kv=None, omega_o=200.0, force_limit=None,
+                 *, omega_n=None, zeta=None):
+        if not isinstance(model, DynamicModel):
+            raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
+                                 keys="model")
+        self.model = model
+        kp, kv = _gains.to_kp_kv(kp, kv, omega_n, zeta)
+        self.kp = as_gain(kp, "kp")
+        self.kv = as_gain(kv, "kv")
+        wn = float(np.sqrt(np.linalg.eigvalsh(self.kp).max()))
+        self.omega_o = _eso.check_bandwidths(float(omega_o), wn, "omega_n = sqrt(Kp)")
+        self.force_limit = as_force_limit(force_limit)
+
+    @classmethod
+    def check_config(cls, values, given):
+        values = _gains.check_model(values, given)
+        _gains.check_pair(values, _gains.given_keys(values, given))
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values.get("kp"), values.get("kv"), values["omega_o"],
+                   values["force_limit"], omega_n=values.get("omega_n"),
+                   zeta=values.get("zeta"))
+
+    @classmethod
+    def example(cls, robot):
+        from ..dynamics import MassSplitModel
+        return cls(MassSplitModel(robot), 1500.0, 200.0, 200.0)
+
+    def pack(self):
+        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
+                               self.kv.ravel(), self.force_limit, [self.omega_o]])
+
+    def __repr__(self):
+        return (f"ESOPDPlus({self.model!r}, kp={gain_text(self.kp)}, kv={gain_text(self.kv)}, "
+                f"omega_o={self.omega_o}, force_limit={self.force_limit.tolist()})")

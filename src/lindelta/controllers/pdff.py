@@ -1,0 +1,132 @@
+"""PD plus computed feedforward (augmented PD on the reference), joint space.
+
+    f = M(q_d) qdd_d + c(q_d, qd_d) + G(q_d) + Kp e + Kv e',   e = q_d - q
+
+The model's inverse dynamics is evaluated on the reference only, so it can
+be computed ahead of time (dynamic feedforward control, the paper's [17];
+the LIRMM baseline for parallel robots). On a plant equal to its model,
+started on the reference, the feedforward alone keeps e = 0; the PD only
+corrects what the feedforward misses (model error, disturbances, the hold
+of a digital controller).
+
+A digital controller holds f over each period T, while the inverse
+dynamics it should apply changes along the reference: feedforward sampled at
+t_k misses the mean force of the hold by f_d' T / 2, an O(T) tracking error
+(3e-7 m on the paper's helix at 1 kHz). With ``hold_compensation`` (the
+default) the feedforward is evaluated on the reference at the middle of the
+hold, t_k + T/2 (extrapolated with qd_d, qdd_d and the jerk from the last
+two qdd_d), which leaves O(T^2). Gains are forces (N/m, N s/m); (omega_n, zeta)
+map to them through the model's mass matrix at the workspace's centre.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels as K
+from ..dynamics import DynamicModel, make_model
+from ..errors import ParameterError
+from ..schema import Field, Schema, boolean
+from . import _gains
+from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+
+# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | advance (0 or 1)
+# state: qdd_d at the previous call (3) | t_prev | started
+_RP, _CO, _KP, _KV, _FM, _AD, _N = 0, 17, 22, 31, 40, 43, 44
+
+
+@law
+def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    # the reference at the middle of the coming hold, t + T/2 (T: the time
+    # since the previous call; the jerk from the last two qdd_d)
+    h = 0.0
+    jerk = np.zeros(3)
+    if state[4] > 0.0 and params[_AD] > 0.0:
+        T = t - state[3]
+        if T > 0.0:
+            h = 0.5 * T
+            for i in range(3):
+                jerk[i] = (qddr[i] - state[i]) / T
+    for i in range(3):
+        state[i] = qddr[i]
+    state[3] = t
+    state[4] = 1.0
+    qa = qr + h * qdr + 0.5 * h * h * qddr + h * h * h / 6.0 * jerk
+    qda = qdr + h * qddr + 0.5 * h * h * jerk
+    qdda = qddr + h * jerk
+    M, c, G, p, pd, st = K.terms(params[_RP:_CO], params[_CO:_KP], qa, qda)
+    if st != K.OK:
+        for i in range(3):
+            f[i] = np.nan
+        return 0
+    Kp = params[_KP:_KV].reshape((3, 3))
+    Kv = params[_KV:_FM].reshape((3, 3))
+    out = K.matvec3(M, qdda) + c + G + K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd)
+    fs = K.saturate(out, params[_FM:_AD])
+    for i in range(3):
+        f[i] = fs[i]
+    return 0
+
+
+class PDFeedforward(Controller):
+    """PD + computed feedforward on the reference (see the module docstring).
+
+    Parameters
+    ----------
+    model : DynamicModel
+    kp, kv : scalar, (3,) or (3, 3), N/m and N s/m, positive definite
+    omega_n, zeta : scalar or (3,), rad/s and -, instead of kp, kv
+    force_limit : None, float or (3,), N
+    hold_compensation : bool
+        Feedforward at the middle of the hold (module docstring).
+    """
+
+    name = "pd-feedforward"
+    summary = "PD + inverse-dynamics feedforward on the reference (augmented PD)"
+    has_model = True
+    law = pdff_law
+    state_size = 5
+    schema = Schema(**_gains.model_fields(),
+                    **_gains.fields("N/m", "N s/m"), force_limit=FORCE_LIMIT,
+                    hold_compensation=Field(boolean(), True, "",
+                                            "evaluate the feedforward at the middle of the "
+                                            "hold, t + T/2 (O(T^2) instead of O(T))"))
+
+    def __init__(self, model: DynamicModel, kp=None, kv=None, force_limit=None, *,
+                 omega_n=None, zeta=None, hold_compensation=True):
+        if not isinstance(model, DynamicModel):
+            raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
+                                 keys="model")
+        self.model = model
+        kp, kv = _gains.force_gains(model, kp, kv, omega_n, zeta)
+        self.kp = as_gain(kp, "kp")
+        self.kv = as_gain(kv, "kv")
+        self.force_limit = as_force_limit(force_limit)
+        self.hold_compensation = bool(hold_compensation)
+
+    @classmethod
+    def check_config(cls, values, given):
+        values = _gains.check_model(values, given)
+        _gains.check_pair(values, _gains.given_keys(values, given))
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                   omega_n=values.get("omega_n"), zeta=values.get("zeta"),
+                   hold_compensation=values.get("hold_compensation", True))
+
+    @classmethod
+    def example(cls, robot):
+        from ..dynamics import RigidRodModel
+        return cls(RigidRodModel(robot), omega_n=30.0, zeta=1.0)
+
+    def pack(self):
+        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
+                               self.kv.ravel(), self.force_limit,
+                               [1.0 if self.hold_compensation else 0.0]])
+
+    def __repr__(self):
+        return (f"PDFeedforward({self.model!r}, kp={gain_text(self.kp)}, "
+                f"kv={gain_text(self.kv)}, force_limit={self.force_limit.tolist()})")

@@ -1,0 +1,99 @@
+"""PD plus gravity compensation, in joint space (Takegaki and Arimoto 1981).
+
+    f = Kp e + Kv e' + G(q),   e = q_d - q,  e' = qd_d - qd
+
+with G of the controller's own model at the measured q. For a set point
+(qd_d = 0) on a plant whose gravity is G, V = e' M e' / 2 + e Kp e / 2 is a
+Lyapunov function and, by LaSalle, e -> 0 for every positive definite Kp, Kv:
+zero steady-state error under gravity at any reachable set point, without
+an integral. Gains are forces (N/m, N s/m); (omega_n, zeta) map to them
+through the model's mass matrix at the workspace's centre
+(:func:`lindelta.controllers._gains.force_gains`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels as K
+from ..dynamics import DynamicModel, make_model
+from ..errors import ParameterError
+from ..schema import Schema
+from . import _gains
+from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+
+# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
+_RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
+
+
+@law
+def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    zero = np.zeros(3)
+    M, c, G, p, pd, st = K.terms(params[_RP:_CO], params[_CO:_KP], q, zero)
+    if st != K.OK:
+        for i in range(3):
+            f[i] = np.nan
+        return 0
+    Kp = params[_KP:_KV].reshape((3, 3))
+    Kv = params[_KV:_FM].reshape((3, 3))
+    out = K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd) + G
+    fs = K.saturate(out, params[_FM:_N])
+    for i in range(3):
+        f[i] = fs[i]
+    return 0
+
+
+class PDGravity(Controller):
+    """PD + gravity compensation (see the module docstring).
+
+    Parameters
+    ----------
+    model : DynamicModel
+        Gives G(q).
+    kp, kv : scalar, (3,) or (3, 3), N/m and N s/m, positive definite
+    omega_n, zeta : scalar or (3,), rad/s and -, instead of kp, kv
+    force_limit : None, float or (3,), N
+    """
+
+    name = "pd-gravity"
+    summary = "PD + gravity compensation (Takegaki-Arimoto)"
+    has_model = True
+    law = pdg_law
+    schema = Schema(**_gains.model_fields(),
+                    **_gains.fields("N/m", "N s/m"), force_limit=FORCE_LIMIT)
+
+    def __init__(self, model: DynamicModel, kp=None, kv=None, force_limit=None, *,
+                 omega_n=None, zeta=None):
+        if not isinstance(model, DynamicModel):
+            raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
+                                 keys="model")
+        self.model = model
+        kp, kv = _gains.force_gains(model, kp, kv, omega_n, zeta)
+        self.kp = as_gain(kp, "kp")
+        self.kv = as_gain(kv, "kv")
+        self.force_limit = as_force_limit(force_limit)
+
+    @classmethod
+    def check_config(cls, values, given):
+        values = _gains.check_model(values, given)
+        _gains.check_pair(values, _gains.given_keys(values, given))
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
+
+    @classmethod
+    def example(cls, robot):
+        from ..dynamics import RigidRodModel
+        return cls(RigidRodModel(robot), omega_n=30.0, zeta=1.0)
+
+    def pack(self):
+        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
+                               self.kv.ravel(), self.force_limit])
+
+    def __repr__(self):
+        return (f"PDGravity({self.model!r}, kp={gain_text(self.kp)}, kv={gain_text(self.kv)}, "
+                f"force_limit={self.force_limit.tolist()})")

@@ -1,0 +1,113 @@
+"""Computed torque in task space (Paccot, Andreff and Martinet, IJRR 2009).
+
+The platform's error is regulated directly, with task-space gains:
+
+    a_p = pdd_d + Kv (pd_d - pd) + Kp (p_d - p)              (m/s^2)
+    qdd_c = J a_p + h(p, q, pd, qd)                          (qdd = J pdd + h)
+    f = M(q) qdd_c + c(q, qd) + G(q)
+
+with p = FK(q) and pd = J^-1 qd from the measured joints, and the
+reference (p_d, pd_d, pdd_d) recovered from the joint reference the loop
+hands the law (p_d = FK(q_d), pd_d = J_d^-1 qd_d, pdd_d = J_d^-1 (qdd_d -
+h_d)). On a plant equal to its model, pdd = a_p, so the task error
+e_p = p_d - p obeys e_p'' + Kv e_p' + Kp e_p = 0: the gains shape the
+platform's error in X, Y, Z, not the sliders'. Gains: Kp 1/s^2, Kv 1/s, or
+(omega_n, zeta).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels as K
+from ..dynamics import DynamicModel, make_model
+from ..errors import ParameterError
+from ..schema import Schema
+from . import _gains
+from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+
+# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
+_RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
+
+
+@law
+def tsctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    rp = params[_RP:_CO]
+    p, st1 = K.fk(rp, q)
+    pr, st2 = K.fk(rp, qr)
+    if st1 != K.OK or st2 != K.OK:
+        for i in range(3):
+            f[i] = np.nan
+        return 0
+    M, c, G, pd, st = K.terms_at(rp, params[_CO:_KP], p, q, qd)
+    Jr, str_ = K.jac(rp, pr, qr)
+    Jri, det = K.inv3(Jr)
+    J, sj = K.jac(rp, p, q)
+    if st != K.OK or str_ != K.OK or not np.isfinite(det):
+        for i in range(3):
+            f[i] = np.nan
+        return 0
+    pdr = K.matvec3(Jri, qdr)
+    pddr = K.matvec3(Jri, qddr - K.bias(pr, qr, pdr, qdr))
+    Kp = params[_KP:_KV].reshape((3, 3))
+    Kv = params[_KV:_FM].reshape((3, 3))
+    ap = pddr + K.matvec3(Kv, pdr - pd) + K.matvec3(Kp, pr - p)
+    qdd = K.matvec3(J, ap) + K.bias(p, q, pd, qd)
+    fs = K.saturate(K.matvec3(M, qdd) + c + G, params[_FM:_N])
+    for i in range(3):
+        f[i] = fs[i]
+    return 0
+
+
+class TaskSpaceCTC(Controller):
+    """Computed torque in task space (see the module docstring).
+
+    Parameters
+    ----------
+    model : DynamicModel
+    kp, kv : scalar, (3,) or (3, 3), 1/s^2 and 1/s, task-space (X, Y, Z) gains
+    omega_n, zeta : scalar or (3,), rad/s and -, instead of kp, kv
+    force_limit : None, float or (3,), N
+    """
+
+    name = "task-ctc"
+    summary = "computed torque in task space, task-space gains (Paccot et al. 2009)"
+    has_model = True
+    law = tsctc_law
+    schema = Schema(**_gains.model_fields(), **_gains.fields(), force_limit=FORCE_LIMIT)
+
+    def __init__(self, model: DynamicModel, kp=None, kv=None, force_limit=None, *,
+                 omega_n=None, zeta=None):
+        if not isinstance(model, DynamicModel):
+            raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
+                                 keys="model")
+        self.model = model
+        kp, kv = _gains.to_kp_kv(kp, kv, omega_n, zeta)
+        self.kp = as_gain(kp, "kp")
+        self.kv = as_gain(kv, "kv")
+        self.force_limit = as_force_limit(force_limit)
+
+    @classmethod
+    def check_config(cls, values, given):
+        values = _gains.check_model(values, given)
+        _gains.check_pair(values, _gains.given_keys(values, given))
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
+
+    @classmethod
+    def example(cls, robot):
+        from ..dynamics import MassSplitModel
+        return cls(MassSplitModel(robot), 1500.0, 200.0)
+
+    def pack(self):
+        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
+                               self.kv.ravel(), self.force_limit])
+
+    def __repr__(self):
+        return (f"TaskSpaceCTC({self.model!r}, kp={gain_text(self.kp)}, "
+                f"kv={gain_text(self.kv)}, force_limit={self.force_limit.tolist()})")
