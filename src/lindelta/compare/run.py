@@ -1,0 +1,139 @@
+"""``lindelta compare``: every controller on every scenario, on the same
+plant, with the same metrics; resumable, on local worker processes."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError
+from ..io import MARKER, OutputDir, atomic_write_json
+from .metrics import compare_metrics
+from .spec import CompareSpec, load_compare
+
+#: what a comparison writes (besides the figures of its scenarios)
+OUTPUTS = ("compare.json", "runs.jsonl", "metrics.csv", "ranking.md", "overview.png")
+
+
+def build_run(exp, f_ext, source="compare"):
+    """(plant, controller, trajectory, simulate kwargs) of one pair; ``exp``
+    an Experiment, or a config dict (validated here)."""
+    from ..config import Experiment, build
+    from .forced import ForcedRigidRodPlant
+
+    if isinstance(exp, dict):
+        exp = Experiment.from_dict(exp, source=source)
+    plant, ctrl, traj, kw = build(exp)
+    if f_ext is not None:
+        opts = {k: v for k, v in exp.resolved["plant"].items() if k != "type"}
+        plant = ForcedRigidRodPlant(exp.robot, f_ext, **opts)
+    return plant, ctrl, traj, kw
+
+
+def evaluate(job) -> dict:
+    """Worker: simulate one pair; its metrics and a thinned error trace."""
+    from ..simulation import simulate
+
+    run_id, config, f_ext, window, settle_tol, every = job
+    plant, ctrl, traj, kw = build_run(config, f_ext, source=run_id)
+    t0 = time.perf_counter()
+    res = simulate(plant, ctrl, traj, on_failure="return", **kw)
+    wall = time.perf_counter() - t0
+    m = compare_metrics(res, window, settle_tol)
+    en = np.linalg.norm(res.p_ref - res.p, axis=1)
+    sl = slice(None, None, max(1, int(every)))
+    return {"complete": bool(res.complete), "message": res.message, "wall_s": wall,
+            "metrics": {k: (None if not math.isfinite(v) else v) for k, v in m.items()},
+            "trace_t": res.t[sl].round(9).tolist(),
+            "trace_e": [float(f"{x:.6g}") for x in en[sl]]}
+
+
+def _prepare(spec: CompareSpec, out_dir, force: bool):
+    """A new output directory, or the same comparison's to resume."""
+    p = Path(out_dir)
+    cj = p / "compare.json"
+    if cj.exists() and (p / MARKER).exists() and "compare.json" in (p / MARKER).read_text():
+        try:
+            old = json.loads(cj.read_text())
+        except (OSError, ValueError):
+            old = {}
+        if old.get("hash") == spec.hash and not force:
+            return OutputDir(p, force=True), True
+        if not force:
+            raise OutputError(f"output directory {str(p)!r} holds a different comparison (from "
+                              f"{old.get('source', '?')!r}); choose another directory, or pass "
+                              f"--force to start this one over there")
+        out = OutputDir(p, force=True)
+        for name in list(out.written):
+            if name in OUTPUTS or name.startswith("traces_"):
+                (p / name).unlink(missing_ok=True)
+        return out, False
+    return OutputDir(p, force=force), False
+
+
+def run_compare(path, out_dir, workers=None, force=False, progress=True) -> dict:
+    """Run a comparison file; returns {"records": ..., "n_resumed", "wall_s", ...}."""
+    from .executors import make_executor, read_journal, run_journaled
+    from .report import write_reports
+
+    spec = load_compare(path)                      # every pair checked first
+    t0 = time.perf_counter()
+    with make_executor(workers) as ex:
+        out, resumed = _prepare(spec, out_dir, force)
+        out.start()
+        atomic_write_json(out.file("compare.json"),
+                          {"format": 1, "source": spec.source, "hash": spec.hash,
+                           "description": spec.description, "options": spec.options,
+                           "plant": spec.plant_type, "controllers": list(spec.controllers),
+                           "scenarios": {k: v.get("description", "")
+                                         for k, v in spec.scenarios.items()}})
+        journal = out.file("runs.jsonl")
+        n_done = len(read_journal(journal)) if resumed else 0
+        if not resumed:
+            journal.write_text("")
+        o = spec.options
+        jobs = [(r.id, r.experiment, r.f_ext, o["window"], o["settle_tol"], o["trace_every"])
+                for r in spec.runs]
+        for _ in run_journaled(evaluate, jobs, journal, ex, key=lambda j: j[0],
+                               desc="compare", progress=progress):
+            pass
+    recs = read_journal(journal)
+    records = [recs[r.id] for r in spec.runs]
+    write_reports(spec, records, out)
+    out.finish()
+    return {"records": records, "n_runs": len(spec.runs), "n_resumed": n_done,
+            "wall_s": time.perf_counter() - t0, "spec": spec}
+
+
+# --------------------------------------------------------------------------- #
+# the command line
+def add_parser(subparsers):
+    p = subparsers.add_parser("compare", help="run controllers side by side on scenarios "
+                                              "and rank them by metric")
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--force", action="store_true",
+                   help="start over in a directory that holds another comparison")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from ..errors import ConfigError
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    res = run_compare(args.config, args.out, workers=args.workers, force=args.force)
+    spec = res["spec"]
+    n_bad = sum(1 for r in res["records"] if not r["complete"])
+    print(f"{res['n_runs']} runs ({len(spec.controllers)} controllers x {len(spec.scenarios)} "
+          f"scenarios; {res['n_resumed']} already done), {n_bad} stopped early; "
+          f"{res['wall_s']:.1f} s; results in {args.out}")
+    from .report import markdown
+    print(markdown(spec, res["records"], spec.options["metrics"][0]))
+    return 1 if n_bad else 0

@@ -1,0 +1,226 @@
+"""The comparison file: a base experiment, the controllers, the scenarios.
+
+::
+
+    description = "..."
+
+    [compare]                 # all optional
+    window = 1.0              # s, left out of the error metrics (settling)
+    settle_tol = 0.001        # m, band of the settling time
+    metrics = ["rmse", ...]   # the tables and figures to write (default: all)
+    trace_every = 10          # keep every n-th sample of the error traces
+
+    [base]                    # an experiment without [controller]: robot,
+    [base.plant]              # trajectory, plant, simulation, sensor
+    type = "rigid-rod"
+
+    [controllers.ctc]         # name -> a [controller] table
+    type = "ctc"
+    kp = 1500.0
+    kv = 200.0
+
+    [scenarios.helix]         # name -> what changes from the base
+    description = "the paper's helix"
+
+    [scenarios.payload]
+    payload = 0.5             # kg on the platform that no model knows
+    [scenarios.noise]
+    sensor = { position_noise = 1e-5, quantization = 1e-6 }
+    [scenarios.friction]
+    plant = { viscous = 5.0, coulomb = 1.0 }
+    [scenarios.saturation]
+    force_limit = 20.0        # N, the actuators' limit
+    [scenarios.disturbance]
+    disturbance_force = [5.0, 0.0, 0.0]   # N on the rails, constant
+    [scenarios.hold]
+    trajectory = { type = "hold", point = [0.0, 0.0, 0.4] }
+
+A scenario may also hold ``robot``, ``simulation`` and ``plant`` tables
+(merged into the base) and ``trajectory`` (replacing the base's). Every
+(controller, scenario) pair is validated as an experiment before anything
+runs; a pair that cannot run is reported by its names.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._util import read_toml, show, suggest
+from ..errors import ConfigError, LindeltaError
+from ..schema import Field, Invalid, Schema, integer, real, text, vec3
+from .metrics import METRICS
+
+COMPARE = Schema(
+    window=Field(real(nonneg=True), 0.0, "s", "settling window left out of the error metrics"),
+    settle_tol=Field(real(positive=True), 1e-3, "m", "band |p_ref - p| of the settling time"),
+    metrics=Field(lambda v: _metric_list(v), list(METRICS), "", "metrics to rank and draw"),
+    trace_every=Field(integer(), 10, "samples", "keep every n-th sample of the error traces"),
+)
+
+SCENARIO_KEYS = {
+    "description": Field(text(), "", "", "what the scenario is"),
+    "payload": Field(real(positive=True), None, "kg", "payload on the platform that the "
+                                                       "controllers' models do not know"),
+    "disturbance_force": Field(vec3(), None, "N", "constant force on the three rails, "
+                                                  "unknown to the controllers (rigid-rod)"),
+    "force_limit": Field(real(positive=True), None, "N", "actuator force limit"),
+}
+SCENARIO_TABLES = ("robot", "trajectory", "plant", "simulation", "sensor")
+
+
+def _metric_list(v):
+    if not isinstance(v, list) or not v:
+        raise Invalid(f"must be a non-empty list of metric names, got {show(v)}")
+    for m in v:
+        if m not in METRICS:
+            raise Invalid(f"unknown metric {m!r}{suggest(str(m), METRICS) or ';'} known: "
+                          f"{', '.join(METRICS)}")
+    return list(v)
+
+
+@dataclass
+class Run:
+    """One (controller, scenario) pair, validated."""
+
+    controller: str
+    scenario: str
+    config: dict          # the experiment as a config dict (from_dict loads it)
+    f_ext: list | None    # constant rail force, N (disturbance scenarios)
+    experiment: object = None   # the validated Experiment (picklable)
+
+    @property
+    def id(self) -> str:
+        return f"{self.controller}|{self.scenario}"
+
+
+@dataclass
+class CompareSpec:
+    source: str
+    description: str
+    options: dict
+    controllers: dict
+    scenarios: dict
+    runs: list = field(default_factory=list)
+    plant_type: str = "rigid-rod"
+
+    @property
+    def hash(self) -> str:
+        blob = json.dumps({"options": self.options, "runs": [(r.id, r.config, r.f_ext)
+                                                              for r in self.runs]},
+                          sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _err(source, where, msg):
+    return ConfigError(f"{source}: {where}: {msg}", source=source, table=where, reason=msg)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def experiment_config(base: dict, controller: dict, scen: dict) -> tuple[dict, list | None]:
+    """The experiment config dict of one pair, and its rail force (or None)."""
+    from ..controllers import CONTROLLERS
+
+    cfg = copy.deepcopy(base)
+    cfg["controller"] = copy.deepcopy(controller)
+    for t in SCENARIO_TABLES:
+        if t in scen:
+            cfg[t] = copy.deepcopy(scen[t]) if t == "trajectory" else \
+                _merge(cfg.get(t) or {}, scen[t])
+    if scen.get("payload") is not None:
+        robot = cfg.setdefault("robot", {})
+        believed = robot.get("m_load", 0.0)
+        robot["m_load"] = believed + scen["payload"]
+        cls = CONTROLLERS.get(controller.get("type"))
+        if cls is not None and cls.has_model:
+            mr = cfg["controller"].setdefault("model_robot", {})
+            mr.setdefault("m_load", believed)
+    if scen.get("force_limit") is not None:
+        cfg.setdefault("simulation", {})["force_limit"] = scen["force_limit"]
+    return cfg, scen.get("disturbance_force")
+
+
+def load_compare(path) -> CompareSpec:
+    """Read and validate a comparison file (every pair, before anything runs)."""
+    from ..config import Experiment
+
+    p = Path(path)
+    d = read_toml(p, "compare")
+    src = str(p)
+    allowed = ("description", "compare", "base", "controllers", "scenarios")
+    for k in d:
+        if k not in allowed:
+            raise _err(src, k, f"unknown table or key{suggest(k, allowed) or ';'} allowed: "
+                               f"{', '.join(allowed)}")
+    try:
+        options = COMPARE.resolve(d.get("compare") or {}, owner="compare")
+    except LindeltaError as exc:
+        raise _err(src, "[compare]", str(exc)) from None
+    base = d.get("base") or {}
+    if not isinstance(base, dict):
+        raise _err(src, "[base]", "must be a table (an experiment without [controller])")
+    if "controller" in base:
+        raise _err(src, "[base] controller", "the controllers belong in [controllers.NAME]")
+    ctls = d.get("controllers")
+    if not isinstance(ctls, dict) or not ctls:
+        raise _err(src, "[controllers]", "missing or empty: give at least one "
+                                         "[controllers.NAME] table with a type")
+    scens = d.get("scenarios") or {"base": {"description": "the base experiment"}}
+    if not isinstance(scens, dict):
+        raise _err(src, "[scenarios]", "must be a table of [scenarios.NAME] tables")
+    checked = {}
+    for name, sc in scens.items():
+        if not isinstance(sc, dict):
+            raise _err(src, f"[scenarios.{name}]", f"must be a table, got {show(sc)}")
+        out = {}
+        keys = list(SCENARIO_KEYS) + list(SCENARIO_TABLES)
+        for k, v in sc.items():
+            if k in SCENARIO_TABLES:
+                if not isinstance(v, dict):
+                    raise _err(src, f"[scenarios.{name}] {k}", f"must be a table, got {show(v)}")
+                out[k] = v
+            elif k in SCENARIO_KEYS:
+                try:
+                    out[k] = SCENARIO_KEYS[k].check(v)
+                except Invalid as exc:
+                    raise _err(src, f"[scenarios.{name}] {k}", str(exc)) from None
+            else:
+                raise _err(src, f"[scenarios.{name}] {k}",
+                           f"unknown key{suggest(k, keys) or ';'} allowed: {', '.join(keys)}")
+        checked[name] = out
+    spec = CompareSpec(src, str(d.get("description", "")), options, ctls, checked)
+    # every pair, as an experiment: bad input reported by name before any run
+    for sname, sc in checked.items():
+        for cname, ctl in ctls.items():
+            if not isinstance(ctl, dict):
+                raise _err(src, f"[controllers.{cname}]", f"must be a table, got {show(ctl)}")
+            cfg, f_ext = experiment_config(base, ctl, sc)
+            try:
+                exp = Experiment.from_dict(cfg, source=f"{src} (controller {cname!r}, "
+                                                       f"scenario {sname!r})")
+            except ConfigError as exc:
+                where = exc.table or ""
+                raise ConfigError(
+                    f"{src}: scenario {sname!r} with controller {cname!r} cannot run: "
+                    f"{('[' + where + '] ') if where else ''}{(exc.key + ': ') if exc.key else ''}"
+                    f"{exc.reason}", source=src, table=where, key=exc.key,
+                    reason=exc.reason) from None
+            if f_ext is not None and exp.plant_type != "rigid-rod":
+                raise _err(src, f"[scenarios.{sname}] disturbance_force",
+                           f"needs [plant] type = 'rigid-rod' (the {exp.plant_type!r} plant "
+                           f"has no external-force input), got {exp.plant_type!r}")
+            spec.plant_type = exp.plant_type
+            spec.runs.append(Run(cname, sname, exp.resolved, f_ext, exp))
+    return spec
