@@ -8,6 +8,8 @@ Subcommands::
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
+    lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -349,6 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
+
+    from .compare import run as _compare, tune as _tune  # controller bench (issue 9)
+    _compare.add_parser(sub)
+    _tune.add_parser(sub)
     return ap
 
 

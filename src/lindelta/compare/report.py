@@ -133,7 +133,10 @@ def overview(spec, records, out, metrics) -> None:
         ax.axis("off")
     fig.suptitle(f"Controllers by scenario on the {spec.plant_type} plant (lower is better)",
                  fontsize=10)
-    fig.tight_layout()
+    # fixed margins (tight_layout measures every label: seconds per figure)
+    W, H = fig.get_size_inches()
+    fig.subplots_adjust(left=1.3 / W, right=1 - 0.3 / W, bottom=0.9 / H, top=1 - 0.55 / H,
+                        wspace=0.45, hspace=0.9 * 0.9 / (H / rows))
     atomic_savefig(fig, out.file("overview.png"), dpi=110)
     plt.close(fig)
 
@@ -162,6 +165,6 @@ def traces(spec, records, out) -> None:
                      fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.11, right=0.98, bottom=0.12, top=0.92)
         atomic_savefig(fig, out.file(f"traces_{s}.png"), dpi=100)
         plt.close(fig)

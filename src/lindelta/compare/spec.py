@@ -177,6 +177,16 @@ def load_compare(path) -> CompareSpec:
     if not isinstance(ctls, dict) or not ctls:
         raise _err(src, "[controllers]", "missing or empty: give at least one "
                                          "[controllers.NAME] table with a type")
+    from ..controllers import CONTROLLERS
+    for cname, ctl in ctls.items():
+        if not isinstance(ctl, dict):
+            raise _err(src, f"[controllers.{cname}]", f"must be a table, got {show(ctl)}")
+        typ = ctl.get("type")
+        if typ not in CONTROLLERS:
+            raise _err(src, f"[controllers.{cname}] type",
+                       (f"unknown controller {typ!r}{suggest(str(typ), CONTROLLERS) or ';'}"
+                        if typ is not None else "missing;")
+                       + f" known: {', '.join(CONTROLLERS)}")
     scens = d.get("scenarios") or {"base": {"description": "the base experiment"}}
     if not isinstance(scens, dict):
         raise _err(src, "[scenarios]", "must be a table of [scenarios.NAME] tables")

@@ -1,0 +1,304 @@
+"""``lindelta tune``: minimise a metric over bounds on one controller's gains.
+
+::
+
+    description = "..."
+
+    [tune]
+    metric = "ise"            # any compare metric (lindelta.compare.metrics)
+    seed = 1
+    maxiter = 30              # generations of differential evolution
+    popsize = 10              # population = popsize x number of gains
+    log = true                # search log10 of the gains (they span decades)
+    window = 0.0              # s, settling window of the error metrics
+    settle_tol = 0.001        # m
+
+    [tune.bounds]             # controller keys -> [low, high]
+    kv = [2.0, 200.0]
+
+    [base]                    # a whole experiment, its [controller] included
+    [base.controller]
+    type = "ctc"
+    kp = 400.0
+    kv = 40.0
+
+    [scenario]                # optional: the same keys as a compare scenario
+    payload = 0.5
+
+The optimiser is scipy's ``differential_evolution`` (docs/controllers.md
+says why): seeded, its population evaluated as one batch on the
+executors (local worker processes), so that a run gives the same gains for
+any number of workers. A candidate the controller refuses (e.g. ADRC with
+omega_o below omega_c) or a run that stops early scores a penalty and is
+recorded with its reason.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import functools
+import io
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._util import read_toml, show, suggest
+from ..errors import ConfigError, LindeltaError
+from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
+from ..schema import Field, Invalid, Schema, boolean, integer, real
+from .metrics import METRICS, compare_metrics
+from .spec import SCENARIO_KEYS, SCENARIO_TABLES, experiment_config
+
+#: the score of a candidate that was refused or whose run stopped early
+PENALTY = 1e30
+
+TUNE = Schema(
+    metric=Field(lambda v: _metric(v), "ise", "", "the metric to minimise"),
+    seed=Field(integer(), 0, "", "seed of the optimiser"),
+    maxiter=Field(integer(), 30, "", "generations of differential evolution"),
+    popsize=Field(integer(), 10, "", "population size per gain"),
+    log=Field(boolean(), True, "", "search the log10 of the gains"),
+    tol=Field(real(positive=True), 1e-3, "", "relative convergence tolerance of the population"),
+    window=Field(real(nonneg=True), 0.0, "s", "settling window of the error metrics"),
+    settle_tol=Field(real(positive=True), 1e-3, "m", "band of the settling time"),
+)
+
+
+def _metric(v):
+    if v not in METRICS:
+        raise Invalid(f"must be a metric name{suggest(str(v), METRICS) or ';'} known: "
+                      f"{', '.join(METRICS)}")
+    return v
+
+
+def _err(src, where, msg):
+    return ConfigError(f"{src}: {where}: {msg}", source=src, table=where, reason=msg)
+
+
+def load_tune(path) -> dict:
+    """Read and validate a tuning file; the base experiment is built at the
+    centre of the bounds before anything runs."""
+    from ..config import Experiment
+
+    p = Path(path)
+    d = read_toml(p, "tune")
+    src = str(p)
+    allowed = ("description", "tune", "base", "scenario")
+    for k in d:
+        if k not in allowed:
+            raise _err(src, k, f"unknown table or key{suggest(k, allowed) or ';'} allowed: "
+                               f"{', '.join(allowed)}")
+    raw = dict(d.get("tune") or {})
+    bounds = raw.pop("bounds", None)
+    try:
+        opts = TUNE.resolve(raw, owner="tune")
+    except LindeltaError as exc:
+        raise _err(src, "[tune]", str(exc)) from None
+    base = d.get("base") or {}
+    ctl = base.get("controller") if isinstance(base, dict) else None
+    if not isinstance(ctl, dict) or "type" not in ctl:
+        raise _err(src, "[base.controller]", "missing: the controller to tune, with its type")
+    from ..controllers import CONTROLLERS
+    cls = CONTROLLERS.get(ctl["type"])
+    if cls is None:
+        raise _err(src, "[base.controller] type",
+                   f"unknown controller {ctl['type']!r}{suggest(str(ctl['type']), CONTROLLERS) or ';'}"
+                   f" known: {', '.join(CONTROLLERS)}")
+    if not isinstance(bounds, dict) or not bounds:
+        raise _err(src, "[tune.bounds]", "missing or empty: give [low, high] for at least one "
+                                         f"gain of {ctl['type']!r} ({', '.join(cls.schema)})")
+    keys, lo, hi = [], [], []
+    for k, b in bounds.items():
+        if k not in cls.schema:
+            raise _err(src, f"[tune.bounds] {k}", f"not a key of controller {ctl['type']!r}"
+                                                  f"{suggest(k, list(cls.schema)) or ';'} keys: "
+                                                  f"{', '.join(cls.schema)}")
+        ok = (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float))
+                                                           and not isinstance(x, bool)
+                                                           and math.isfinite(x) for x in b))
+        if not ok or not b[0] < b[1] or (opts["log"] and b[0] <= 0):
+            raise _err(src, f"[tune.bounds] {k}",
+                       f"must be [low, high] with low < high{' and low > 0 (log = true)' if opts['log'] else ''}, "
+                       f"got {show(b)}")
+        keys.append(k)
+        lo.append(float(b[0]))
+        hi.append(float(b[1]))
+    scen = d.get("scenario") or {}
+    for k, v in scen.items():
+        if k in SCENARIO_KEYS:
+            try:
+                scen[k] = SCENARIO_KEYS[k].check(v)
+            except Invalid as exc:
+                raise _err(src, f"[scenario] {k}", str(exc)) from None
+        elif k not in SCENARIO_TABLES:
+            allowed_s = list(SCENARIO_KEYS) + list(SCENARIO_TABLES)
+            raise _err(src, f"[scenario] {k}", f"unknown key{suggest(k, allowed_s) or ';'} "
+                                               f"allowed: {', '.join(allowed_s)}")
+    base_wo = {k: v for k, v in base.items() if k != "controller"}
+    centre = candidate(keys, np.sqrt(np.array(lo) * np.array(hi)) if opts["log"]
+                       else 0.5 * (np.array(lo) + np.array(hi)))
+    cfg, f_ext = experiment_config(base_wo, {**ctl, **centre}, scen)
+    try:
+        Experiment.from_dict(cfg, source=f"{src} (the centre of [tune.bounds])")
+    except ConfigError as exc:
+        raise ConfigError(f"{src}: the base experiment at the centre of the bounds cannot run: "
+                          f"{('[' + exc.table + '] ') if exc.table else ''}"
+                          f"{(exc.key + ': ') if exc.key else ''}{exc.reason}", source=src,
+                          table=exc.table, key=exc.key, reason=exc.reason) from None
+    return {"source": src, "description": str(d.get("description", "")), "options": opts,
+            "keys": keys, "lo": lo, "hi": hi, "base": base_wo, "controller": ctl,
+            "scenario": scen}
+
+
+def candidate(keys, x) -> dict:
+    return {k: float(v) for k, v in zip(keys, x)}
+
+
+def score(u, spec) -> tuple:
+    """(metric value or PENALTY, complete, message) of one candidate u (the
+    search variables: log10 of the gains when ``log``)."""
+    from ..config import Experiment
+    from ..simulation import simulate
+    from .run import build_run
+
+    o = spec["options"]
+    x = 10.0 ** np.asarray(u, float) if o["log"] else np.asarray(u, float)
+    gains = candidate(spec["keys"], x)
+    cfg, f_ext = experiment_config(spec["base"], {**spec["controller"], **gains},
+                                   spec["scenario"])
+    try:
+        exp = Experiment.from_dict(cfg, source="candidate")
+    except ConfigError as exc:
+        return PENALTY, False, f"refused: {exc.reason}"
+    plant, ctrl, traj, kw = build_run(exp, f_ext)
+    res = simulate(plant, ctrl, traj, on_failure="return", **kw)
+    if not res.complete:
+        return PENALTY, False, res.message
+    v = compare_metrics(res, o["window"], o["settle_tol"])[o["metric"]]
+    return (float(v) if math.isfinite(v) else PENALTY), True, ""
+
+
+def _score_value(u, spec):
+    return score(u, spec)
+
+
+def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
+    """Tune; write best.toml, trials.csv, tune.json and convergence.png."""
+    from scipy.optimize import differential_evolution
+    from tqdm import tqdm
+
+    from .executors import make_executor
+
+    spec = load_tune(path)
+    o = spec["options"]
+    lo, hi = np.array(spec["lo"]), np.array(spec["hi"])
+    bounds = list(zip(np.log10(lo), np.log10(hi))) if o["log"] else list(zip(lo, hi))
+    trials: list = []
+    t0 = time.perf_counter()
+    n_max = (o["maxiter"] + 1) * o["popsize"] * len(bounds)
+    with make_executor(workers) as ex:
+        out = OutputDir(out_dir, force=force)
+        out.start()
+        bar = tqdm(total=n_max, desc="tune", unit="run", disable=not progress, leave=False)
+        fn = functools.partial(_score_value, spec=spec)
+
+        def mapper(func, population):
+            pop = [np.asarray(u, float) for u in population]
+            res = ex.map(fn, pop)
+            for u, (v, ok, msg) in zip(pop, res):
+                x = 10.0 ** u if o["log"] else u
+                trials.append((candidate(spec["keys"], x), v, ok, msg))
+                bar.update(1)
+            return [r[0] for r in res]
+
+        try:
+            result = differential_evolution(
+                lambda u: _score_value(u, spec)[0], bounds, seed=o["seed"],
+                maxiter=o["maxiter"], popsize=o["popsize"], tol=o["tol"], polish=False,
+                updating="deferred", workers=mapper, init="sobol" if len(bounds) > 1 else
+                "latinhypercube")
+        finally:
+            bar.close()
+    best_i = int(np.argmin([t[1] for t in trials]))
+    best, best_v = trials[best_i][0], trials[best_i][1]
+    # outputs
+    ctl = {**spec["controller"], **best}
+    lines = [f"# best gains found by lindelta tune ({spec['source']}): {o['metric']} = "
+             f"{best_v:.6g} {METRICS[o['metric']][0]}", "[controller]"]
+    for k, v in ctl.items():
+        lines.append(f"{k} = {json.dumps(v)}")
+    atomic_write_text(out.file("best.toml"), "\n".join(lines) + "\n")
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["trial"] + spec["keys"] + [o["metric"], "complete", "message"])
+    for i, (g, v, ok, msg) in enumerate(trials):
+        w.writerow([i] + [repr(g[k]) for k in spec["keys"]] +
+                   ["" if v >= PENALTY else repr(v), ok, msg])
+    atomic_write_text(out.file("trials.csv"), buf.getvalue())
+    summary = {"format": 1, "source": spec["source"], "optimiser":
+               "scipy.optimize.differential_evolution", "options": o,
+               "bounds": {k: [a, b] for k, a, b in zip(spec["keys"], spec["lo"], spec["hi"])},
+               "best": best, "best_value": best_v, "metric": o["metric"],
+               "n_trials": len(trials), "generations": int(result.nit),
+               "converged": bool(result.success), "message": str(result.message),
+               "wall_s": time.perf_counter() - t0}
+    atomic_write_json(out.file("tune.json"), summary)
+    _plot(trials, o["metric"], spec, out)
+    out.finish()
+    return summary
+
+
+def _plot(trials, metric, spec, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    v = np.array([t[1] for t in trials], float)
+    ok = v < PENALTY
+    best = np.minimum.accumulate(np.where(ok, v, np.inf))
+    n = np.arange(1, v.size + 1)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogy(n[ok], v[ok], ".", ms=3, color="0.6", label="trial")
+    ax.semilogy(n, best, "-", color="C0", lw=1.5, label="best so far")
+    if (~ok).any():
+        ax.plot(n[~ok], np.full((~ok).sum(), np.nanmax(v[ok]) if ok.any() else 1.0), "x",
+                color="C3", ms=4, label="refused or stopped")
+    unit = METRICS[metric][0]
+    ax.set_xlabel("trial")
+    ax.set_ylabel(f"{metric} ({unit})")
+    ax.set_title(f"lindelta tune: {spec['controller']['type']}, gains "
+                 f"{', '.join(spec['keys'])} (differential evolution, seed "
+                 f"{spec['options']['seed']})", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.13, top=0.91)
+    atomic_savefig(fig, out.file("convergence.png"), dpi=100)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- #
+def add_parser(subparsers):
+    p = subparsers.add_parser("tune", help="tune one controller's gains on a scenario "
+                                           "(differential evolution)")
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty directory")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    s = run_tune(args.config, args.out, workers=args.workers, force=args.force)
+    best = ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items())
+    print(f"best {s['metric']} = {s['best_value']:.6g} {METRICS[s['metric']][0]} at {best} "
+          f"({s['n_trials']} trials, {s['generations']} generations, {s['wall_s']:.1f} s); "
+          f"{args.out}/best.toml")
+    return 0
