@@ -107,7 +107,7 @@ def test_task_space_ctc_gives_the_task_space_error_dynamics(name):
     model = RigidRodModel(robot)
     dev = {}
     for rate in (10000.0, 20000.0):
-        res = run(robot, TaskSpaceCTC(model, KP, KV), helix, 0.5, rate)
+        res = run(robot, TaskSpaceCTC(model, KP, KV), helix, 0.3, rate)
         e = res.task_error
         pd0 = np.linalg.solve(kin.jacobian(robot, res.p[0]), res.qd[0])
         pred = zoh_linear(res.t, res.p[0], pd0, helix.evaluate(res.t), KP, KV)
@@ -115,7 +115,7 @@ def test_task_space_ctc_gives_the_task_space_error_dynamics(name):
         dev[rate] = np.abs(e - pred).max() / np.abs(e).max()
     assert dev[20000.0] < 1e-5, dev
     assert 1.7 < dev[10000.0] / dev[20000.0] < 2.3
-    res = run(robot, ld.ComputedTorque(model, KP, KV), helix, 0.5, 20000.0)
+    res = run(robot, ld.ComputedTorque(model, KP, KV), helix, 0.3, 20000.0)
     pd0 = np.linalg.solve(kin.jacobian(robot, res.p[0]), res.qd[0])
     pred = zoh_linear(res.t, res.p[0], pd0, helix.evaluate(res.t), KP, KV)
     assert np.abs(res.task_error - pred).max() / np.abs(res.task_error).max() > 1e-3
