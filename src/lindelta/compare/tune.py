@@ -35,7 +35,6 @@ recorded with its reason.
 
 from __future__ import annotations
 
-import copy
 import csv
 import functools
 import io
