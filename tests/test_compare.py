@@ -154,7 +154,7 @@ type = "rigid-rod"
 type = "hold"
 point = [0.0, 0.0, 0.4]
 [base.simulation]
-duration = 1.5
+duration = 1.0
 start = [0.006, 0.008, 0.4]
 """
 
