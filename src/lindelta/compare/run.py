@@ -75,14 +75,43 @@ def _prepare(spec: CompareSpec, out_dir, force: bool):
     return OutputDir(p, force=force), False
 
 
-def run_compare(path, out_dir, workers=None, force=False, progress=True) -> dict:
-    """Run a comparison file; returns {"records": ..., "n_resumed", "wall_s", ...}."""
-    from .executors import make_executor, read_journal, run_journaled
+def read_journal(path) -> dict:
+    """id -> record of a JSON-lines journal (a torn last line is ignored)."""
+    out = {}
+    p = Path(path)
+    if not p.exists():
+        return out
+    for line in p.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(rec, dict) and "id" in rec:
+            out[rec["id"]] = rec
+    return out
+
+
+def warm_worker() -> None:
+    """Initializer of each worker: load the compiled kernels from numba's cache."""
+    from ..simulation import warm_up
+    warm_up(("rigid-rod",))
+
+
+def run_compare(path, out_dir, workers=None, force=False, progress=True,
+                scheduler=None) -> dict:
+    """Run a comparison file; returns {"records": ..., "n_resumed", "wall_s", ...}.
+
+    The runs go to the sweep executors (:mod:`lindelta.sweep.executors`):
+    local worker processes, this process (``workers=0``) or a Dask cluster
+    (``scheduler``)."""
+    from ..simulation import warm_up
+    from ..sweep.executors import make_executor, run_journaled
     from .report import write_reports
 
     spec = load_compare(path)                      # every pair checked first
     t0 = time.perf_counter()
-    with make_executor(workers) as ex:
+    warm_up(("rigid-rod",))                        # compile once, before any worker
+    with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         out, resumed = _prepare(spec, out_dir, force)
         out.start()
         atomic_write_json(out.file("compare.json"),
@@ -118,6 +147,8 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask cluster at this scheduler address (tcp://host:port)")
     p.add_argument("--force", action="store_true",
                    help="start over in a directory that holds another comparison")
     p.set_defaults(func=run)
@@ -128,7 +159,8 @@ def run(args) -> int:
     from ..errors import ConfigError
     if args.workers is not None and args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
-    res = run_compare(args.config, args.out, workers=args.workers, force=args.force)
+    res = run_compare(args.config, args.out, workers=args.workers, force=args.force,
+                      scheduler=args.scheduler)
     spec = res["spec"]
     n_bad = sum(1 for r in res["records"] if not r["complete"])
     print(f"{res['n_runs']} runs ({len(spec.controllers)} controllers x {len(spec.scenarios)} "

@@ -181,8 +181,11 @@ def score(u, spec) -> tuple:
     return (float(v) if math.isfinite(v) else PENALTY), True, ""
 
 
-def _score_value(u, spec):
-    return score(u, spec)
+def _score_job(job, spec):
+    """Job function of the executors: job = (index, u) -> its score as a dict."""
+    i, u = job
+    v, ok, msg = score(u, spec)
+    return {"i": i, "value": v, "complete": ok, "message": msg}
 
 
 def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
@@ -190,7 +193,9 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
     from scipy.optimize import differential_evolution
     from tqdm import tqdm
 
-    from .executors import make_executor
+    from ..simulation import warm_up
+    from ..sweep.executors import make_executor, stream
+    from .run import warm_worker
 
     spec = load_tune(path)
     o = spec["options"]
@@ -199,15 +204,20 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
     trials: list = []
     t0 = time.perf_counter()
     n_max = (o["maxiter"] + 1) * o["popsize"] * len(bounds)
-    with make_executor(workers) as ex:
+    warm_up(("rigid-rod",))
+    with make_executor(workers, initializer=warm_worker) as ex:
         out = OutputDir(out_dir, force=force)
         out.start()
         bar = tqdm(total=n_max, desc="tune", unit="run", disable=not progress, leave=False)
-        fn = functools.partial(_score_value, spec=spec)
+        fn = functools.partial(_score_job, spec=spec)
 
         def mapper(func, population):
+            # one generation as one batch of jobs, results put back in order
             pop = [np.asarray(u, float) for u in population]
-            res = ex.map(fn, pop)
+            got = {}
+            for job, r in stream(fn, list(enumerate(pop)), ex, progress=False):
+                got[job[0]] = (r["value"], r["complete"], r["message"])
+            res = [got[i] for i in range(len(pop))]
             for u, (v, ok, msg) in zip(pop, res):
                 x = 10.0 ** u if o["log"] else u
                 trials.append((candidate(spec["keys"], x), v, ok, msg))
@@ -216,7 +226,7 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
 
         try:
             result = differential_evolution(
-                lambda u: _score_value(u, spec)[0], bounds, seed=o["seed"],
+                lambda u: score(u, spec)[0], bounds, seed=o["seed"],
                 maxiter=o["maxiter"], popsize=o["popsize"], tol=o["tol"], polish=False,
                 updating="deferred", workers=mapper, init="sobol" if len(bounds) > 1 else
                 "latinhypercube")
