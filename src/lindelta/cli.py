@@ -15,6 +15,8 @@ Subcommands::
     lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
     lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
     lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
+    lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
+    lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -417,6 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .identification import cli as _ident_cli  # excite, identify (issue 10)
 
     _ident_cli.add_parser(sub)
+    from .compare import run as _compare, tune as _tune  # controller bench (issue 9)
+    _compare.add_parser(sub)
+    _tune.add_parser(sub)
     return ap
 
 
