@@ -276,3 +276,21 @@ def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
 
 # --------------------------------------------------------------------------- #
 # a finished run against the limits
+
+
+def _point_text(p) -> str:
+    """A point for a message, 6 significant digits (no numpy arithmetic, so
+    huge values cannot overflow)."""
+    return "[" + ", ".join(f"{float(x):.6g}" for x in p) + "]"
+
+
+def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
+    """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
+    k, _, _ = K.check_path(robot.packed_workspace, np.ascontiguousarray(p, dtype=float),
+                           float(cond_max),
+                           1e-12)
+    if k >= 0:
+        chk = check_point(robot, p[k], cond_max)
+        raise WorkspaceError(
+            f"trajectory fails at t = {t[k]:.6g} s, p = {_point_text(p[k])} m: "
+            f"{chk.reason}")

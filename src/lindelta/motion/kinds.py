@@ -227,7 +227,7 @@ def fit_pick_place(robot: RobotParams, height_up=0.025, span=0.305, height_down=
     info : dict: scale, span_m, height_up_m, height_down_m, blend_m, points_m,
         warning (None if not scaled)
     """
-    from ..trajectories import check_points
+    from ..kinematics import check_points
 
     pts0 = pick_place_points(robot, height_up, span, height_down, orientation_deg, center)
     mid = 0.5 * (pts0[1] + pts0[2]) - 0.5 * (pts0[1] - pts0[0])

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import _kernels as K
 from ..errors import ParameterError, WorkspaceError
-from ..kinematics import COND_MAX, check_point
+from ..kinematics import COND_MAX, check_point, check_points  # noqa: F401
 from ..params import RobotParams
 from ..schema import Configurable, Schema
 
@@ -128,13 +128,3 @@ def check_trajectory(robot: RobotParams, trajectory, duration: float, dt: float 
     check_points(robot, t, p, cond_max)
 
 
-def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
-    """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
-    k, _, _ = K.check_path(robot.packed_workspace, np.ascontiguousarray(p, dtype=float),
-                           float(cond_max),
-                           1e-12)
-    if k >= 0:
-        chk = check_point(robot, p[k], cond_max)
-        raise WorkspaceError(
-            f"trajectory fails at t = {t[k]:.6g} s, p = {_point_text(p[k])} m: "
-            f"{chk.reason}")
