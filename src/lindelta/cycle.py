@@ -374,15 +374,15 @@ def run(args) -> int:
 def verify_on_mujoco(robot: RobotParams, traj, f_max, kp=1500.0, kv=200.0):
     """Play a timed trajectory on the MuJoCo plant under CTC with the exact
     model: returns peak force over the limit and the tracking error."""
-    import lindelta as ld
+    from . import controllers, dynamics, plants, simulation
 
     from .motion.timing import HeldReference
 
-    plant = ld.plants.make_plant("mujoco", robot)
-    ctc = ld.ComputedTorque(ld.RigidRodModel(robot), kp=kp, kv=kv)
+    plant = plants.make_plant("mujoco", robot)
+    ctc = controllers.ComputedTorque(dynamics.RigidRodModel(robot), kp=kp, kv=kv)
     p0 = traj.evaluate(np.array([0.0]))[0][0]
     ref = HeldReference(traj, 1e-3)
-    res = ld.simulate(plant, ctc, ref, duration=float(np.floor(traj.duration * 1000) / 1000),
+    res = simulation.simulate(plant, ctc, ref, duration=float(np.floor(traj.duration * 1000) / 1000),
                       control_rate=1000.0, start=p0)
     if not res.complete:
         raise LindeltaError(f"the MuJoCo check did not complete: {res.message}")

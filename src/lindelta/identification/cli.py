@@ -88,7 +88,7 @@ def run(args) -> int:
 
 
 def run_excite(args) -> int:
-    from .. import Helix
+    from ..trajectories import Helix
     from .._util import jsonable
     from ..config import load_robot
     from ..experiments.outputs import provenance
