@@ -27,7 +27,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 import lindelta as ld  # noqa: E402
 from lindelta.controllers import AdaptiveComputedTorque  # noqa: E402
 from lindelta.identification import estimation as S  # noqa: E402
-from lindelta.identification import regressor as R  # noqa: E402
+from lindelta import regressor as R  # noqa: E402
 from identification_common import PAPER, TRUE_PAPER, excitation  # noqa: E402
 
 

@@ -27,7 +27,7 @@ import numpy as np
 import lindelta as ld
 from lindelta.identification import estimation as S
 from lindelta.identification import excitation as E
-from lindelta.identification import regressor as R
+from lindelta import regressor as R
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "identify_example")
 out.mkdir(parents=True, exist_ok=True)

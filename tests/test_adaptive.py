@@ -8,7 +8,7 @@ import lindelta as ld
 from lindelta.config import Experiment, run_experiment
 from lindelta.controllers import CONTROLLERS, AdaptiveComputedTorque
 from lindelta.errors import ParameterError
-from lindelta.identification import regressor as R
+from lindelta import regressor as R
 from identification_common import PAPER, PRINTER, excitation
 
 ODD = ld.RobotParams(a=0.2, c=0.02, d=0.04, L=0.3, z_min=0.26, z_max=0.5, m_p=0.3, m_s=0.4,

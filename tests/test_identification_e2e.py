@@ -8,7 +8,7 @@ import pytest
 
 import lindelta as ld
 from lindelta.identification import estimation as S
-from lindelta.identification import regressor as R
+from lindelta import regressor as R
 from identification_common import PAPER, noisy_log, simulated_run
 
 

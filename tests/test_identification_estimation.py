@@ -10,7 +10,7 @@ from lindelta.config import load_robot
 from lindelta.errors import ConfigError, ParameterError
 from lindelta.experiments.outputs import write_timeseries_csv
 from lindelta.identification import estimation as S
-from lindelta.identification import regressor as R
+from lindelta import regressor as R
 from identification_common import PAPER, PRINTER, noisy_log, simulated_run, excitation
 
 

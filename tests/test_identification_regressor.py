@@ -8,7 +8,7 @@ import pytest
 import lindelta as ld
 from lindelta import _kernels as K
 from lindelta.errors import ParameterError, WorkspaceError
-from lindelta.identification import regressor as R
+from lindelta import regressor as R
 from reference_lagrange import Reference
 
 PAPER = ld.RobotParams.paper()
