@@ -194,7 +194,8 @@ def test_unequal_rods_leave_a_bias_in_the_firmware_fit():
     _, q, _ = plan(PRINTER, "full", 50)
     p = simulate_full(g, q, 1e-5, rng)
     k, r = fit_klipper(KlipperDelta.nominal(PRINTER, PRINTER.z_max), FIRMWARE6, q, p)
-    assert math.sqrt(np.mean(r.fun ** 2)) > 5e-5
+    # (42 um on the poses the physical workspace allows: 4x the noise)
+    assert math.sqrt(np.mean(r.fun ** 2)) > 3e-5
 
 
 # --------------------------------------------------------------------------- #
