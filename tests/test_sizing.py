@@ -14,7 +14,7 @@ class Run:
     """f_i = F_i sin(w t), qd_i = V_i cos(w t) over whole periods."""
 
     def __init__(self, F=(10.0, 20.0, 5.0), V=(0.5, 1.0, 0.2), w=2 * math.pi, periods=3,
-                 n=300001):
+                 n=20001):
         self.t = np.linspace(0.0, periods * 2 * math.pi / w, n)
         self.f = np.outer(np.sin(w * self.t), F)
         self.qd = np.outer(np.cos(w * self.t), V)

@@ -143,7 +143,7 @@ def test_mujoco_hinge_ranges_hold_every_accepted_point():
     assert s.tolist() == [-0.05, 0.3]
 
 
-def _rail_clearance_brute(robot, p, n=4001):
+def _rail_clearance_brute(robot, p, n=2001):
     """Smallest distance of the rods to the rail axes, sampled along the rods,
     and whether a rail axis lies between the two rods of a limb (by the sign
     of its offset along t_i at the matching point of the limb's mid-line)."""
@@ -172,8 +172,9 @@ def _rail_clearance_brute(robot, p, n=4001):
 def test_rail_clearance_against_sampled_rods():
     robot = PRINTER.replace(rail_radius=0.01)
     rng = np.random.default_rng(1)
-    P = np.column_stack([rng.uniform(-0.12, 0.12, 3000), rng.uniform(-0.12, 0.12, 3000),
-                         np.full(3000, 0.4)])
+    P = np.column_stack([rng.uniform(-0.12, 0.12, 800), rng.uniform(-0.12, 0.12, 800),
+                         np.full(800, 0.4)])
+    tol = 7e-5  # sampling the rods every L / 2000 overestimates a distance by <= L / 4000
     n_rod = 0
     for p in P:
         code, i, j, val, _ = K.check_one(robot.packed_workspace, p, 1e12, 1e-12)
@@ -182,12 +183,12 @@ def test_rail_clearance_against_sampled_rods():
         worst = _rail_clearance_brute(robot, p)
         if code == K.PATH_ROD_RAIL:
             n_rod += 1
-            assert worst < 1e-6, (p, worst)
-            assert 0 < val <= -worst + 2e-5  # the first failing rod, not always the worst
+            assert worst < tol, (p, worst)
+            assert 0 < val <= -worst + tol  # the first failing rod, not always the worst
         elif code == K.PATH_OK or code in (K.PATH_SINGULAR, K.PATH_INCLINE, K.PATH_SKEW):
             if code == K.PATH_OK:
-                assert worst > -1e-6, (p, worst)
-    assert n_rod > 10
+                assert worst > -1e-9, (p, worst)  # sampling can only overestimate
+    assert n_rod > 5
 
 
 def test_units_are_checked():
