@@ -295,16 +295,12 @@ def _solve(robot, path, grid, model, f_max, v_max):
 def _segment_use(robot, model, tp, fracs=(0.25, 0.5, 0.75)):
     """Largest and smallest use of the limits inside each segment, each (n - 1,):
     use = max_i max(|f_i| / f_max_i, |qd_i| / v_max_i) at 1/4, 1/2, 3/4 of its time."""
-    hi = np.zeros(tp.u.size)
-    lo = np.full(tp.u.size, np.inf)
     dt = np.diff(tp.t_grid)
-    for fr in fracs:
-        t = tp.t_grid[:-1] + fr * dt
-        _, qd, _, f = forces_along(robot, tp, t, model)
-        use = np.maximum((np.abs(f) / tp.f_max).max(axis=1), (np.abs(qd) / tp.v_max).max(axis=1))
-        hi = np.maximum(hi, use)
-        lo = np.minimum(lo, use)
-    return hi, lo
+    t = (tp.t_grid[:-1][None, :] + np.asarray(fracs)[:, None] * dt[None, :]).ravel()
+    _, qd, _, f = forces_along(robot, tp, t, model)
+    use = np.maximum((np.abs(f) / tp.f_max).max(axis=1), (np.abs(qd) / tp.v_max).max(axis=1))
+    use = use.reshape(len(fracs), dt.size)
+    return use.max(axis=0), use.min(axis=0)
 
 
 def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int = 300,
