@@ -109,7 +109,26 @@ class SimResult:
 #: Largest number of physics steps per control period, and of control periods
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
-MAX_TICKS = 10_000_000
+#: Memory a run needs per control period, bytes: its time series, sensor
+#: streams and references, and the outputs written from them (measured:
+#: 358 MB more peak RSS for 400,000 more periods of `lindelta simulate`).
+BYTES_PER_TICK = 920
+#: Largest memory one run may need, bytes; the longest run follows from it.
+MAX_RUN_BYTES = 4e9
+MAX_TICKS = int(MAX_RUN_BYTES // BYTES_PER_TICK)
+
+
+def run_length_problem(duration: float, control_rate: float) -> str | None:
+    """Why a run of ``duration`` s at ``control_rate`` Hz is too long to keep in
+    memory, or None."""
+    ticks = duration * control_rate
+    if ticks <= MAX_TICKS:
+        return None
+    return (f"a run of {duration:g} s at {control_rate:g} Hz is {ticks:.3g} control periods and "
+            f"would need about {ticks * BYTES_PER_TICK / 1e9:.3g} GB of memory "
+            f"({BYTES_PER_TICK} bytes per period, its time series and outputs); at most "
+            f"{MAX_RUN_BYTES / 1e9:g} GB ({MAX_TICKS:,} periods) are allowed: shorten the run "
+            f"or lower the control rate")
 #: Default bound on the platform's tracking error |p_ref - p| beyond its
 #: error at t = 0, m: far above any controller's error on a task it can do,
 #: far below the errors of a run that has lost the robot.
@@ -145,7 +164,7 @@ def substeps(control_rate: float, physics_dt: float) -> int:
 def start_state(robot, start, q_ref0, qd_ref0):
     """Initial (q, qd) of the plant.
 
-    ``start`` is ``"paper"`` (at rest at (0, 0, z_min), SPEC.md), ``"reference"``
+    ``start`` is ``"paper"`` (at rest at (0, 0, z_min), docs/conventions.md), ``"reference"``
     (on the reference, moving with it), or a platform position (3,) at rest.
     """
     if isinstance(start, str):
@@ -319,7 +338,29 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
         ``complete`` is True only when the run did what was asked: every
         tick ran, no plant limit was hit, the platform stayed in the
         workspace and within the tracking bound.
+
+    Ctrl-C during the run stops it at the end of the current chunk of ticks:
+    the result so far, marked incomplete ("interrupted at t = ..."), is
+    raised in :class:`SimulationInterrupted` (or returned).
     """
+    global _INTERRUPT
+    outer = _INTERRUPT
+    with _InterruptFlag() as flag:
+        _INTERRUPT = flag
+        try:
+            return _simulate(plant, controller, trajectory, duration, control_rate, start,
+                             sensor, force_limit, check_workspace, engine, on_failure,
+                             max_tracking_error)
+        finally:
+            _INTERRUPT = outer
+
+
+#: the flag of the run in progress (set by simulate)
+_INTERRUPT = None
+
+
+def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
+              force_limit, check_workspace, engine, on_failure, max_tracking_error):
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
@@ -341,10 +382,9 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
                              f"{max_tracking_error!r}", keys="max_tracking_error")
     n_sub = substeps(control_rate, plant.physics_dt)
     period = 1.0 / float(control_rate)
-    if not duration / period <= MAX_TICKS:
-        raise ParameterError(f"duration {duration} s is {duration / period:.3g} control periods; "
-                             f"at most {MAX_TICKS:,} allowed in one run (the time series is "
-                             f"kept in memory)", keys="duration")
+    too_long = run_length_problem(duration, float(control_rate))
+    if too_long:
+        raise ParameterError(too_long, keys="duration")
     n_ticks = int(round(duration / period))
     if n_ticks < 1 or abs(n_ticks * period - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration {duration} s is not a whole number of control periods "
@@ -408,26 +448,25 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     sprev = np.zeros(6)
     chunk = max(1, int(plant.chunk_ticks))
     k, st, message = 0, S.OK, ""
-    with _InterruptFlag() as intr:
-        while k < n:
-            k1 = min(n, k + chunk)
-            k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
-                              plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
-                              noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
-                              res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
-                              k, k1, n_sub)
-            failed = plant.check_chunk(float(t[k]), float(t[k1 - 1]))
-            if failed:
-                message = (f"{S.message(S.ENGINE_UNSTABLE, t[k1 - 1], t0=f'{t[k]:.6g}')}"
-                           f" ({failed})")
-                st, k_next = S.ENGINE_UNSTABLE, k
-                break
-            k = k_next
-            if st != S.OK:
-                break
-            if intr.hit and k < n:
-                st = S.INTERRUPTED
-                break
+    intr = _INTERRUPT
+    if intr.hit:  # Ctrl-C while the run was being prepared
+        st = S.INTERRUPTED
+    while k < n and st == S.OK:
+        k1 = min(n, k + chunk)
+        k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
+                          plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
+                          noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
+                          res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
+                          k, k1, n_sub)
+        failed = plant.check_chunk(float(t[k]), float(t[k1 - 1]))
+        if failed:
+            message = (f"{S.message(S.ENGINE_UNSTABLE, t[k1 - 1], t0=f'{t[k]:.6g}')}"
+                       f" ({failed})")
+            st, k_next = S.ENGINE_UNSTABLE, k
+            break
+        k = k_next
+        if st == S.OK and intr.hit and k < n:
+            st = S.INTERRUPTED
     for i, name in enumerate(diag_names):
         res.extra[name] = diag_log[:, i]
     res.meta["plant_summary"] = plant.summary({nm: diag_log[:k, i]
