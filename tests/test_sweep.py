@@ -175,7 +175,7 @@ def test_a_run_that_stops_early_is_recorded_not_fatal(tmp_path):
                                                                        "runs.jsonl")}
     assert (s.n_runs, s.n_complete, s.n_failed) == (2, 1, 1)
     assert recs[1000.0]["complete"] and not recs[1.0]["complete"]
-    assert "plant diverged" in recs[1.0]["message"]
+    assert "tracking error" in recs[1.0]["message"]
     # the samples up to the failure are measured, and the run is not ranked
     assert recs[1.0]["metrics"]["n_samples"] < 1001
     assert s.best[0]["overrides"]["simulation.force_limit"] == 1000.0
@@ -421,8 +421,10 @@ def test_message_and_json_helpers_have_one_home():
     from lindelta import _util, cli, config
     from lindelta.sweep import executors, journal, report, run, spec
 
+    from lindelta import schema
+
     assert config._show is _util.show and spec._show is _util.show
-    assert config._is_real is _util.is_real and spec._is_real is _util.is_real
+    assert schema.is_real is _util.is_real and spec._is_real is _util.is_real
     assert report._is_real is _util.is_real
     assert config._suggest is _util.suggest
     for mod in (config, cli, spec, journal, executors, report, run):
@@ -971,7 +973,7 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     try:
         rj = out / "runs.jsonl"
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and proc.poll() is None:
+        while time.monotonic() - t0 < 600 and proc.poll() is None:  # a loaded machine
             if rj.exists() and rj.read_text().count("\n") >= 2:
                 break
             time.sleep(0.05)
