@@ -1,8 +1,8 @@
 """The 1,000-run sweep and the executors' per-job overhead, this tree against
 an earlier commit, side by side in one run (medians over repeats).
 
-    python benchmarks/sweep_side_by_side.py [--baseline COMMIT] [--repeats 3]
-                                            [--workers 2] [--runs 1000]
+    python benchmarks/sweep_side_by_side.py [--baseline COMMIT] [--new COMMIT]
+                                            [--repeats 3] [--workers 2] [--runs 1000]
 
 The baseline is ``git archive COMMIT src`` unpacked into a temporary
 directory and put first on PYTHONPATH, so both trees run with the same
@@ -70,6 +70,7 @@ def _overhead(workers: int, n: int, tmp: Path) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--baseline", default="HEAD~1")
+    ap.add_argument("--new", default=None, help="a commit instead of this tree")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--runs", type=int, default=1000, choices=(100, 1000))
@@ -83,17 +84,27 @@ def main() -> None:
         (tmp / "b.tar").write_bytes(arch)
         with tarfile.open(tmp / "b.tar") as t:
             t.extractall(old, filter="data")
+        new_pp = None
+        if a.new:
+            newdir = tmp / "new"
+            newdir.mkdir()
+            arch = subprocess.run(["git", "-C", str(ROOT), "archive", a.new, "src"],
+                                  check=True, capture_output=True).stdout
+            (tmp / "n.tar").write_bytes(arch)
+            with tarfile.open(tmp / "n.tar") as t:
+                t.extractall(newdir, filter="data")
+            new_pp = str(newdir / "src")
         grid = (10, 10) if a.runs == 100 else (40, 25)
         spec = _sized_sweep(tmp, *grid)
         warm = _sized_sweep(tmp, 2, 2)
-        for label, pp in (("new", None), ("old", str(old / "src"))):  # warm numba caches
+        for label, pp in (("new", new_pp), ("old", str(old / "src"))):  # warm numba caches
             _sweep(warm, tmp / f"warm-{label}", a.workers, pp)
         res = {"new": [], "old": []}
         for r in range(a.repeats):
-            for label, pp in (("new", None), ("old", str(old / "src"))):
+            for label, pp in (("new", new_pp), ("old", str(old / "src"))):
                 res[label].append(_sweep(spec, tmp / f"{label}-{r}", a.workers, pp))
         print(f"{a.runs}-run sweep on {a.workers} local workers, {a.repeats} repeats, "
-              f"baseline {a.baseline}:")
+              f"{a.new or 'this tree'} against baseline {a.baseline}:")
         med = {}
         for label in ("new", "old"):
             walls = [x["wall"] for x in res[label]]
