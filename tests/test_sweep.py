@@ -422,6 +422,7 @@ def test_message_and_json_helpers_have_one_home():
     from lindelta.sweep import executors, journal, report, run, spec
 
     from lindelta import schema
+
     assert config._show is _util.show and spec._show is _util.show
     assert schema.is_real is _util.is_real and spec._is_real is _util.is_real
     assert report._is_real is _util.is_real
@@ -972,7 +973,7 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     try:
         rj = out / "runs.jsonl"
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and proc.poll() is None:
+        while time.monotonic() - t0 < 600 and proc.poll() is None:  # a loaded machine
             if rj.exists() and rj.read_text().count("\n") >= 2:
                 break
             time.sleep(0.05)

@@ -174,17 +174,28 @@ def run_sweep(path, out_dir, workers: int | None = None, scheduler: str | None =
                           worker_timeout=worker_timeout)
 
 
-def _warm_up(plant_type) -> None:
+def _warm_up(base) -> None:
     """Compile once here, so that local workers load numba's cache rather than
-    all compiling (and writing it) at the same time."""
+    all compiling (and writing it) at the same time: the built-in kernels of
+    the base's plant, then a 10-ms run of the base experiment itself (its own
+    controller, plant and trajectory types: the code every run will use)."""
     try:
         from ..simulation import warm_up
     except ImportError:  # pragma: no cover - a core without warm_up
-        return
+        warm_up = None
+    if warm_up is not None:
+        try:
+            warm_up((base.plant_type,))
+        except TypeError:  # pragma: no cover - another signature
+            warm_up()
+    from ..config import run_experiment
+
     try:
-        warm_up((plant_type,))
-    except TypeError:  # pragma: no cover - another signature
-        warm_up()
+        run_experiment(base.with_overrides({"simulation.duration": 0.01},
+                                           source=f"{base.source} (warm-up)"),
+                       on_failure="return")
+    except LindeltaError:  # a base that cannot run 10 ms: the runs will say why
+        pass
 
 
 def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
@@ -290,7 +301,7 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
     try:
         if n_todo:
             if isinstance(executor, LocalPool):
-                _warm_up(spec.base.plant_type)
+                _warm_up(spec.base)
             for _, rec in run_journaled(fn, todo, runs_path, executor, key=lambda r: r[1],
                                         skip=(), extra={"invocation": k},
                                         batch_size=batch_size or spec.batch_size, total=n,
