@@ -644,7 +644,7 @@ def paper_experiment(controller: str = "ctc", plant: str = "mujoco") -> Experime
     else:
         raise ConfigError(f"paper_experiment: controller must be 'ctc' or 'pid', got "
                           f"{controller!r}")
-    d = {"description": f"the paper's {controller.upper()} run (Tables I-II, SPEC start)",
+    d = {"description": f"the paper's {controller.upper()} run (Tables I-II, the paper's start)",
          "robot": {}, "trajectory": {"type": "helix"}, "controller": ctl,
          "plant": {"type": plant},
          "simulation": {"duration": 10.0, "control_rate": 1000.0, "start": "paper"}}

@@ -60,7 +60,8 @@ def view(result_dir, speed: float = 1.0) -> None:
     Reads the runs of ``result_dir`` with
     :func:`lindelta.experiments.results.load_run` (each run's time series,
     columns t, q1, q2, q3, and the robot), or, in a directory without
-    results.json, every ``timeseries*.csv`` with the paper's robot, and plays
+    results.json or whose results.json records no run, every
+    ``timeseries*.csv`` with the paper's robot, and plays
     the runs one after another in real time (times ``speed``).
 
     Raises
@@ -71,14 +72,14 @@ def view(result_dir, speed: float = 1.0) -> None:
     result_dir = Path(result_dir)
     if not result_dir.is_dir():
         raise LindeltaError(f"{result_dir} is not a directory")
-    robot = None
+    robot, files = None, []
     if (result_dir / "results.json").is_file():
         from ..experiments.results import load_run
 
         rd = load_run(result_dir)
         files = [r.timeseries_path for r in rd.runs.values() if r.timeseries_path.is_file()]
         robot = rd.run().robot if rd.runs else None
-    else:  # a directory of time series only: every timeseries*.csv, Table I's robot
+    if not files:  # no results.json, or one that records no run: every timeseries*.csv
         files = sorted(result_dir.glob("timeseries*.csv"))
     if not files:
         raise LindeltaError(f"{result_dir} holds no timeseries*.csv file to replay (write one "
