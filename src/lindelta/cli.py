@@ -8,7 +8,15 @@ Subcommands::
     lindelta plot DIR [--out OUTDIR] [--zoom T0,T1] [--force]
     lindelta animate DIR --out anim.gif [--run ctc|pid] [--fps N] [--force]
     lindelta view DIR
-    lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--force]
+    lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS]
+                   [--worker-timeout S] [--force]
+    lindelta calibrate --plan CONFIG.toml --out DIR | MEASUREMENTS.csv --config CONFIG.toml --out DIR
+    lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
+    lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
+    lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
+    lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
+    lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
+    lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
@@ -298,7 +306,7 @@ def _cmd_sweep(args) -> int:
         raise ConfigError(f"{args.sweep}: sweep file does not exist" if not p.exists()
                           else f"{args.sweep}: is not a file")
     summary = run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler,
-                        force=args.force)
+                        force=args.force, worker_timeout=args.worker_timeout)
     fields = ("n_runs", "n_resumed", "n_computed", "n_complete", "n_failed", "wall_s")
     if all(hasattr(summary, f) for f in fields):
         print(f"{summary.n_runs} runs ({summary.n_resumed} already done, {summary.n_computed} "
@@ -394,9 +402,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at this scheduler address")
+    p.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
+                   help="with --scheduler: how long to wait for a Dask worker (default 60)")
     p.add_argument("--force", action="store_true",
                    help="write into a directory that holds another sweep's results")
     p.set_defaults(func=_cmd_sweep)
+
+    from .calibration.cli import add_parser as _add_calibrate  # lindelta calibrate
+
+    _add_calibrate(sub)
+    # workspace analysis and pick-and-place cycle time (lindelta.workspace, lindelta.cycle)
+    from . import cycle as _cycle, workspace as _workspace
+    _workspace.add_parser(sub)
+    _cycle.add_parser(sub)
+
+    from .identification import cli as _ident_cli  # excite, identify (issue 10)
+
+    _ident_cli.add_parser(sub)
+    from .compare import run as _compare, tune as _tune  # controller bench (issue 9)
+    _compare.add_parser(sub)
+    _tune.add_parser(sub)
     return ap
 
 
