@@ -98,7 +98,7 @@ def test_pd_feedforward_tracks_exactly_on_its_own_model(name):
 
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_task_space_ctc_gives_the_task_space_error_dynamics(name):
-    """On its own plant from the SPEC start (25 mm error), the platform's error
+    """On its own plant from the paper's start (25 mm error), the platform's error
     follows p_e'' + Kv p_e' + Kp p_e = 0 with task-space gains, to within the
     zero-order hold: against the exact response of the held command, measured
     1.2e-6 (10 kHz) and 5.8e-7 (20 kHz) of max |e|, first order in T. The
