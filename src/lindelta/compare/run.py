@@ -91,6 +91,10 @@ def read_journal(path) -> dict:
     return out
 
 
+def _job_id(job) -> str:
+    return job[0]
+
+
 def warm_worker() -> None:
     """Initializer of each worker: load the compiled kernels from numba's cache."""
     from ..simulation import warm_up
@@ -127,8 +131,8 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
         o = spec.options
         jobs = [(r.id, r.experiment, r.f_ext, o["window"], o["settle_tol"], o["trace_every"])
                 for r in spec.runs]
-        for _ in run_journaled(evaluate, jobs, journal, ex, key=lambda j: j[0],
-                               desc="compare", progress=progress):
+        for _ in run_journaled(evaluate, jobs, journal, ex, key=_job_id, desc="compare",
+                               progress=progress, total=len(jobs), initial=n_done):
             pass
     recs = read_journal(journal)
     records = [recs[r.id] for r in spec.runs]
