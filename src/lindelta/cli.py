@@ -11,6 +11,10 @@ Subcommands::
     lindelta sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS]
                    [--worker-timeout S] [--force]
     lindelta calibrate --plan CONFIG.toml --out DIR | MEASUREMENTS.csv --config CONFIG.toml --out DIR
+    lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
+    lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
+    lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
+    lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
     lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
     lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version
@@ -407,6 +411,14 @@ def build_parser() -> argparse.ArgumentParser:
     from .calibration.cli import add_parser as _add_calibrate  # lindelta calibrate
 
     _add_calibrate(sub)
+    # workspace analysis and pick-and-place cycle time (lindelta.workspace, lindelta.cycle)
+    from . import cycle as _cycle, workspace as _workspace
+    _workspace.add_parser(sub)
+    _cycle.add_parser(sub)
+
+    from .identification import cli as _ident_cli  # excite, identify (issue 10)
+
+    _ident_cli.add_parser(sub)
     from .compare import run as _compare, tune as _tune  # controller bench (issue 9)
     _compare.add_parser(sub)
     _tune.add_parser(sub)

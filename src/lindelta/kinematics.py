@@ -11,6 +11,7 @@ returns the matching shape. Points that have no solution raise
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,36 +152,145 @@ class WorkspaceCheck:
 def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceCheck:
     """Say whether platform position p is usable, and why not.
 
-    A point fails if it is outside [z_min, z_max], out of reach of a rod, or
-    near-singular: the condition number of J exceeds ``cond_max``.
+    The tests, in order (the first that fails is reported, naming the limit):
+    a point more than 100 rod lengths away (a units mistake: lindelta uses
+    SI units), the z limits [z_min, z_max], reach of every rod, the rail
+    stroke [q_min, q_max], near-singularity (cond(J) > ``cond_max``), the
+    universal-joint ranges (incline and skew) and the rail clearance of the
+    rods and the platform (``docs/workspace.md``).
     """
     pts, single = _as_points(p, "p")
     if not single:
         raise WorkspaceError(f"check_point takes one point of shape (3,), got {pts.shape}")
     p = pts[0]
-    if not np.isfinite(p).all():
-        return WorkspaceCheck(False, f"p = {p.tolist()} is not finite", float("inf"))
-    if p[2] < robot.z_min - 1e-12 or p[2] > robot.z_max + 1e-12:
-        return WorkspaceCheck(
-            False, f"z = {p[2]:.6g} m is outside the z limits [{robot.z_min}, {robot.z_max}] m",
-            float("nan"))
-    q, st = K.ik(robot.packed, p)
-    if st != K.OK:
-        i = int(np.argmax(~np.isfinite(q)))
-        return WorkspaceCheck(
-            False, f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m",
-            float("inf"))
-    J, st = K.jac(robot.packed, p, q)
-    cond = float(K.cond_jac(J)) if st == K.OK else float("inf")
-    if not cond <= cond_max:
-        return WorkspaceCheck(
-            False, f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "
-                   f"(a rod is close to perpendicular to its rail)", cond)
-    return WorkspaceCheck(True, "", cond)
+    code, i, j, val, cond = K.check_one(robot.packed_workspace, p, float(cond_max), 1e-12)
+    return WorkspaceCheck(code == K.PATH_OK, _reason(robot, p, code, i, j, val, cond, cond_max),
+                          float(cond))
+
+
+def _reason(robot: RobotParams, p, code, i, j, val, cond, cond_max) -> str:
+    """The one-line reason of a failed :func:`lindelta._kernels.check_one`."""
+    if code == K.PATH_OK:
+        return ""
+    if code == K.PATH_NONFINITE:
+        return f"p = {p.tolist()} is not finite"
+    if code == K.PATH_FAR:
+        return (f"|p| = {val:.4g} m is more than {K.FAR_RODS:g} rod lengths (L = {robot.L} m) "
+                f"from the origin: a point in millimetres? lindelta uses SI units (m)")
+    if code == K.PATH_Z_LIMITS:
+        return f"z = {p[2]:.6g} m is outside the z limits [{robot.z_min}, {robot.z_max}] m"
+    if code == K.PATH_UNREACHABLE:
+        return f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m"
+    if code == K.PATH_STROKE:
+        name, lim = ("q_min", robot.q_min) if j == 0 else ("q_max", robot.q_max)
+        return (f"rail stroke: carriage {i + 1} would be at q = {val:.6g} m, "
+                f"{'below' if j == 0 else 'above'} {name} = {lim} m")
+    if code == K.PATH_SINGULAR:
+        return (f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "
+                f"(a rod is close to perpendicular to its rail)")
+    if code == K.PATH_INCLINE:
+        name = "joint_incline_min_deg" if j == 0 else "joint_incline_max_deg"
+        return (f"universal-joint limit: limb {i + 1}'s incline {np.degrees(val):.4g} deg is "
+                f"beyond {name} = {getattr(robot, name)} deg")
+    if code == K.PATH_SKEW:
+        return (f"universal-joint limit: limb {i + 1}'s skew {np.degrees(val):.4g} deg is "
+                f"beyond joint_skew_max_deg = {robot.joint_skew_max_deg} deg")
+    if code == K.PATH_ROD_RAIL:
+        return (f"rail clearance: a rod of limb {i + 1} comes {val:.3g} m closer than "
+                f"rail_radius + rod_radius = {robot.rail_radius + robot.rod_radius:.4g} m to "
+                f"rail {j + 1}")
+    if code == K.PATH_RAIL_BETWEEN:
+        return (f"rail clearance: rail {j + 1} would pass between the two rods of limb {i + 1} "
+                f"(the limb reaches past the rail)")
+    if code == K.PATH_PLATFORM_RAIL:
+        rad = float(np.hypot(robot.d, 0.5 * robot.parallelogram_width))
+        return (f"rail clearance: the platform (radius {rad:.4g} m) comes {val:.3g} m closer "
+                f"than rail_radius = {robot.rail_radius} m to rail {j + 1}")
+    return f"workspace check failed (code {code})"
 
 
 def in_workspace(robot: RobotParams, p, cond_max: float = COND_MAX) -> np.ndarray:
-    """Boolean mask (or bool) of points that pass :func:`check_point`."""
+    """Boolean mask (or bool) of points that pass :func:`check_point` (compiled)."""
     pts, single = _as_points(p, "p")
-    ok = np.array([check_point(robot, x, cond_max).ok for x in pts])
+    codes, _ = K.classify_points(robot.packed_workspace, np.ascontiguousarray(pts),
+                                 float(cond_max))
+    ok = codes == K.PATH_OK
     return bool(ok[0]) if single else ok
+
+
+# --------------------------------------------------------------------------- #
+# joint ranges of a multibody model, from the robot's own limits
+
+def _rest_pose(robot: RobotParams):
+    p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
+    q0, _ = K.ik(robot.packed, p0)
+    return p0, q0
+
+
+def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
+    """Joint ranges of the multibody plant from the robot's limits.
+
+    The slide joints get the rail stroke [q_min, q_max] exactly (the end
+    stops); where no stroke is given, the slider positions any workspace
+    point can need, [z_min - L, z_max - L cos(skew_max) min cos(incline)],
+    widened by ``slider_margin``. The two hinges of each universal joint
+    (MuJoCo's hinge coordinates, zero at the rest pose p0 = (0, 0, (z_min +
+    z_max) / 2)) get the joint ranges exactly: hinge 1 = incline(p0) -
+    incline over [joint_incline_min_deg, joint_incline_max_deg], hinge 2 =
+    skew over [-joint_skew_max_deg, joint_skew_max_deg]. Both ranges lie
+    inside (-90, 90) deg, so no rod can pass horizontal (the assembly mode
+    is kept).
+
+    Parameters
+    ----------
+    robot : RobotParams
+    slider_margin : float, m
+        Widening of the derived slider range (not of a given stroke).
+
+    Returns
+    -------
+    q_range : (2,) m
+    hinge : (3, 2, 2) rad
+        (limb, hinge 1 / 2, lower / upper).
+    p0, q0 : (3,) the rest pose (platform position m, slider positions m).
+    """
+    p0, q0 = _rest_pose(robot)
+    inc_lo, inc_hi = math.radians(robot.joint_incline_min_deg), \
+        math.radians(robot.joint_incline_max_deg)
+    skew = math.radians(robot.joint_skew_max_deg)
+    cos_inc = min(math.cos(inc_lo), math.cos(inc_hi))  # smallest cos over the range
+    lo = robot.z_min - robot.L - slider_margin if robot.q_min is None else robot.q_min
+    hi = (robot.z_max - robot.L * math.cos(skew) * cos_inc + slider_margin
+          if robot.q_max is None else robot.q_max)
+    if robot.q_min is None and robot.q_max is not None:
+        lo = min(lo, hi - slider_margin)
+    if robot.q_max is None and robot.q_min is not None:
+        hi = max(hi, lo + slider_margin)
+    hinge = np.empty((3, 2, 2))
+    for i in range(3):
+        inc0, _ = K.joint_angles(robot.packed, p0, q0, i)
+        hinge[i, 0] = inc0 - inc_hi, inc0 - inc_lo
+        hinge[i, 1] = -skew, skew
+    return np.array([lo, hi]), hinge, p0, q0
+
+
+# --------------------------------------------------------------------------- #
+# a finished run against the limits
+
+
+def _point_text(p) -> str:
+    """A point for a message, 6 significant digits (no numpy arithmetic, so
+    huge values cannot overflow)."""
+    return "[" + ", ".join(f"{float(x):.6g}" for x in p) + "]"
+
+
+def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
+    """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
+    k, _, _ = K.check_path(robot.packed_workspace, np.ascontiguousarray(p, dtype=float),
+                           float(cond_max),
+                           1e-12)
+    if k >= 0:
+        chk = check_point(robot, p[k], cond_max)
+        raise WorkspaceError(
+            f"trajectory fails at t = {t[k]:.6g} s, p = {_point_text(p[k])} m: "
+            f"{chk.reason}")
