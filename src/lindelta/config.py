@@ -199,6 +199,13 @@ class _Ctx:
         self.source = source
 
     def error(self, table: str | None, key: str | None, msg: str) -> ConfigError:
+        # a key with a newline or other control character is shown quoted, so
+        # that the message stays one line
+        if isinstance(key, str) and not key.isprintable():
+            key = repr(key)
+        if isinstance(table, str) and not table.isprintable():
+            table = repr(table)
+        msg = msg.replace("\n", "\\n").replace("\r", "\\r")
         where = ""
         if table:
             where += f"[{table}]"
