@@ -23,7 +23,9 @@ COUL = np.array([0.3, 0.4, 0.5])
 
 
 # Excitations designed by `lindelta excite` (paper: default settings, cond 20.1;
-# printer: --harmonics 4 --period 4 --v-max 0.4 --f-max 20, cond 23.0), stored
+# printer: --harmonics 4 --period 4 --v-max 0.4 --f-max 20, cond 23.0, then its
+# centre moved from y = 0.0806 to 0.05 m to keep the rods clear of rail 3 for
+# the rail-clearance check: cond 27.8), stored
 # so that the tests do not rerun the optimiser (tests/test_identification_excitation.py
 # tests the optimiser itself).
 _STORED = {
@@ -35,7 +37,7 @@ _STORED = {
           [0.020078515319154777, 0.013423641638810458, 0.021407434931474047, 0.032254533742606804, -0.048033247672325009],
           [-0.10088742824954697, -0.041692050422540677, -0.069885932730448783, 0.03241278425713006, 0.052855638051490884]],
          period=5.0),
-    "printer": dict(center=[-3.6756681874268453e-05, 0.080581426505883111, 0.3502218304594602],
+    "printer": dict(center=[-3.6756681874268453e-05, 0.05, 0.3502218304594602],
          a=[[-0.042260851163544499, -0.13682065261327392, -0.279817777241753, 0.45889928101857141],
           [-3.0830963191300428e-05, -8.7406690061400514e-05, -9.6344908564600411e-05, 0.00021458256181730137],
           [9.3041834065478066e-06, 2.4868001657485702e-05, 9.0128452457805849e-06, -4.3185030309814094e-05]],

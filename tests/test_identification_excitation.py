@@ -73,7 +73,7 @@ def test_stored_excitations_condition():
     """The two stored designs (tests/identification_common.py) keep the
     condition numbers `lindelta excite` reported for them."""
     assert E.excitation_condition(PAPER, excitation("paper"), 5.0, n=5000) == pytest.approx(20.1, rel=0.02)
-    assert E.excitation_condition(PRINTER, excitation("printer"), 4.0, n=4000) == pytest.approx(23.0, rel=0.02)
+    assert E.excitation_condition(PRINTER, excitation("printer"), 4.0, n=4000) == pytest.approx(27.8, rel=0.02)
 
 
 def test_csv_for_a_controller(tmp_path):

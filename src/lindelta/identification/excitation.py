@@ -273,7 +273,8 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
         p, q, qd, qdd, Y, f = _path_quantities(robot, traj, tf, theta)
         ok = Y is not None
         if ok:
-            k, code, _ = K.check_path(robot.packed, np.ascontiguousarray(p), limits.cond_max, 0.0)
+            k, code, _ = K.check_path(getattr(robot, "packed_workspace", robot.packed),
+                                      np.ascontiguousarray(p), limits.cond_max, 0.0)
             ok = (k < 0 and p[:, 2].min() >= zlo - 1e-9 and p[:, 2].max() <= zhi + 1e-9
                   and np.hypot(p[:, 0], p[:, 1]).max() <= rxy + 1e-9
                   and np.abs(qd).max() <= limits.v_max and np.abs(f).max() <= limits.f_max)
