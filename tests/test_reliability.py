@@ -75,7 +75,7 @@ def test_runs_that_lose_the_robot_end_incomplete(plant, override):
     res = run_experiment(exp, on_failure="return")
     assert not res.complete
     assert any(w in res.message for w in ("tracking error", "left the workspace",
-                                          "reached its range", "diverged")), res.message
+                                          "reached its range", "diverged", "tilt")), res.message
     assert "at t = " in res.message
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from . import _kernels as K
 from ._jit import JIT_ENABLED
 from .errors import ConfigError, WorkspaceError
-from .kinematics import COND_MAX, _reason, check_point, joint_ranges  # noqa: F401
+from .kinematics import COND_MAX, _reason, _rest_pose, check_point, joint_ranges  # noqa: F401
 from .params import PACK_FIELDS, RobotParams
 
 __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analyse",

@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from .. import _kernels as K
+from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
 
 try:
