@@ -192,3 +192,27 @@ def test_a_run_too_long_for_memory_is_refused_with_the_estimate():
     assert "[simulation] duration" in msg and "GB of memory" in msg and "9.2 GB" in msg
     with pytest.raises(ld.ParameterError, match="GB of memory"):
         ld.simulate(ld.RigidRodPlant(ROBOT), ctc(), ld.Helix.paper(), 1e4)
+
+
+# --------------------------------------------------------------------------- #
+# a slider that leaves its stroke ends the run, on the plant that has no stops
+def test_leaving_the_rail_stroke_ends_the_run_naming_the_slider():
+    robot = ROBOT.replace(q_min=0.15, q_max=0.6)
+    q0 = ld.kinematics.inverse(robot, [0.0, 0.0, 0.5])
+    # no force at all: with gravity along the rails the robot falls below q_min
+    fall = robot.replace(gravity=(0.0, 0.0, -9.81))
+
+    class Off:
+        def __call__(self, t, q, qd, ref):
+            return np.zeros(3)
+
+        def reset(self):
+            pass
+
+    res = ld.simulate(ld.RigidRodPlant(fall), Off(), ld.Hold(point=(0.0, 0.0, 0.5)), 2.0,
+                      start=[0.0, 0.0, 0.5], on_failure="return", max_tracking_error=np.inf)
+    assert not res.complete and "left its stroke" in res.message, res.message
+    # the run keeps the samples inside; it ends after about a free fall of
+    # q0 - q_min (the rods slow the sliders a little)
+    assert res.q[-1].min() >= 0.15 and res.t[-1] == pytest.approx(
+        np.sqrt(2 * (q0.min() - 0.15) / 9.81), rel=0.5)

@@ -4,8 +4,8 @@ Timing (one place owns it): the controller runs at ``control_rate``; at tick
 k (t_k = k / control_rate, k = 0..N with N = duration * control_rate) the loop
 
 1. reads the plant (q, qd, p and its diagnostics) and logs it,
-2. stops the run if the platform left the workspace or the tracking error
-   exceeds the run's bound,
+2. stops the run if a slider left its stroke, the platform left the
+   workspace or the tracking error exceeds the run's bound,
 3. passes the state through the sensor model (delay, dropout, noise,
    quantisation),
 4. asks the controller's law for f_k with the reference at t_k,
@@ -227,6 +227,14 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
             info[1] = bounds[1]
             info[2] = bounds[2]
             return k, S.WORKSPACE
+        for i in range(3):
+            qi = q_log[k, i]
+            if not (qi >= bounds[3] and qi <= bounds[4]):
+                info[0] = i + 1
+                info[1] = qi
+                info[2] = bounds[3]
+                info[3] = bounds[4]
+                return k, S.STROKE
         ex = p_ref[k, 0] - p_log[k, 0]
         ey = p_ref[k, 1] - p_log[k, 1]
         ez = p_ref[k, 2] - p_log[k, 2]
@@ -440,8 +448,10 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     q_0, qd_0, p_0 = plant.measure()
     e0 = float(np.linalg.norm(p_ref[0] - p_0)) if np.isfinite(p_0).all() else 0.0
     zr = robot.z_max - robot.z_min
+    q_lo = -np.inf if getattr(robot, "q_min", None) is None else float(robot.q_min)
+    q_hi = np.inf if getattr(robot, "q_max", None) is None else float(robot.q_max)
     bounds = np.array([max_err + e0, robot.z_min - WORKSPACE_MARGIN * zr,
-                       robot.z_max + WORKSPACE_MARGIN * zr])
+                       robot.z_max + WORKSPACE_MARGIN * zr, q_lo, q_hi])
     diag_names = tuple(plant.diagnostics)
     diag_log = np.full((n, max(1, len(diag_names))), np.nan)
     info = np.zeros(6)
