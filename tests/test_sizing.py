@@ -98,3 +98,25 @@ def test_a_simulated_run_is_sized():
     work = [(res.f[:-1, i] * res.qd[:-1, i] * np.diff(res.t)).sum() for i in range(3)]
     np.testing.assert_allclose([a["mean_power_W"] * out["duration_s"] for a in out["axes"]], work,
                                rtol=1e-9)
+
+
+def test_simulate_writes_the_sizing_of_the_run(tmp_path):
+    """results.json of `lindelta simulate` carries the run's actuator sizing,
+    and its peak force is the largest applied force of the time series."""
+    import csv
+    import json
+    from pathlib import Path
+
+    from lindelta.cli import main
+
+    ex = Path(__file__).resolve().parents[1] / "examples" / "paper_ctc.toml"
+    out = tmp_path / "run"
+    assert main(["simulate", str(ex), "--out", str(out), "--set", "plant.type=rigid-rod",
+                 "--set", "simulation.duration=0.5"]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    axes = next(iter(doc["runs"].values()))["sizing"]["axes"]
+    lines = [ln for ln in (out / "timeseries.csv").read_text().splitlines()
+             if not ln.startswith("#")]
+    rows = list(csv.DictReader(lines))
+    f1 = [abs(float(r["f1_n"])) for r in rows[:-1]]
+    assert axes[0]["peak_force_N"] == pytest.approx(max(f1), rel=1e-9)

@@ -119,6 +119,11 @@ def _cmd_simulate(args) -> int:
     doc = results_document("simulate", {name: run_entry(result, res, csv_path.name, wall)},
                            res["plant"]["type"], bool(result.complete),
                            message=result.message or "", source=exp.source)
+    try:  # actuator requirements of the run (issue 11): peak/RMS force, speed, power
+        from .sizing import sizing
+        doc["runs"][name]["sizing"] = sizing(result, robot=exp.robot)
+    except LindeltaError as exc:  # e.g. a run that stopped before two samples
+        doc["runs"][name]["sizing"] = {"error": str(exc)}
     write_timeseries_csv(csv_path, result, run=name, plant=res["plant"]["type"])
     if args.plots:
         from .experiments import plots
