@@ -65,8 +65,6 @@ def results():
                                   visc, coul, 1e-3)
         out["rk4_" + name] = qn.tolist() + qdn.tolist() + [st]
     out["energy"] = [float(K.energy(rp, rr, q, qd))]
-    hp = np.array([0.025, 2.0, 2.0, 0.3411, 0.02, 0.0, 0.0])
-    out["helix"] = np.concatenate(K.helix(hp, 1.234)).tolist()
     return out
 '''
 

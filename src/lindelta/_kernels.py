@@ -324,19 +324,6 @@ def rk4_steps(rp, coef, q, qd, f, dt, n, visc, coul, veps):
 
 
 @kernel
-def helix(hp, t):
-    """Helix of eq. (9): hp = (r0, a, b, z0, v, x_c, y_c). Returns (p, pd, pdd)."""
-    r0, wa, wb, z0, v = hp[0], hp[1], hp[2], hp[3], hp[4]
-    xc, yc = hp[5], hp[6]
-    sa, ca = np.sin(wa * t), np.cos(wa * t)
-    sb, cb = np.sin(wb * t), np.cos(wb * t)
-    p = np.array([xc + r0 * sa, yc + r0 * cb, z0 + v * t])
-    pd = np.array([r0 * wa * ca, -r0 * wb * sb, v])
-    pdd = np.array([-r0 * wa * wa * sa, -r0 * wb * wb * cb, 0.0])
-    return p, pd, pdd
-
-
-@kernel
 def joint_ref(rp, p, pd, pdd):
     """(q, qd, qdd, status) from a task-space reference: q = IK(p), qd = J pd,
     qdd = J pdd + h."""
@@ -411,17 +398,6 @@ def pid_command(Kp, Ki, Kd, fmax, q, qd, qr, qdr, integ, dt):
 
 # --------------------------------------------------------------------------- #
 # batches along a trajectory
-
-@kernel
-def helix_batch(hp, t):
-    n = t.shape[0]
-    P = np.empty((n, 3))
-    PD = np.empty((n, 3))
-    PDD = np.empty((n, 3))
-    for k in range(n):
-        P[k], PD[k], PDD[k] = helix(hp, t[k])
-    return P, PD, PDD
-
 
 @kernel
 def joint_ref_batch(rp, P, PD, PDD):
