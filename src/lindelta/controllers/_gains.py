@@ -159,3 +159,23 @@ def force_gains(model, kp=None, kv=None, omega_n=None, zeta=None):
     Kp = W @ M0 @ W
     Kv = 2.0 * Zh @ np.sqrt(W) @ M0 @ np.sqrt(W) @ Zh
     return 0.5 * (Kp + Kp.T), 0.5 * (Kv + Kv.T)
+
+
+class ModelGainsConfig:
+    """Config hooks shared by controllers built as ``cls(model, kp, kv,
+    force_limit, omega_n=..., zeta=...)`` with the model keys of
+    :func:`model_fields`: the model/w check, the kp/kv or omega_n/zeta pair,
+    and construction from resolved values."""
+
+    @classmethod
+    def check_config(cls, values, given):
+        values = check_model(values, given)
+        check_pair(values, given_keys(values, given))
+        return values
+
+    @classmethod
+    def from_config(cls, values, robot, model_robot):
+        from ..dynamics import make_model
+        model = make_model(values["model"], model_robot, values.get("w", 0.5))
+        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))

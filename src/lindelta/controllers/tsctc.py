@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
-from ..dynamics import DynamicModel, make_model
+from ..dynamics import DynamicModel
 from ..errors import ParameterError
 from ..schema import Schema
 from . import _gains
@@ -59,7 +59,7 @@ def tsctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class TaskSpaceCTC(Controller):
+class TaskSpaceCTC(_gains.ModelGainsConfig, Controller):
     """Computed torque in task space (see the module docstring).
 
     Parameters
@@ -86,18 +86,6 @@ class TaskSpaceCTC(Controller):
         self.kp = as_gain(kp, "kp")
         self.kv = as_gain(kv, "kv")
         self.force_limit = as_force_limit(force_limit)
-
-    @classmethod
-    def check_config(cls, values, given):
-        values = _gains.check_model(values, given)
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
-
-    @classmethod
-    def from_config(cls, values, robot, model_robot):
-        model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
-                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
 
     @classmethod
     def example(cls, robot):
