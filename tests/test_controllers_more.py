@@ -9,7 +9,6 @@ import pytest
 
 import lindelta as ld
 from lindelta import kinematics as kin
-from lindelta.compare.forced import ForcedRigidRodPlant
 from lindelta.controllers import (CONTROLLERS, ADRC, ESOPDPlus, PDFeedforward,
                                   PDGravity, SlidingMode, TaskSpaceCTC)
 from lindelta.dynamics import MassSplitModel, RigidRodModel
@@ -191,12 +190,12 @@ def test_adrc_rejects_an_unknown_constant_force(name):
     p = np.array([0.01, 0.01, 0.5 * (robot.z_min + robot.z_max)])
     f_ext = np.array([5.0, 0.0, 0.0])
     ctrl = ADRC(30.0, 150.0, 1.0, MassSplitModel(robot))
-    res = run(robot, ctrl, Hold(point=p), 3.0, start=p, plant=ForcedRigidRodPlant(robot, f_ext))
+    res = run(robot, ctrl, Hold(point=p), 3.0, start=p, external_force=f_ext)
     err = np.linalg.norm(res.task_error, axis=1)
     assert err.max() > 1e-3                                 # the force did push it
     assert err[-1] < 1e-9
     pdg = PDGravity(RigidRodModel(robot), omega_n=30.0, zeta=1.0)
-    res = run(robot, pdg, Hold(point=p), 3.0, start=p, plant=ForcedRigidRodPlant(robot, f_ext))
+    res = run(robot, pdg, Hold(point=p), 3.0, start=p, external_force=f_ext)
     e_pred = np.linalg.solve(pdg.kp, -f_ext)
     assert np.linalg.norm(res.joint_error[-1] - e_pred) < 0.2 * np.linalg.norm(e_pred)
 

@@ -12,7 +12,8 @@ and allowed values)::
                             model only (e.g. a payload it does not know)
     [plant]                 type = "mujoco" | "rigid-rod"; physics_dt, viscous,
                             coulomb and the plant's other options
-    [simulation]            duration, control_rate, start, force_limit, engine
+    [simulation]            duration, control_rate, start, force_limit, external_force,
+                            engine
     [sensor]                SensorModel fields
 
 Values are checked as they are read. Every problem raises
@@ -136,6 +137,9 @@ def _registry_schema() -> dict:
                              "[x, y, z]: at rest there"),
                 "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
                                    "actuator saturation of the applied force"),
+                "external_force": Key(optional(scalar_or_vec3()), None, "N",
+                                      "constant force on the rails that the controller does "
+                                      "not know (a disturbance), beside the actuator force"),
                 "engine": Key(choice("auto", "python", "compiled"), "auto", "",
                               "simulation loop: compiled when the controller's law is compiled"),
                 "max_tracking_error": Key(real(positive=True), DEFAULT_MAX_TRACKING_ERROR, "m",
@@ -705,7 +709,8 @@ def build(experiment: Experiment):
               "start": s["start"] if isinstance(s["start"], str) else np.array(s["start"]),
               "sensor": experiment.sensor, "force_limit": s["force_limit"],
               "engine": s["engine"], "check_workspace": False,
-              "max_tracking_error": s["max_tracking_error"]}
+              "max_tracking_error": s["max_tracking_error"],
+              "external_force": s["external_force"]}
     return plant, controller, experiment.trajectory, kwargs
 
 

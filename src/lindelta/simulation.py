@@ -191,7 +191,7 @@ if JIT_ENABLED:
     _RUN_SIG = _t.UniTuple(_t.int64, 2)(
         _t.FunctionType(LAW_SIG), _A, _A,
         _t.FunctionType(READ_SIG), _t.FunctionType(STEP_SIG), _A, _t.int64[::1],
-        _A, _A2, _A2, _A2, _A2,
+        _A, _A2, _A2, _A2, _A2, _A2,
         _A2, _t.boolean[::1], _t.float64, _t.int64, _A,
         _A2, _A2, _A2, _A2, _A2,
         _A, _A, _A, _t.int64, _t.int64, _t.int64)
@@ -205,18 +205,20 @@ PY_BAD_SHAPE = -(10 ** 6)
 
 @kernel(signature=_RUN_SIG)
 def run_ticks(law, cparams, cstate, read, step, pf, pi,
-              t, q_ref, qd_ref, qdd_ref, p_ref,
+              t, q_ref, qd_ref, qdd_ref, p_ref, fext,
               noise, drop, quant, delay, sprev,
               q_log, qd_log, p_log, f_log, diag_log,
               fmax_act, bounds, info, k0, k1, n_sub):
     """Control ticks k0..k1-1 of a run (the module docstring says what a
-    tick does). ``bounds`` = (tracking bound, z low, z high), m.
+    tick does). ``bounds`` = (tracking bound, z low, z high), m. ``fext``
+    holds the external rail forces, one row per tick or one row for all.
 
     Returns (next tick, status): on a failure while reading the plant the
     failing sample is not part of the run (next tick = k); after the force
     is computed it is (k + 1)."""
     n = q_log.shape[0]
     f = np.empty(3)
+    per_tick = fext.shape[0] > 1
     for k in range(k0, k1):
         st = read(pf, pi, q_log[k], qd_log[k], p_log[k], diag_log[k], info)
         if st != 0:
@@ -263,10 +265,47 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
             for i in range(3):
                 f_log[k, i] = fs[i]
             return n, S.OK
-        st = step(pf, pi, fs, n_sub, f_log[k], info)
+        st = step(pf, pi, fs, fext[k] if per_tick else fext[0], n_sub, f_log[k], info)
         if st != 0:
             return k + 1, st
     return k1, S.OK
+
+
+#: largest external rail force, N (MuJoCo's bound on an applied force)
+MAX_EXTERNAL_FORCE = 1e10
+
+
+def _external_force(value, t):
+    """The external rail forces of a run as a (1, 3) or (n, 3) array, and
+    how results.json describes them."""
+    what = ("external_force must be None, a number or 3 numbers (N, on the rails), or a "
+            "function of the tick times t (n,) s returning (n, 3) N")
+    if value is None:
+        return np.zeros((1, 3)), None
+    if callable(value):
+        try:
+            fe = np.asarray(value(t.copy()), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"{what}; the function failed on t: {exc}",
+                                 keys="external_force") from None
+        if fe.shape != (t.size, 3):
+            raise ParameterError(f"{what}; the function returned shape {fe.shape} for "
+                                 f"{t.size} ticks", keys="external_force")
+        meta = f"function {getattr(value, '__qualname__', type(value).__name__)}"
+    else:
+        try:
+            fe = np.broadcast_to(np.asarray(value, dtype=float), (3,)).reshape(1, 3).copy()
+        except (TypeError, ValueError):
+            raise ParameterError(f"{what}, got {value!r}", keys="external_force") from None
+        meta = fe[0].tolist()
+    bad = ~(np.abs(fe) <= MAX_EXTERNAL_FORCE)
+    if bad.any():
+        k, i = map(int, np.argwhere(bad)[0])
+        raise ParameterError(f"external_force on rail {i + 1} is {fe[k, i]!r} N"
+                             f"{f' at t = {t[k]:.6g} s' if fe.shape[0] > 1 else ''}; it must be "
+                             f"finite and at most {MAX_EXTERNAL_FORCE:g} N in size",
+                             keys="external_force")
+    return np.ascontiguousarray(fe), meta
 
 
 def _python_law(controller):
@@ -318,7 +357,8 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
              start="paper", sensor: SensorModel | None = None, force_limit=None,
              check_workspace: bool = True, engine: str = "auto",
              on_failure: str = "raise",
-             max_tracking_error: float = DEFAULT_MAX_TRACKING_ERROR) -> SimResult:
+             max_tracking_error: float = DEFAULT_MAX_TRACKING_ERROR,
+             external_force=None) -> SimResult:
     """Run ``controller`` on ``plant`` along ``trajectory`` for ``duration`` s.
 
     Parameters
@@ -339,6 +379,13 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
     max_tracking_error : float, m
         The run stops, incomplete, when |p_ref - p| exceeds this bound plus
         the error at t = 0 (``inf`` disables the check).
+    external_force : None, float, (3,) or callable, N
+        A force along each rail that the controller does not know (a
+        disturbance, a spring, a cable), applied on every plant beside the
+        actuator force and never clipped by actuator limits: a constant (one
+        number for the three rails, or three), or a function of the tick
+        times ``t`` (n,) s returning (n, 3) N, held over each control period
+        like the actuator force. Not part of the logged force ``f``.
 
     Returns
     -------
@@ -358,7 +405,7 @@ def simulate(plant, controller, trajectory, duration: float, control_rate: float
         try:
             return _simulate(plant, controller, trajectory, duration, control_rate, start,
                              sensor, force_limit, check_workspace, engine, on_failure,
-                             max_tracking_error)
+                             max_tracking_error, external_force)
         finally:
             _INTERRUPT = outer
 
@@ -368,7 +415,8 @@ _INTERRUPT = None
 
 
 def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
-              force_limit, check_workspace, engine, on_failure, max_tracking_error):
+              force_limit, check_workspace, engine, on_failure, max_tracking_error,
+              external_force):
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
@@ -403,6 +451,7 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
 
     n = n_ticks + 1
     t = np.arange(n) * period
+    fext, fext_meta = _external_force(external_force, t)
     p_ref, pd_ref, pdd_ref = (np.ascontiguousarray(a, dtype=float)
                               for a in trajectory.evaluate(t))
     if check_workspace:
@@ -421,7 +470,7 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                 "start": start if isinstance(start, str) else list(map(float, start)),
                 "sensor": sensor.config(),
                 "force_limit_n": None if force_limit is None else fmax_act.tolist(),
-                "max_tracking_error_m": max_err}
+                "max_tracking_error_m": max_err, "external_force_n": fext_meta}
 
     compiled_law = isinstance(controller, Controller) and controller.compiled
     if engine == "compiled" and not (compiled_law and plant.compiled):
@@ -464,7 +513,7 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     while k < n and st == S.OK:
         k1 = min(n, k + chunk)
         k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
-                          plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref,
+                          plant.pf, plant.pi, t, q_ref, qd_ref, qdd_ref, p_ref, fext,
                           noise, drop, float(sensor.quantization), int(sensor.delay), sprev,
                           res.q, res.qd, res.p, res.f, diag_log, fmax_act, bounds, info,
                           k, k1, n_sub)

@@ -23,14 +23,12 @@ def build_run(exp, f_ext, source="compare"):
     """(plant, controller, trajectory, simulate kwargs) of one pair; ``exp``
     an Experiment, or a config dict (validated here)."""
     from ..config import Experiment, build
-    from .forced import ForcedRigidRodPlant
 
     if isinstance(exp, dict):
         exp = Experiment.from_dict(exp, source=source)
     plant, ctrl, traj, kw = build(exp)
-    if f_ext is not None:
-        opts = {k: v for k, v in exp.resolved["plant"].items() if k != "type"}
-        plant = ForcedRigidRodPlant(exp.robot, f_ext, **opts)
+    if f_ext is not None:  # on the rails, unknown to the controller, on any plant
+        kw["external_force"] = np.asarray(f_ext, dtype=float)
     return plant, ctrl, traj, kw
 
 

@@ -12,14 +12,17 @@ a subclass of :class:`Plant` that declares
   :data:`READ_SIG` and :data:`STEP_SIG`::
 
       status = read(pf, pi, q, qd, p, diag, info)
-      status = step(pf, pi, f, n, f_applied, info)
+      status = step(pf, pi, f, fe, n, f_applied, info)
 
   ``pf`` (float64) and ``pi`` (int64) are the plant's packed parameters and
   state (whatever it needs, owned by the instance); ``read`` writes the true
   slider positions ``q`` (3,) m and velocities ``qd`` (3,) m/s, the platform
   position ``p`` (3,) m and ``diag``; ``step`` advances ``n`` physics steps
-  with the actuator forces ``f`` (3,) N held and writes the force the
-  engine really applied (after its own limits) into ``f_applied``. Both
+  with the actuator forces ``f`` (3,) N and the external rail forces ``fe``
+  (3,) N held, and writes the actuator force the engine really applied
+  (after its own actuator limits, which never clip ``fe``) into
+  ``f_applied``. ``fe`` is a force along each rail that the controller does
+  not know (a disturbance, a spring, a cable): the sliders feel f + fe. Both
   return a code of :mod:`lindelta.status` (numbers for the message in
   ``info``);
 * ``_build()``: engine set-up from ``self.robot`` and ``self.options``
@@ -48,7 +51,7 @@ if JIT_ENABLED:
     _A = _t.float64[::1]
     _I = _t.int64[::1]
     READ_SIG = _t.int64(_A, _I, _A, _A, _A, _A, _A)
-    STEP_SIG = _t.int64(_A, _I, _A, _t.int64, _A, _A)
+    STEP_SIG = _t.int64(_A, _I, _A, _A, _t.int64, _A, _A)
 else:  # pragma: no cover
     READ_SIG = STEP_SIG = None
 
@@ -164,12 +167,14 @@ class Plant:
         ready(type(self).read)(self.pf, self.pi, q, qd, p, diag, self.info)
         return {k: float(diag[i]) for i, k in enumerate(self.diagnostics)}
 
-    def step(self, f, n: int = 1):
-        """n physics steps with forces f (3,) N held. Returns None or a
+    def step(self, f, n: int = 1, external=None):
+        """n physics steps with actuator forces f (3,) N and external rail
+        forces ``external`` (3,) N (default none) held. Returns None or a
         failure message."""
         fa = np.empty(3)
-        st = ready(type(self).step_fn)(self.pf, self.pi, np.ascontiguousarray(f, dtype=float), int(n),
-                                fa, self.info)
+        fe = np.zeros(3) if external is None else three(external)
+        st = ready(type(self).step_fn)(self.pf, self.pi, np.ascontiguousarray(f, dtype=float),
+                                       fe, int(n), fa, self.info)
         if st == S.OK:  # the state reached must be a valid one too
             q, qd, p = np.empty(3), np.empty(3), np.empty(3)
             diag = np.empty(max(1, len(self.diagnostics)))

@@ -117,7 +117,8 @@ DEFAULT_TILT_LIMIT = 1e-3
 # the plant
 #
 # pi: m, d, mj_step, mj_kinematics, qpos, qvel, ctrl, site_xpos (addresses),
-#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim)
+#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim),
+#     qfrc_applied (address)
 # pf: residual limit, tilt limit, ctrl limit, lim lo/hi (2 nlim)
 _PI_QA, _PI_VA, _PI_PQ, _PI_S1, _PI_S2, _PI_NLIM = 11, 14, 17, 18, 24, 30
 
@@ -174,10 +175,14 @@ def mujoco_read(pf, pi, q, qd, p, diag, info):
 
 
 @kernel(signature=STEP_SIG)
-def mujoco_step(pf, pi, f, n, f_applied, info):
+def mujoco_step(pf, pi, f, fe, n, f_applied, info):
     ctrl = carray(f8_ptr(pi[6]), 3)
+    qfrc = carray(f8_ptr(pi[_PI_NLIM + 1 + pi[_PI_NLIM]]), pi[9])
     lim = pf[2]
     for i in range(3):
+        if not abs(fe[i]) <= _MJ_MAXVAL:
+            return S.BAD_CTRL
+        qfrc[pi[_PI_VA + i]] = fe[i]  # on the slide joint: not an actuator, never clipped
         x = f[i]
         if not abs(x) <= _MJ_MAXVAL:  # MuJoCo would refuse it and warn
             return S.BAD_CTRL
@@ -331,7 +336,8 @@ class MujocoPlant(Plant):
                             d.qpos.ctypes.data, d.qvel.ctypes.data, d.ctrl.ctypes.data,
                             d.site_xpos.ctypes.data, m.nq, m.nv, m.nsite,
                             *self._qa, *self._va, self._pq, *s1, *s2, len(lim),
-                            *[a for a, _, _ in lim]], dtype=np.int64)
+                            *[a for a, _, _ in lim], d.qfrc_applied.ctypes.data],
+                           dtype=np.int64)
         self._warn = [d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)],
                       d.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]]
         self._warn0 = [w.number for w in self._warn]

@@ -46,10 +46,12 @@ def rigid_read(pf, pi, q, qd, p, diag, info):
 
 
 @kernel(signature=STEP_SIG)
-def rigid_step(pf, pi, f, n, f_applied, info):
+def rigid_step(pf, pi, f, fe, n, f_applied, info):
+    ft = np.empty(3)
     for i in range(3):
         f_applied[i] = f[i]
-    q, qd, st = K.rk4_steps(pf[_RP:_CO], pf[_CO:_VI], pf[_Q:_QD], pf[_QD:_N], f, pf[_DT], n,
+        ft[i] = f[i] + fe[i]
+    q, qd, st = K.rk4_steps(pf[_RP:_CO], pf[_CO:_VI], pf[_Q:_QD], pf[_QD:_N], ft, pf[_DT], n,
                             pf[_VI:_CU], pf[_CU:_VC], pf[_VC])
     if st != K.OK:
         return S.DIVERGED
