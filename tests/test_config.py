@@ -332,7 +332,7 @@ def test_paper_experiment_values():
     assert (p["controller"]["kp"], p["controller"]["ki"], p["controller"]["kd"]) == \
         (2500.0, 200.0, 350.0)
     assert p["simulation"] == {"duration": 10.0, "control_rate": 1000.0, "start": "paper",
-                               "force_limit": None, "engine": "auto",
+                               "force_limit": None, "external_force": None, "engine": "auto",
                                "max_tracking_error": 0.05}
     assert p["trajectory"] == {"type": "helix", "r0": 0.025, "a": 2.0, "b": 2.0,
                                "z0": 0.3411, "v": 0.02, "x_c": 0.0, "y_c": 0.0}

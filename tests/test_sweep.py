@@ -153,6 +153,39 @@ def test_sweep_streams_every_run_to_runs_jsonl_and_summarises(tmp_path):
     assert sj["base"]["controller"]["kp"] == 1500.0
 
 
+def test_sweep_records_are_results_run_entries_read_by_the_one_loader(tmp_path):
+    """Each runs.jsonl line has the fields of a results.json run entry; its
+    config reruns to the same metrics; load_run reads the sweep directory."""
+    from lindelta.config import Experiment
+    from lindelta.experiments.results import load_run, run_entry
+
+    path = write(tmp_path, GRID)
+    out = tmp_path / "out"
+    run_sweep(path, out, workers=0, progress=False)
+    recs = lines(out / "runs.jsonl")
+    spec = load_sweep(path)
+    res = run_experiment(spec.base.with_overrides(recs[0]["overrides"]))
+    keys = set(run_entry(res, spec.base.resolved, None))
+    for r in recs:
+        assert keys <= set(r) and r["timeseries"] is None
+        assert r["engine"] == "compiled" and r["simulation"]["control_rate_hz"] == 1000.0
+    again = run_experiment(Experiment.from_dict(recs[2]["config"], source="rerun"))
+    assert run_metrics(again)["rmse_m"] == pytest.approx(recs[2]["metrics"]["rmse_m"],
+                                                          rel=1e-12)
+    rd = load_run(out)
+    assert rd.kind == "sweep" and rd.complete and set(rd.runs) == {r["id"] for r in recs}
+    run = rd.run(recs[2]["id"])
+    assert run.config["controller"]["kp"] == recs[2]["overrides"]["controller.kp"]
+    assert run.labels()["plant"] == "rigid-rod"
+    with pytest.raises(OutputError, match="kept no time series.*lindelta simulate"):
+        run.load()
+    # a sweep cut short reads as incomplete, with what is missing
+    txt = (out / "runs.jsonl").read_text().splitlines(keepends=True)
+    (out / "runs.jsonl").write_text("".join(txt[:4]) + txt[4][:20])
+    rd = load_run(out)
+    assert not rd.complete and len(rd.runs) == 4 and "4 of 6 runs" in rd.doc["message"]
+
+
 def test_one_key_or_random_sweep_has_no_heatmap(tmp_path):
     s = run_sweep(write(tmp_path, RANDOM.format(n=4, seed=1)), tmp_path / "o", workers=0,
                   progress=False)

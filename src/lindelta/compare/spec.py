@@ -227,10 +227,6 @@ def load_compare(path) -> CompareSpec:
                     f"{('[' + where + '] ') if where else ''}{(exc.key + ': ') if exc.key else ''}"
                     f"{exc.reason}", source=src, table=where, key=exc.key,
                     reason=exc.reason) from None
-            if f_ext is not None and exp.plant_type != "rigid-rod":
-                raise _err(src, f"[scenarios.{sname}] disturbance_force",
-                           f"needs [plant] type = 'rigid-rod' (the {exp.plant_type!r} plant "
-                           f"has no external-force input), got {exp.plant_type!r}")
             spec.plant_type = exp.plant_type
             spec.runs.append(Run(cname, sname, exp.resolved, f_ext, exp))
     return spec

@@ -589,8 +589,9 @@ def plot_run(result_dir, out_dir=None, zoom=None, force: bool = False) -> list:
     Parameters
     ----------
     result_dir : str or Path
-        Written by ``lindelta simulate``, ``lindelta reproduce`` or a sweep
-        run (read with :func:`lindelta.experiments.results.load_run`).
+        Written by ``lindelta simulate`` or ``lindelta reproduce`` (read
+        with :func:`lindelta.experiments.results.load_run`; a sweep's
+        directory, which keeps no time series, is refused with the way out).
     out_dir : str or Path, optional
         Where to write ``trajectory.png``, ``joint_errors.png``,
         ``task_errors.png`` and ``forces.png`` (default: ``result_dir/figures``);
@@ -615,6 +616,13 @@ def plot_run(result_dir, out_dir=None, zoom=None, force: bool = False) -> list:
     from .results import load_run
 
     rd = load_run(result_dir)
+    if rd.kind == "sweep":
+        from ..errors import OutputError
+
+        raise OutputError(f"{str(rd.path)!r} is a sweep: it keeps metrics, not time series "
+                          f"(its figure is heatmap_rmse.png); to plot one of its runs, run that "
+                          f"run's 'config' (a line of runs.jsonl) with 'lindelta simulate "
+                          f"--plots'")
     if not rd.runs:
         from ..errors import OutputError
 

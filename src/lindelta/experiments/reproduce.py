@@ -60,7 +60,13 @@ OUTPUT_FILES = ("results.json", "table3_rmse.md",
                 *(f for f, _ in PAPER_FIGURES.values()),
                 "timeseries_ctc.csv", "timeseries_pid.csv")
 
-PLANT_LABEL = {"mujoco": "MuJoCo multibody", "rigid-rod": "analytic rigid-rod"}
+
+def plant_label(name) -> str:
+    """The registered plant's ``label`` ("MuJoCo multibody"), or the name."""
+    if name == "mujoco" and name not in PLANTS:
+        from ..plants import mujoco  # noqa: F401  (registers itself)
+    cls = PLANTS.get(name)
+    return cls.label if cls is not None else str(name)
 
 
 def paper_experiments(plant: str = "mujoco", plant_options: dict | None = None) -> dict:
@@ -354,7 +360,7 @@ def markdown_table(results) -> str:
     """Table III in Markdown: ours (per plant) beside the paper's, with ratios."""
     rl = _as_list(results)
     d, c, p = _described(rl)
-    plants_txt = ", ".join(f"{PLANT_LABEL.get(r.get('plant'), r.get('plant'))} plant "
+    plants_txt = ", ".join(f"{plant_label(r.get('plant'))} plant "
                            f"(`{r.get('plant')}`)" for r in rl)
     lines = [
         "# Table III: RMSE of the platform position (m)",

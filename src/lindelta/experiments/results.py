@@ -19,7 +19,10 @@ the file is strict JSON (:func:`write_results` refuses NaN and infinity).
 :func:`load_run` reads a result directory of this format, and of the two
 layouts written before it (``simulate`` and ``reproduce`` of lindelta 0.1,
 without ``format_version``), into a :class:`RunDir`; ``lindelta plot``,
-``lindelta animate`` and ``lindelta view`` read results through it.
+``lindelta animate`` and ``lindelta view`` read results through it. It
+reads a sweep's directory too: each line of its ``runs.jsonl`` is a run
+entry of this layout (without a time series), and the sweep becomes a
+document of kind ``"sweep"`` whose runs are the sweep's, by id.
 """
 
 from __future__ import annotations
@@ -39,8 +42,9 @@ FORMAT = "lindelta-results"
 #: Version of the layout written by :func:`results_document`. 1 is the name
 #: given to the two layouts of lindelta 0.1 that carry no version.
 FORMAT_VERSION = 2
-#: What wrote a results.json.
-KINDS = ("simulate", "reproduce", "sweep-run")
+#: What wrote a results.json ("sweep": a sweep directory, whose runs.jsonl
+#: lines are run entries, read by :func:`load_run` as one document).
+KINDS = ("simulate", "reproduce", "sweep")
 
 
 # --------------------------------------------------------------------------- #
@@ -88,7 +92,7 @@ def results_document(kind: str, runs: dict, plant: str, complete: bool, status: 
 
     Parameters
     ----------
-    kind : "simulate", "reproduce" or "sweep-run"
+    kind : "simulate", "reproduce" or "sweep"
     runs : dict
         name -> :func:`run_entry`.
     plant : str
@@ -208,7 +212,11 @@ class Run:
         return m if isinstance(m, dict) else {}
 
     @property
-    def timeseries_path(self) -> Path:
+    def timeseries_path(self) -> Path | None:
+        """The run's time series CSV, or None for a run that kept none (a
+        sweep's)."""
+        if "timeseries" in self.entry and self.entry["timeseries"] is None:
+            return None
         return self.directory / str(self.entry.get("timeseries") or "timeseries.csv")
 
     @property
@@ -249,6 +257,10 @@ class Run:
         from .outputs import COLUMNS, read_timeseries_csv, stack
 
         path = self.timeseries_path
+        if path is None:
+            raise OutputError(f"run {self.name!r} of {str(self.directory)!r} kept no time series "
+                              f"(a sweep keeps only metrics); to see it, run its configuration "
+                              f"(the entry's 'config') with 'lindelta simulate'")
         if not path.is_file():
             raise OutputError(f"run {self.name!r} of {str(self.directory)!r}: its time series "
                               f"{path.name!r} is missing")
@@ -399,6 +411,8 @@ def load_run(result_dir) -> RunDir:
                           else f"{str(d)!r} is not a directory (expected a lindelta result "
                                f"directory)")
     path = d / "results.json"
+    if not path.is_file() and (d / "sweep.json").is_file():
+        return _load_sweep(d)
     if not path.is_file():
         raise OutputError(f"{str(d)!r} holds no results.json: it is not a lindelta result "
                           f"directory (make one with 'lindelta reproduce' or 'lindelta simulate')")
@@ -420,3 +434,45 @@ def load_run(result_dir) -> RunDir:
     runs = doc.get("runs") if isinstance(doc.get("runs"), dict) else {}
     return RunDir(path=d, doc=doc, runs={str(k): Run(str(k), v, d) for k, v in runs.items()
                                          if isinstance(v, dict)})
+
+
+def _load_sweep(d: Path) -> RunDir:
+    """A sweep directory as a :class:`RunDir` of kind "sweep": its runs.jsonl
+    lines (run entries) by id, the first line of each id (as resuming does)."""
+    try:
+        sweep = json.loads((d / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise OutputError(f"cannot read {str(d / 'sweep.json')!r}: {exc}") from None
+    if not isinstance(sweep, dict) or "spec_hash" not in sweep:
+        raise OutputError(f"{str(d / 'sweep.json')!r} is not a lindelta sweep file")
+    version = sweep.get("run_format_version", 1)
+    if isinstance(version, int) and version > FORMAT_VERSION:
+        raise OutputError(f"{str(d)!r}: its runs have format_version {version}; this lindelta "
+                          f"reads up to {FORMAT_VERSION}: upgrade lindelta to read it")
+    runs = {}
+    path = d / "runs.jsonl"
+    if path.is_file():
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                try:
+                    rec = json.loads(line)
+                except ValueError:  # a torn last line
+                    continue
+                if isinstance(rec, dict) and "id" in rec and str(rec["id"]) not in runs:
+                    if "config" not in rec:  # a sweep of format 1: metrics only
+                        rec = dict(rec, timeseries=None, config=None)
+                    runs[str(rec["id"])] = Run(str(rec["id"]), rec, d)
+    n_runs = sweep.get("n_runs")
+    complete = (isinstance(n_runs, int) and len(runs) == n_runs
+                and all(r.complete for r in runs.values()))
+    base_plant = "?"
+    for r in runs.values():
+        base_plant = str((r.config.get("plant") or {}).get("type") or "?")
+        if base_plant != "?":
+            break
+    doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": "sweep",
+           "complete": complete, "status": "complete" if complete else "incomplete",
+           "message": "" if complete else f"{sum(r.complete for r in runs.values())} of "
+                                          f"{n_runs} runs complete",
+           "plant": base_plant, "runs": {k: r.entry for k, r in runs.items()}, "sweep": sweep}
+    return RunDir(path=d, doc=doc, runs=runs)

@@ -85,6 +85,8 @@ class Plant:
     #: largest physics step, s
     max_physics_dt: ClassVar[float] = 0.1
     summary_text: ClassVar[str] = ""
+    #: a few words for tables and titles (default: the name)
+    label: ClassVar[str | None] = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -96,6 +98,8 @@ class Plant:
                                                                       cls.__qualname__):
             raise TypeError(f"plant name {name!r} is taken by {old.__module__}.{old.__qualname__}")
         PLANTS[name] = cls
+        if cls.__dict__.get("label") is None:
+            cls.label = name
 
     def __init__(self, robot: RobotParams, **options):
         if not isinstance(robot, RobotParams):

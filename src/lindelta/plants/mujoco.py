@@ -230,6 +230,7 @@ class MujocoPlant(Plant):
     """
 
     name = "mujoco"
+    label = "MuJoCo multibody"
     summary_text = "MuJoCo multibody model: two rods per limb, universal joints, loop closures"
     read = mujoco_read
     step_fn = mujoco_step

@@ -87,6 +87,7 @@ class RigidRodPlant(Plant):
     """
 
     name = "rigid-rod"
+    label = "analytic rigid-rod"
     summary_text = "the exact rigid-rod model, RK4"
     read = rigid_read
     step_fn = rigid_step

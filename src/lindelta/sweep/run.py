@@ -28,6 +28,11 @@ __all__ = ["SweepSummary", "run_sweep", "run_sweep_spec", "run_one", "sweep_metr
 OUTPUTS = ("sweep.json", "runs.jsonl", "summary.csv", "summary.md", "heatmap_rmse.png")
 
 
+#: layout of each runs.jsonl line: a results.json run entry of this format
+#: version (lindelta.experiments.results.FORMAT_VERSION) plus the sweep's fields
+RUN_FORMAT_VERSION = 2
+
+
 # --------------------------------------------------------------------------- #
 # worker side: top-level functions (spawn- and Dask-safe)
 def _worker_init() -> None:
@@ -57,32 +62,48 @@ def run_one(base, item) -> dict:
 
     Returns
     -------
-    dict, the run's record: id, index, overrides, complete, message, wall_s,
-    metrics (None if the run could not start). A run that stops early
+    dict, the run's record: ``id``, ``index``, ``overrides``, ``wall_s`` and
+    the fields of a ``results.json`` run entry
+    (:func:`lindelta.experiments.results.run_entry`: complete, message,
+    timeseries (null: a sweep keeps none), metrics, config, seeds,
+    simulation, engine, wall_time_s). A run that lindelta refuses before it
+    starts has null metrics, config and simulation. A run that stops early
     (SimulationError), ends incomplete, or that lindelta refuses
     (LindeltaError) is a finished run marked incomplete; any other exception
     propagates (a bug).
     """
     from ..config import run_experiment
+    from ..experiments.results import run_entry
 
     index, rid, ov = item
     t0 = time.perf_counter()
-    metrics = None
+    entry = None
     try:
         exp = base.with_overrides(ov, source=f"{base.source} run {rid}")
         res = run_experiment(exp, on_failure="return")
-        metrics = sweep_metrics(res)
-        complete, message = bool(res.complete), str(res.message or "")
-        del res
     except SimulationError as exc:
-        if exc.result is not None:
-            metrics = sweep_metrics(exc.result)
-        complete, message = False, str(exc)
+        res = exc.result
+        if res is not None:
+            res.message = str(exc)
+            res.complete = False
+        else:
+            entry = _refused(str(exc))
     except LindeltaError as exc:
-        complete, message = False, f"{type(exc).__name__}: {exc}"
-    rec = {"id": rid, "index": int(index), "overrides": ov, "complete": complete,
-           "message": message, "wall_s": time.perf_counter() - t0, "metrics": metrics}
+        entry = _refused(f"{type(exc).__name__}: {exc}")
+    wall = time.perf_counter() - t0
+    if entry is None:
+        entry = run_entry(res, exp.resolved, timeseries=None, wall_time_s=wall,
+                          metrics=sweep_metrics(res))
+        del res
+    rec = {"id": rid, "index": int(index), "overrides": ov, "wall_s": wall, **entry}
     return jsonable(rec, nonfinite="none")
+
+
+def _refused(message: str) -> dict:
+    """The run entry of a run that lindelta refused before it started."""
+    return {"complete": False, "message": message, "timeseries": None, "metrics": None,
+            "config": None, "seeds": None, "simulation": None, "engine": None,
+            "wall_time_s": None}
 
 
 # --------------------------------------------------------------------------- #
@@ -286,7 +307,8 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
     first = history[0]
 
     def write_sweep_json():
-        doc = {**spec.to_json(), "created_utc": first.get("started_utc"),
+        doc = {"format": "lindelta-sweep", "run_format_version": RUN_FORMAT_VERSION,
+               **spec.to_json(), "created_utc": first.get("started_utc"),
                "lindelta_version": first.get("lindelta_version"),
                "provenance": first.get("provenance"), "invocations": history}
         atomic_write_json(out.file("sweep.json"), jsonable(doc, nonfinite="none"))
