@@ -39,12 +39,9 @@ from __future__ import annotations
 
 import copy
 import functools
-import inspect
-import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

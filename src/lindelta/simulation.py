@@ -567,7 +567,7 @@ def warm_up(plants=("rigid-rod",)) -> None:
     then load the cached code instead of each compiling it, and never write
     the cache at the same time.
     """
-    from .controllers import CONTROLLERS, make_controller
+    from .controllers import CONTROLLERS
     from .params import RobotParams
     from .plants import make_plant
     from .trajectories import Helix

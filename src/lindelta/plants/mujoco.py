@@ -23,10 +23,8 @@ Frame, tower order and signs are those of docs/conventions.md (:mod:`lindelta.pa
 
 from __future__ import annotations
 
-import json
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +35,7 @@ from .._jit import kernel
 from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Invalid, Schema, array, choice, optional, real
-from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state, three
+from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
 from .mjcf import DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf, export_mjcf  # noqa: F401
 from .mjcf import slider_ranges  # noqa: F401  (public: the joint ranges of the model)
 
