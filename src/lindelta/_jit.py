@@ -63,6 +63,30 @@ def ready(fn):
     return fn
 
 
+def pointer(fn):
+    """``fn`` (a kernel with a fixed signature) as a first-class function
+    value whose address is looked up once.
+
+    Passed as it is, a dispatcher is converted to a function pointer on every
+    call of the compiled code that receives it (numba looks up its compile
+    result by signature each time: measured about 0.4 ms a call for the three
+    functions of the loop, several per cent of a run that calls the loop once
+    per chunk of ticks). The wrapper returned here is kept on the dispatcher
+    and hands numba the address directly.
+    """
+    fn = ready(fn)
+    wap = getattr(fn, "_lindelta_pointer", None)
+    if wap is None:
+        from numba.core.types.function_type import CompileResultWAP
+
+        wap = CompileResultWAP(fn.overloads[fn.signatures[0]])
+        fn._lindelta_pointer = wap
+    return wap
+
+
 if not JIT_ENABLED:  # pragma: no cover
     def ready(fn):  # noqa: F811
+        return fn
+
+    def pointer(fn):  # noqa: F811
         return fn

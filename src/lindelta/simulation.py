@@ -39,7 +39,7 @@ import numpy as np
 
 from . import _kernels as K
 from . import status as S
-from ._jit import JIT_ENABLED, kernel, ready
+from ._jit import JIT_ENABLED, kernel, pointer, ready
 from .controllers.base import LAW_SIG, Controller, JointReference, as_force_limit
 from .errors import ParameterError, SimulationError
 from .kinematics import inverse
@@ -488,10 +488,11 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
         law, cparams, cstate = _python_law(controller), np.zeros(1), np.zeros(1)
     if use_compiled:
         loop = ready(run_ticks)
-        ready(law)
+        law, read_fn, step_fn = (pointer(fn) for fn in (law, type(plant).read,
+                                                        type(plant).step_fn))
     else:
         loop = getattr(run_ticks, "py_func", run_ticks)
-    read_fn, step_fn = ready(type(plant).read), ready(type(plant).step_fn)
+        read_fn, step_fn = ready(type(plant).read), ready(type(plant).step_fn)
 
     # the platform at t = 0, for the tracking bound
     q_0, qd_0, p_0 = plant.measure()
