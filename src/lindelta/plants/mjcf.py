@@ -401,6 +401,11 @@ def build_mjcf(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     spec, _ = build_spec(robot, timestep, integrator, viscous, coulomb, solref, solimp,
                          ctrlrange, xy_radius, slider_margin, hinge_margin_deg,
                          platform_thickness, geometry_errors)
+    return spec_xml(spec, robot)
+
+
+def spec_xml(spec, robot: RobotParams) -> str:
+    """MJCF text of a spec from :func:`build_spec`, marked as lindelta's."""
     spec.compile()
     with _xml_precision(17):
         xml = spec.to_xml()

@@ -36,7 +36,8 @@ from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Invalid, Schema, array, choice, optional, real
 from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
-from .mjcf import DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf, export_mjcf  # noqa: F401
+from .mjcf import (DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf,  # noqa: F401
+                   build_spec, export_mjcf, spec_xml)
 from .mjcf import slider_ranges  # noqa: F401  (public: the joint ranges of the model)
 
 try:  # MuJoCo is a hard dependency, but keep the import error readable
@@ -195,6 +196,24 @@ def mujoco_step(pf, pi, f, fe, n, f_applied, info):
     return S.OK
 
 
+def _geometry_errors(v):
+    """The 18 geometric errors as a plain dict (groups of 3, m and rad)."""
+    from ..geometry import GROUPS, GeometryErrors
+
+    if isinstance(v, GeometryErrors):
+        return v.to_dict()
+    if not isinstance(v, dict):
+        raise Invalid(f"must be a table of geometric errors ({', '.join(GROUPS)}: 3 numbers "
+                      f"each, m or rad), got {type(v).__name__}")
+    try:
+        return GeometryErrors.from_dict(v, source="geometry_errors").to_dict()
+    except ParameterError as exc:
+        raise Invalid(str(exc).replace("geometry_errors: ", "")) from None
+
+
+_geometry_errors.kind = "table of geometric errors (lindelta.geometry.GeometryErrors fields)"
+
+
 def _solimp(v):
     vals = array(5)(v)
     d0, d1, width, mid, power = vals
@@ -258,6 +277,10 @@ class MujocoPlant(Plant):
                                "margin of the universal-joint ranges beyond the workspace"),
         platform_thickness=Field(optional(real(lo=1e-5, hi=1.0)), None, "m",
                                  "thickness of the platform disc (default a fifth of its radius)"),
+        geometry_errors=Field(optional(_geometry_errors), None, "m, rad",
+                              "the robot as built: the 18 errors of docs/calibration.md "
+                              "(dtheta, da, dq0, tilt_r, tilt_t, dL, 3 each) that the "
+                              "controller's model does not know"),
     )
 
     @classmethod
@@ -296,8 +319,15 @@ class MujocoPlant(Plant):
         mjcf = {k: o[k] for k in ("integrator", "solref", "solimp", "ctrlrange", "xy_radius",
                                   "slider_margin", "hinge_margin_deg", "platform_thickness")}
         self._mjcf_options = {k: v for k, v in mjcf.items() if v is not None}
-        self.xml = build_mjcf(robot, timestep=self.physics_dt, viscous=self.viscous,
-                              coulomb=self.coulomb, **self._mjcf_options)
+        from ..geometry import GeometryErrors
+
+        errors = GeometryErrors.from_dict(o["geometry_errors"] or {})
+        spec, info = build_spec(robot, timestep=self.physics_dt, viscous=self.viscous,
+                                coulomb=self.coulomb, geometry_errors=errors,
+                                **self._mjcf_options)
+        self.xml = spec_xml(spec, robot)
+        #: the error model of the robot as built (None: the nominal robot)
+        self.geometry = None if errors.is_zero() else info["geometry"]
         try:
             self.model = m = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
@@ -324,7 +354,7 @@ class MujocoPlant(Plant):
         self._lim_names = lim_names
         p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
         q0, _ = K.ik(robot.packed, p0)
-        self._R0 = _rod_rest_frames(robot, p0, q0)
+        self._R0 = _rod_rest_frames(robot, p0, q0) if self.geometry is None else info["R0"]
         self._e = robot.e
         self._solref = tuple(float(v) for v in m.eq_solref[0])
         self._solimp = tuple(float(v) for v in m.eq_solimp[0])
@@ -352,14 +382,29 @@ class MujocoPlant(Plant):
             raise WorkspaceError(
                 f"q = {q.tolist()} leaves the model's slider range [{lo:.4g}, {hi:.4g}] m "
                 f"(the workspace z in [{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
-        rp = self.robot.packed
-        p, st = K.fk(rp, q)
-        if st != K.OK:
-            raise WorkspaceError(f"q = {q.tolist()} has no forward-kinematics solution")
-        J, st = K.jac(rp, p, q)
-        if st != K.OK:
-            raise WorkspaceError(f"q = {q.tolist()} is singular")
-        pd = np.linalg.solve(J, qd)
+        if self.geometry is None:
+            rp = self.robot.packed
+            p, st = K.fk(rp, q)
+            if st != K.OK:
+                raise WorkspaceError(f"q = {q.tolist()} has no forward-kinematics solution")
+            J, st = K.jac(rp, p, q)
+            if st != K.OK:
+                raise WorkspaceError(f"q = {q.tolist()} is singular")
+            pd = np.linalg.solve(J, qd)
+            rods = [(p - self.robot.R * self._e[i] - q[i] * np.array([0.0, 0.0, 1.0]),
+                     np.array([0.0, 0.0, 1.0]), self.robot.L) for i in range(3)]
+        else:
+            # the robot as built: rod i runs from S_i = b_i + (q_i + dq0_i) u_i
+            # to the platform, |P - S_i| = L_i, so n_i . pd = (n_i . u_i) qd_i
+            g = self.geometry
+            p = g.forward(q)
+            S = g.centres(q[None])[0]
+            n = (p[None] - S) / g.L[:, None]
+            A = n / np.linalg.norm(n, axis=1)[:, None]
+            if abs(np.linalg.det(A)) < 1e-9:
+                raise WorkspaceError(f"q = {q.tolist()} is singular for the robot as built")
+            pd = np.linalg.solve(A, np.einsum("ij,ij->i", A, g.u) * qd)
+            rods = [(p - S[i], g.u[i], g.L[i]) for i in range(3)]
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         qpos = d.qpos
@@ -370,10 +415,10 @@ class MujocoPlant(Plant):
         qpos[self._pq + 3:self._pq + 7] = (1.0, 0.0, 0.0, 0.0)
         qvel[self._pv:self._pv + 3] = pd
         qvel[self._pv + 3:self._pv + 6] = 0.0
-        ez = np.array([0.0, 0.0, 1.0])
         for i in range(3):
-            l = (p - self.robot.R * self._e[i] - q[i] * ez) / self.robot.L
-            ld = (pd - qd[i] * ez) / self.robot.L
+            rod, rail, length = rods[i]
+            l = rod / length
+            ld = (pd - qd[i] * rail) / length
             th1, th2, v = _hinge_angles(self._R0[i], l)
             vd = self._R0[i].T @ ld
             th2d = vd[0] / math.cos(th2)
@@ -412,6 +457,8 @@ class MujocoPlant(Plant):
                 "viscous_n_s_per_m": self.viscous.tolist(), "coulomb_n": self.coulomb.tolist(),
                 "residual_limit_m": self.residual_limit, "tilt_limit_rad": self.tilt_limit,
                 "slider_range_m": self.q_range.tolist(),
+                "geometry_errors": None if self.geometry is None else
+                self.geometry.errors.to_dict(),
                 "nq": int(m.nq), "nv": int(m.nv), "n_equality_rows": 3 * int(m.neq),
                 "mjcf_options": {k: (list(v) if isinstance(v, tuple) else v)
                                  for k, v in self._mjcf_options.items()},
