@@ -56,6 +56,8 @@ __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experime
 
 from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, choice, real, \
     optional, scalar_or_vec3, start_value, text, vec3
+from .schema import REGISTRY_VERSION
+
 
 def _robot_keys() -> dict:
     d = RobotParams.paper()
@@ -149,11 +151,19 @@ def _registry_schema() -> dict:
 
 
 class _Schema(dict):
-    """``SCHEMA``: the registry schema, rebuilt on each access (a plug-in
-    registered later is seen)."""
+    """``SCHEMA``: the registry schema, rebuilt when a registry has changed
+    since the last access (a plug-in registered later is seen). Building it
+    takes about 1 ms and a config is read with ~15 lookups, so it is kept
+    while the registries stay the same (treat it as read-only)."""
+
+    _version = None
+    _value = None
 
     def _get(self):
-        return _registry_schema()
+        if self._version != REGISTRY_VERSION[0] or self._value is None:
+            value = _registry_schema()  # may register the MuJoCo plant: read the count after
+            self._value, self._version = value, REGISTRY_VERSION[0]
+        return self._value
 
     def __getitem__(self, k):
         return self._get()[k]

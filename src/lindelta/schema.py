@@ -29,6 +29,16 @@ from .errors import ParameterError
 
 REQUIRED = object()  #: sentinel: a field without a default
 
+#: Count of plug-in registrations (controllers, plants, trajectories): the
+#: configuration schema built from the registries is kept while it is
+#: unchanged (:func:`registered` bumps it).
+REGISTRY_VERSION = [0]
+
+
+def registered() -> None:
+    """Note that a registry changed (called when a plug-in class is defined)."""
+    REGISTRY_VERSION[0] += 1
+
 
 # --------------------------------------------------------------------------- #
 # Value checks. Each returns the normalised value or raises Invalid(what is wrong).

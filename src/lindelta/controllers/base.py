@@ -36,7 +36,7 @@ import numpy as np
 
 from .._jit import JIT_ENABLED, kernel, ready
 from ..errors import ParameterError
-from ..schema import Field, Invalid, Schema, gain, optional, scalar_or_vec3
+from ..schema import Field, Invalid, Schema, gain, optional, registered, scalar_or_vec3
 
 if JIT_ENABLED:
     from numba import types as _t
@@ -142,6 +142,7 @@ class Controller:
         if cls.__dict__.get("law") is None:
             raise TypeError(f"controller {cls.__qualname__} declares no law")
         CONTROLLERS[name] = cls
+        registered()
 
     # -- what a subclass provides ------------------------------------------ #
     def pack(self) -> np.ndarray:  # pragma: no cover - abstract

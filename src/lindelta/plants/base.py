@@ -43,7 +43,7 @@ from .. import status as S
 from .._jit import JIT_ENABLED, ready
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
-from ..schema import Field, Schema, real, scalar_or_vec3
+from ..schema import Field, Schema, real, registered, scalar_or_vec3
 
 if JIT_ENABLED:
     from numba import types as _t
@@ -98,6 +98,7 @@ class Plant:
                                                                       cls.__qualname__):
             raise TypeError(f"plant name {name!r} is taken by {old.__module__}.{old.__qualname__}")
         PLANTS[name] = cls
+        registered()
         if cls.__dict__.get("label") is None:
             cls.label = name
 

@@ -105,7 +105,8 @@ class RigidRodPlant(Plant):
         coulomb = np.broadcast_to(np.asarray(options.get("coulomb", 0.0), float), (3,))
         v_c = float(options.get("coulomb_velocity", 1e-3))
         dt = float(options.get("physics_dt", 1e-3))
-        damping = float(np.max(viscous + coulomb / v_c))
+        with np.errstate(over="ignore"):  # huge friction: damping = inf, refused below
+            damping = float(np.max(viscous + coulomb / v_c))
         if damping > 0:
             m_min = min_mass_eigenvalue(RigidRodModel(robot))
             if damping * dt / m_min > RK4_REAL_LIMIT:
@@ -113,9 +114,13 @@ class RigidRodPlant(Plant):
                 fc = float(np.max(coulomb))
                 vmin = fc * dt / (RK4_REAL_LIMIT * m_min - float(np.max(viscous)) * dt) \
                     if RK4_REAL_LIMIT * m_min > float(np.max(viscous)) * dt else np.inf
-                hint = (f"use physics_dt <= {dt_max:.3g} s" +
-                        (f" or coulomb_velocity >= {vmin:.3g} m/s" if fc > 0 and np.isfinite(vmin)
-                         else ""))
+                if dt_max > 1e-12:
+                    hint = (f"use physics_dt <= {dt_max:.3g} s" +
+                            (f" or coulomb_velocity >= {vmin:.3g} m/s"
+                             if fc > 0 and np.isfinite(vmin) else ""))
+                else:  # no step would do: the friction itself is out of scale
+                    hint = ("no physics step is small enough: lower the friction (viscous in "
+                            "N s/m, coulomb in N) or raise coulomb_velocity (m/s)")
                 reason = (f"rail friction too stiff for RK4 at physics_dt = {dt:g} s: "
                           f"(viscous + coulomb / coulomb_velocity) / m_min * dt = "
                           f"{damping * dt / m_min:.3g} exceeds RK4's stability limit "

@@ -28,7 +28,7 @@ from .. import _kernels as K
 from ..errors import ParameterError, WorkspaceError
 from ..kinematics import COND_MAX, check_point, check_points  # noqa: F401
 from ..params import RobotParams
-from ..schema import Configurable, Schema
+from ..schema import Configurable, Schema, registered
 
 #: name -> Trajectory subclass, filled by defining the classes
 TRAJECTORIES: dict = {}
@@ -59,6 +59,7 @@ class Trajectory(Configurable):
             raise TypeError(f"trajectory name {name!r} is taken by {old.__module__}."
                             f"{old.__qualname__}")
         TRAJECTORIES[name] = cls
+        registered()
 
     def evaluate(self, t):  # pragma: no cover - abstract
         raise NotImplementedError
