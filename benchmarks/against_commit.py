@@ -78,44 +78,69 @@ def sweep_spec(tmp: Path) -> Path:
     return ROOT / "examples" / "sweep_gains.toml"
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--base", default="c69bf19", help="the earlier commit (default: the last "
-                                                       "landing before the plug-in redesign)")
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--sweep", action="store_true", help="also the 1,000-run sweep (slow)")
-    args = ap.parse_args(argv)
+NAMES = {"ctc": "10-s paper run, rigid-rod, CTC", "pid": "10-s paper run, rigid-rod, PID",
+         "mujoco": "MuJoCo closed loop, CTC, 2 s simulated",
+         "sweep": "sweep of 1,000 10-s rigid-rod runs, 2 workers"}
+#: the last landing before the plug-in redesign (issue 8)
+BASE = "c69bf19"
+
+
+def measure(base=BASE, rounds=5, sweep=False, sweep_rounds=3):
+    """{what: (before medians list, after list)}: each measurement in a fresh
+    process, the two trees alternating round by round."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         wt = tmp / "base"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(wt),
-                        args.base], check=True)
+                        base], check=True)
         try:
             trees = {"before": wt / "src", "after": ROOT / "src"}
             whats = [("ctc", ()), ("pid", ()), ("mujoco", ())]
-            if args.sweep:
+            if sweep:
                 whats.append(("sweep", (str(sweep_spec(tmp)),)))
             res = {(w, k): [] for w, _ in whats for k in trees}
-            for r in range(args.rounds):
+            for r in range(rounds):
                 for w, extra in whats:
-                    if w == "sweep" and r >= 3:
+                    if w == "sweep" and r >= sweep_rounds:
                         continue
                     order = list(trees) if r % 2 == 0 else list(trees)[::-1]
                     for k in order:
                         res[(w, k)].append(run(trees[k], w, *extra))
-                print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
+                print(f"round {r + 1}/{rounds} done", file=sys.stderr, flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)])
-    names = {"ctc": "10-s paper run, rigid-rod, CTC", "pid": "10-s paper run, rigid-rod, PID",
-             "mujoco": "MuJoCo closed loop, CTC, 2 s simulated",
-             "sweep": "sweep of 1,000 10-s rigid-rod runs, 2 workers"}
+    return {w: (res[(w, "before")], res[(w, "after")]) for w, _ in whats}
+
+
+def bench_side_by_side(rounds=5, sweep=True, base=BASE):
+    """Rows for benchmarks/run.py: each measurement against ``base``, goal
+    within 5 % (issue 8)."""
+    rows = []
+    for w, (b, a) in measure(base, rounds, sweep).items():
+        mb, ma = statistics.median(b), statistics.median(a)
+        rows.append({"target": f"{NAMES[w]}: this tree against {base}", "goal": "<= 1.05x",
+                     "measured": f"{ma * 1e3:.0f} ms", "spread": f"{min(a) * 1e3:.0f}-"
+                     f"{max(a) * 1e3:.0f} ms", "baseline": f"{base}: {mb * 1e3:.0f} ms",
+                     "ratio": f"{ma / mb:.2f}", "met": "yes" if ma / mb <= 1.05 else "no",
+                     "note": f"{len(a)} rounds, fresh processes, the trees alternating"})
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--base", default=BASE, help="the earlier commit (default: the last "
+                                                 "landing before the plug-in redesign)")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--sweep", action="store_true", help="also the 1,000-run sweep (slow)")
+    args = ap.parse_args(argv)
+    got = measure(args.base, args.rounds, args.sweep)
     print(f"| measurement | before ({args.base}) | after | after / before | rounds |")
     print("|---|---:|---:|---:|---:|")
-    for w, _ in whats:
-        b, a = statistics.median(res[(w, "before")]), statistics.median(res[(w, "after")])
-        print(f"| {names[w]} | {b * 1e3:.0f} ms | {a * 1e3:.0f} ms | {a / b:.2f} | "
-              f"{len(res[(w, 'after')])} |")
+    for w, (b, a) in got.items():
+        mb, ma = statistics.median(b), statistics.median(a)
+        print(f"| {NAMES[w]} | {mb * 1e3:.0f} ms | {ma * 1e3:.0f} ms | {ma / mb:.2f} | "
+              f"{len(a)} |")
 
 
 if __name__ == "__main__":

@@ -51,22 +51,36 @@ def one(robot, mode, seed, n=200):
     return time.perf_counter() - t0, res
 
 
+def bench_calibration(runs=7):
+    """Rows for benchmarks/run.py (BENCHMARKS.md); also printed."""
+    one(PRINTER, "full", 99)  # warm-up (numba compilation of the kinematics kernels)
+    print(f"calibration fit, 200 measurements, 18 parameters, median of {runs} runs")
+    rows = []
+    for name, robot in (("printer", PRINTER), ("paper", ld.RobotParams())):
+        for mode in ("full", "probe"):
+            ts, nfev = [], []
+            for s in range(runs):
+                t, res = one(robot, mode, s)
+                ts.append(t)
+                nfev.append(res.nfev)
+            m = statistics.median(ts)
+            print(f"  {name:8s} {mode:5s}: median {m:.3f} s "
+                  f"(min {min(ts):.3f}, max {max(ts):.3f}; {statistics.median(nfev):.0f} "
+                  f"function evaluations; target <= 2 s)")
+            rows.append({"target": f"calibration fit, 200 measurements, 18 parameters, "
+                                   f"{name} robot, {mode} mode", "goal": "<= 2 s",
+                         "measured": f"{m:.3f} s", "spread": f"{min(ts):.3f}-{max(ts):.3f} s",
+                         "baseline": "", "ratio": "", "met": "yes" if m <= 2.0 else "no",
+                         "note": f"{statistics.median(nfev):.0f} function evaluations, from "
+                                 f"the nominal start"})
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=7)
     args = ap.parse_args()
-    one(PRINTER, "full", 99)  # warm-up (numba compilation of the kinematics kernels)
-    print(f"calibration fit, 200 measurements, 18 parameters, median of {args.runs} runs")
-    for name, robot in (("printer", PRINTER), ("paper", ld.RobotParams())):
-        for mode in ("full", "probe"):
-            ts, nfev = [], []
-            for s in range(args.runs):
-                t, res = one(robot, mode, s)
-                ts.append(t)
-                nfev.append(res.nfev)
-            print(f"  {name:8s} {mode:5s}: median {statistics.median(ts):.3f} s "
-                  f"(min {min(ts):.3f}, max {max(ts):.3f}; {statistics.median(nfev):.0f} "
-                  f"function evaluations; target <= 2 s)")
+    bench_calibration(args.runs)
 
 
 if __name__ == "__main__":

@@ -69,6 +69,26 @@ def run_once(src: Path, out: Path, plant: str) -> dict:
     raise RuntimeError(f"reproduce failed with {src}:\n{r.stdout}\n{r.stderr}")
 
 
+def bench_figures(repeats=5, plant="mujoco"):
+    """The figure share of ``lindelta reproduce`` as a row for benchmarks/run.py
+    (issue 8: at most a quarter of its time), CPU time of the process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        run_once(ROOT / "src", Path(tmp) / "warm", plant)
+        rs = [run_once(ROOT / "src", Path(tmp) / f"r{k}", plant) for k in range(repeats)]
+    med = statistics.median
+    share = [r["figures_cpu_s"] / r["cpu_s"] for r in rs]
+    wall = [r["figures_s"] / r["total_s"] for r in rs]
+    return [{"target": f"share of `lindelta reproduce` (plant {plant}) spent on figures",
+             "goal": "<= 25 %", "measured": f"{100 * med(share):.0f} % of CPU time",
+             "spread": f"{100 * min(share):.0f}-{100 * max(share):.0f} %",
+             "baseline": f"reproduce {med([r['cpu_s'] for r in rs]):.2f} s CPU, "
+                         f"{med([r['total_s'] for r in rs]):.2f} s wall",
+             "ratio": f"{100 * med(wall):.0f} % of wall time", "met":
+             "yes" if med(share) <= 0.25 else "no",
+             "note": f"{repeats} fresh processes; four figures (trajectory, joint and task "
+                     f"errors, forces)"}]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)

@@ -40,10 +40,25 @@ def timed(fn, repeats):
     return statistics.median(out), min(out), max(out)
 
 
-def show(name, goal, med, lo, hi, unit="ms", scale=1e3):
+#: rows for benchmarks/run.py (BENCHMARKS.md), filled by :func:`show`
+ROWS = []
+
+
+def show(name, goal, med, lo, hi, unit="ms", scale=1e3, note=""):
     ok = "met" if med <= goal else "MISSED"
     print(f"{name:48s} median {med * scale:9.3f} {unit}  (min {lo * scale:.3f}, max "
           f"{hi * scale:.3f})  goal <= {goal * scale:g} {unit}: {ok}")
+    ROWS.append({"target": name, "goal": f"<= {goal * scale:g} {unit}",
+                 "measured": f"{med * scale:.3g} {unit}",
+                 "spread": f"{lo * scale:.3g}-{hi * scale:.3g} {unit}", "baseline": "",
+                 "ratio": "", "met": "yes" if med <= goal else "no", "note": note})
+
+
+def bench_identification():
+    """The rows of this benchmark, for benchmarks/run.py."""
+    ROWS.clear()
+    main()
+    return list(ROWS)
 
 
 def main():
@@ -84,6 +99,7 @@ def main():
             ada(k * 1e-3, qm, z, ref)
 
     med, lo, hi = timed(calls, 7)
+    med_py = med
     show("adaptive law, one call from Python (all 9 adapt)", 10e-6, med / n, lo / n, hi / n,
          unit="us", scale=1e6)
     law, params, state, f = type(ada).law, ada.params, ada.state, np.empty(3)
@@ -111,6 +127,9 @@ def main():
     ctc = ld.ComputedTorque(ld.RigidRodModel(PAPER), 1500, 200)
     med_c, lo_c, hi_c = timed(lambda: [ctc(k * 1e-3, qm, z, ref) for k in range(n)], 7)
     print(f"{'  (CTC, one call from Python, for comparison)':48s} median {med_c / n * 1e6:9.3f} us")
+    py_row = ROWS[-3]
+    py_row["baseline"] = f"CTC (rigid-rod model), same way: {med_c / n * 1e6:.3g} us"
+    py_row["ratio"] = f"{med_py / med_c:.2f}x CTC"
     # inside the compiled loop: a 10-s run with each, interleaved
     helix = ld.Helix.paper()
 
@@ -123,6 +142,13 @@ def main():
         ta.append(timed(lambda: run(ada), 1)[0])
         tc.append(timed(lambda: run(ctc), 1)[0])
     extra = (statistics.median(ta) - statistics.median(tc)) / 10000
+    ROWS.append({"target": "10-s rigid-rod run, compiled loop: adaptive vs CTC",
+                 "goal": "<= 10 us per tick more than CTC", "measured":
+                 f"{statistics.median(ta) * 1e3:.0f} ms ({extra * 1e6:+.2f} us per tick)",
+                 "spread": f"{min(ta) * 1e3:.0f}-{max(ta) * 1e3:.0f} ms",
+                 "baseline": f"CTC {statistics.median(tc) * 1e3:.0f} ms",
+                 "ratio": f"{statistics.median(ta) / statistics.median(tc):.2f}",
+                 "met": "yes" if extra <= 10e-6 else "no", "note": "interleaved, 7 each"})
     print(f"{'10-s run, rigid-rod plant, compiled loop':48s} adaptive {statistics.median(ta):.4f}"
           f" s, CTC {statistics.median(tc):.4f} s: adaptive costs {extra * 1e6:+.2f} us per tick "
           f"more than CTC")

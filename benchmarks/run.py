@@ -1,7 +1,11 @@
 """lindelta's benchmark suite (issue 4): one command, results in BENCHMARKS.md.
 
-    python benchmarks/run.py            # all targets, writes BENCHMARKS.md
+    python benchmarks/run.py            # all targets, writes BENCHMARKS.md (about 25 min)
     python benchmarks/run.py --only control,run10s --out /tmp/B.md
+
+Sections: the core loop and sweeps (issue 4), the plug-in design against the
+commit before it (issue 8: side by side in a git worktree), controllers
+(issue 9), identification (10), planning (11) and calibration (12).
 
 Every number is a median over repeated measurements taken in this process;
 every ratio compares two things measured side by side, interleaved, in the
@@ -329,14 +333,59 @@ def bench_memory():
     return out
 
 
+def bench_user_law(repeats=9):
+    """Issue 8: a user's compiled controller, defined outside lindelta
+    (benchmarks/user_pd.py: the PID law without anti-windup), against the
+    built-in PID in the compiled loop: 10-s rigid-rod runs, alternating."""
+    from user_pd import UserPID
+
+    robot, traj = ld.RobotParams.paper(), ld.Helix.paper()
+    plant = ld.RigidRodPlant(robot)
+    ctrls = {"user": UserPID(2500.0, 200.0, 350.0), "builtin": ld.PID(2500.0, 200.0, 350.0)}
+    for c in ctrls.values():
+        ld.simulate(plant, c, traj, 1.0)
+    ts = {k: [] for k in ctrls}
+    out = {}
+    for r in range(repeats):
+        for k in (list(ctrls) if r % 2 == 0 else list(ctrls)[::-1]):
+            t0 = time.perf_counter()
+            out[k] = ld.simulate(plant, ctrls[k], traj, 10.0)
+            ts[k].append(time.perf_counter() - t0)
+    mu, mb = statistics.median(ts["user"]), statistics.median(ts["builtin"])
+    same = float(np.abs(out["user"].q - out["builtin"].q).max())
+    return [row("user-defined compiled controller vs the built-in PID, 10-s rigid-rod run",
+                ">= 90 % of the built-in's speed", f"{mu * 1e3:.0f} ms",
+                f"{min(ts['user']) * 1e3:.0f}-{max(ts['user']) * 1e3:.0f} ms",
+                f"built-in PID {mb * 1e3:.0f} ms", f"{100 * mb / mu:.0f} % of its speed",
+                mb / mu >= 0.9, f"alternating, {repeats} each; largest q difference {same:.1g} m "
+                                 f"(the built-in has anti-windup, inactive here)")]
+
+
 from planning import bench_planning  # noqa: E402  (issue 11: workspace, timing, cycle)
+from identification import bench_identification  # noqa: E402  (issue 10)
+from calibration import bench_calibration  # noqa: E402  (issue 12)
+from figures import bench_figures  # noqa: E402  (issue 8)
+from against_commit import bench_side_by_side  # noqa: E402  (issue 8)
 
-BENCHES = {"control": bench_control, "run10s": bench_run10s, "mujoco": bench_mujoco,
-           "reproduce": bench_reproduce, "sweep": bench_sweep, "memory": bench_memory,
-           "planning": bench_planning}
+#: name -> (section of BENCHMARKS.md, function returning rows)
+BENCHES = {
+    "control": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_control),
+    "run10s": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_run10s),
+    "mujoco": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_mujoco),
+    "reproduce": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_reproduce),
+    "sweep": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_sweep),
+    "memory": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_memory),
+    "user_law": ("The plug-in design (issue 8)", bench_user_law),
+    "figures": ("The plug-in design (issue 8)", bench_figures),
+    "side_by_side": ("The plug-in design (issue 8)", bench_side_by_side),
+    "identification": ("Identification and adaptive control (issue 10)", bench_identification),
+    "planning": ("Workspace, time-optimal motion, cycle (issue 11)", bench_planning),
+    "calibration": ("Geometric calibration (issue 12)", bench_calibration),
+}
 
 
-def write_md(rows, info, path, elapsed):
+def write_md(sections, info, path, elapsed):
+    """``sections``: {title: rows} in order."""
     now = _dt.datetime.now().astimezone()
     lines = [
         "# lindelta benchmarks",
@@ -349,14 +398,15 @@ def write_md(rows, info, path, elapsed):
         "Medians over repeated runs; every ratio compares two measurements taken side by side "
         "in the same run. The machine is shared, so absolute numbers move by 10-30 % between "
         "runs; the ratios move less.",
-        "",
-        "| target | goal | measured (median) | spread | baseline | ratio | met | note |",
-        "|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        lines.append("| " + " | ".join(str(r[k]) for k in
-                                        ("target", "goal", "measured", "spread", "baseline",
-                                         "ratio", "met", "note")) + " |")
+    for title, rows in sections.items():
+        lines += ["", f"## {title}", "",
+                  "| target | goal | measured (median) | spread | baseline | ratio | met | note |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append("| " + " | ".join(str(r[k]).replace("|", "/") for k in
+                                            ("target", "goal", "measured", "spread", "baseline",
+                                             "ratio", "met", "note")) + " |")
     Path(path).write_text("\n".join(lines) + "\n")
 
 
@@ -369,18 +419,19 @@ def main(argv=None):
     bad = [n for n in names if n not in BENCHES]
     if bad:
         ap.error(f"unknown benchmark {bad[0]!r}; choose from {', '.join(BENCHES)}")
-    rows = []
+    sections = {}
     t0 = time.perf_counter()
     for n in names:
         print(f"[bench] {n} ...", file=sys.stderr, flush=True)
         t1 = time.perf_counter()
-        got = BENCHES[n]()
+        title, fn = BENCHES[n]
+        got = fn()
         for r in got:
             print(f"  {r['target']}: {r['measured']} (baseline {r['baseline']}, ratio {r['ratio']}, "
                   f"met {r['met']})", file=sys.stderr)
         print(f"  ({time.perf_counter() - t1:.0f} s)", file=sys.stderr)
-        rows += got
-    write_md(rows, machine(), args.out, time.perf_counter() - t0)
+        sections.setdefault(title, []).extend(got)
+    write_md(sections, machine(), args.out, time.perf_counter() - t0)
     print(f"wrote {args.out}", file=sys.stderr)
 
 
