@@ -7,6 +7,8 @@ stated in :mod:`lindelta.params` and ``docs/derivations.md``.
 from importlib.metadata import PackageNotFoundError, version as _version
 
 from .controllers import PID, ComputedTorque, JointReference
+from .controllers import (ADRC, AdaptiveComputedTorque, ESOPDPlus, PDFeedforward, PDGravity,
+                          SlidingMode, TaskSpaceCTC)
 from .dynamics import MassSplitModel, RigidRodModel
 from .errors import (ConfigError, LindeltaError, OutputError, ParameterError,
                      SimulationError, WorkspaceError)
@@ -30,4 +32,6 @@ __all__ = [
     "SensorModel", "LindeltaError", "ConfigError", "ParameterError", "WorkspaceError",
     "SimulationError", "OutputError", "__version__", "kernel", "law", "Controller", "Field",
     "Schema",
+    "PDGravity", "PDFeedforward", "TaskSpaceCTC", "SlidingMode", "ADRC", "ESOPDPlus",
+    "AdaptiveComputedTorque",
 ]
