@@ -27,8 +27,8 @@
 
 The optimiser is scipy's ``differential_evolution`` (docs/controllers.md
 says why): seeded, its population evaluated as one batch on the
-executors (local worker processes), so that a run gives the same gains for
-any number of workers. A candidate the controller refuses (e.g. ADRC with
+executors (local worker processes or a Dask cluster), so that a run gives the
+same gains for any number of workers. A candidate the controller refuses (e.g. ADRC with
 omega_o below omega_c) or a run that stops early scores a penalty and is
 recorded with its reason.
 """
@@ -188,8 +188,14 @@ def _score_job(job, spec):
     return {"i": i, "value": v, "complete": ok, "message": msg}
 
 
-def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
-    """Tune; write best.toml, trials.csv, tune.json and convergence.png."""
+def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=None) -> dict:
+    """Tune; write best.toml, trials.csv, tune.json and convergence.png.
+
+    Each generation runs as one batch on the sweep executors
+    (:mod:`lindelta.sweep.executors`): local worker processes, this process
+    (``workers=0``) or a Dask cluster (``scheduler``, ``tcp://host:port``;
+    the ``lindelta[cluster]`` extra). The scores are put back in the order of
+    the population, so the same seed gives the same gains on any of them."""
     from scipy.optimize import differential_evolution
     from tqdm import tqdm
 
@@ -205,7 +211,8 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
     t0 = time.perf_counter()
     n_max = (o["maxiter"] + 1) * o["popsize"] * len(bounds)
     warm_up(("rigid-rod",))
-    with make_executor(workers, initializer=warm_worker) as ex:
+    with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
+        executor = ex.name
         out = OutputDir(out_dir, force=force)
         out.start()
         bar = tqdm(total=n_max, desc="tune", unit="run", disable=not progress, leave=False)
@@ -254,7 +261,7 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True) -> dict:
                "best": best, "best_value": best_v, "metric": o["metric"],
                "n_trials": len(trials), "generations": int(result.nit),
                "converged": bool(result.success), "message": str(result.message),
-               "wall_s": time.perf_counter() - t0}
+               "executor": executor, "wall_s": time.perf_counter() - t0}
     atomic_write_json(out.file("tune.json"), summary)
     _plot(trials, o["metric"], spec, out)
     out.finish()
@@ -297,6 +304,9 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask cluster at this scheduler address (tcp://host:port; "
+                        'needs pip install "lindelta[cluster]")')
     p.add_argument("--force", action="store_true", help="write into a non-empty directory")
     p.set_defaults(func=run)
     return p
@@ -305,7 +315,8 @@ def add_parser(subparsers):
 def run(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
-    s = run_tune(args.config, args.out, workers=args.workers, force=args.force)
+    s = run_tune(args.config, args.out, workers=args.workers, force=args.force,
+                 scheduler=args.scheduler)
     best = ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items())
     print(f"best {s['metric']} = {s['best_value']:.6g} {METRICS[s['metric']][0]} at {best} "
           f"({s['n_trials']} trials, {s['generations']} generations, {s['wall_s']:.1f} s); "
