@@ -191,13 +191,77 @@ class Controller:
         return hasattr(type(self).law, "signatures")
 
     def __call__(self, t, q, qd, ref) -> np.ndarray:
-        """f (3,) N for measured (q, qd) and ref = (q, qd, qdd) at time t (s)."""
+        """f (3,) N for measured (q, qd) and ref = (q, qd, qdd) at time t (s).
+
+        q, qd and the three reference arrays must be 3 numbers each (m, m/s,
+        m/s^2); anything else raises ParameterError naming the argument. A
+        law that returns a non-zero status gives NaN forces.
+        """
+        # the hot path: float64 C arrays of shape (3,). The shape is checked
+        # here; dtype, layout and dimension by the law's fixed signature
+        # (numba's dispatcher raises TypeError otherwise, and the checked
+        # path below converts or refuses).
+        fast = self.__dict__.get("_fast")
+        if fast is None:
+            fast = self._fast_path()
+        law_, params, state = fast
+        try:
+            qr, qdr, qddr = ref
+            if (q.shape == _S3 and qd.shape == _S3 and qr.shape == _S3 and qdr.shape == _S3
+                    and qddr.shape == _S3):
+                f = np.empty(3)
+                if law_(t, q, qd, qr, qdr, qddr, params, state, f) != 0:
+                    f[:] = np.nan
+                return f
+        except (AttributeError, TypeError, ValueError):
+            pass
+        return self._call_checked(t, q, qd, ref, law_, params, state)
+
+    def _fast_path(self):
+        fast = (ready(type(self).law), self.params, self.state)
+        self.__dict__["_fast"] = fast
+        return fast
+
+    def _call_checked(self, t, q, qd, ref, law_, params, state) -> np.ndarray:
+        """__call__ for any other input: converted to float64 (3,), or refused."""
+        try:
+            tf = float(t)
+        except (TypeError, ValueError):
+            raise ParameterError(f"t must be a number (s), got {_short(t)}", keys="t") from None
+        try:
+            parts = tuple(ref)
+        except TypeError:
+            parts = ()
+        if len(parts) != 3:
+            raise ParameterError(f"ref must be (q, qd, qdd) of the reference, 3 arrays of 3 "
+                                 f"numbers (m, m/s, m/s^2), got "
+                                 f"{f'{len(parts)} items' if parts else _short(ref)}", keys="ref")
+        args = []
+        for name, x in zip(("q", "qd", "ref.q", "ref.qd", "ref.qdd"), (q, qd) + parts):
+            try:
+                a = np.ascontiguousarray(x, dtype=np.float64)
+            except (TypeError, ValueError):
+                a = None
+            if a is None or a.shape != _S3:
+                got = _short(x) if a is None or isinstance(x, np.ndarray) else \
+                    f"{_short(x)} (shape {a.shape})"
+                raise ParameterError(f"{name} must be 3 numbers, got {got}", keys=name)
+            args.append(a)
         f = np.empty(3)
-        st = ready(type(self).law)(float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]),
-                            self.params, self.state, f)
-        if st != 0:
+        if law_(tf, *args, params, state, f) != 0:
             f[:] = np.nan
         return f
+
+
+_S3 = (3,)
+
+
+def _short(x) -> str:
+    """A value on one line, at most about 80 characters."""
+    if isinstance(x, np.ndarray):
+        return f"an array of shape {x.shape}"
+    text = " ".join(repr(x).split())
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def make_controller(name: str, values: dict, robot, model_robot=None) -> Controller:
