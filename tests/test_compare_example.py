@@ -108,7 +108,7 @@ def test_the_readme_table_is_what_the_example_gives(spec):
     assert head[2:-1] == list(spec.scenarios) and set(cells) == set(spec.controllers)
     assert spec.options["metrics"][0] == "rmse"          # the table compare prints first
     for rid in ("ctc|saturation", "adrc|saturation", "eso-pd|helix", "sliding-mode|noise",
-                "pd-gravity|payload"):
+                "pd-gravity|payload", "ctc|disturbance", "adrc|disturbance"):
         rec = evaluate(job(spec, rid))
         c, s = rid.split("|")
         want = _fmt(rec["metrics"]["rmse"] if rec["complete"] else float("nan"))
