@@ -66,7 +66,7 @@ SCENARIO_KEYS = {
     "payload": Field(real(positive=True), None, "kg", "payload on the platform that the "
                                                        "controllers' models do not know"),
     "disturbance_force": Field(vec3(), None, "N", "constant force on the three rails, "
-                                                  "unknown to the controllers (rigid-rod)"),
+                                                  "unknown to the controllers (any plant)"),
     "force_limit": Field(real(positive=True), None, "N", "actuator force limit"),
 }
 SCENARIO_TABLES = ("robot", "trajectory", "plant", "simulation", "sensor")
