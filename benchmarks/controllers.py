@@ -3,6 +3,7 @@
     python benchmarks/controllers.py                 # all three, Markdown table at the end
     python benchmarks/controllers.py --quick         # a short check that it runs (numbers
                                                      # not worth quoting)
+    python benchmarks/run.py --only controllers      # the same rows into BENCHMARKS.md
 
 1. *Every law costs at most 5 us per call from Python, median*: each
    registered built-in controller called as ``f = ctrl(t, q, qd, ref)``
@@ -177,31 +178,61 @@ def bench_compare(repeats, workers=2):
 
 
 # --------------------------------------------------------------------------- #
-def markdown(laws, cmp, rounds, repeats) -> str:
-    lines = ["| target | goal | measured (median) | spread | baseline | ratio | met | note |",
-             "|---|---|---|---|---|---|---|---|"]
-    yes = lambda ok: "yes" if ok else "no"  # noqa: E731
+def rows(laws, cmp, rounds, repeats) -> list:
+    """The measurements as rows of benchmarks/run.py's table (BENCHMARKS.md)."""
+    def row(target, goal, measured, spread, baseline, ratio, met, note):
+        return {"target": target, "goal": goal, "measured": measured, "spread": spread,
+                "baseline": baseline, "ratio": ratio, "met": "yes" if met else "no",
+                "note": note}
+
+    out = []
     for r in laws:
-        lines.append(
-            f"| 9.1 `{r['name']}` control update (Python call) | median <= {CALL_GOAL_US:g} us "
-            f"| {r['call_us']:.2f} us | round medians {r['call_lo']:.2f}-{r['call_hi']:.2f} us "
-            f"| compiled law alone {r['law_us']:.2f} us | {r['call_us'] / r['law_us']:.2f}x "
-            f"| {yes(r['call_us'] <= CALL_GOAL_US)} | {rounds} rounds, every call timed |")
+        out.append(row(f"9.1 `{r['name']}` control update (Python call)",
+                       f"median <= {CALL_GOAL_US:g} us", f"{r['call_us']:.2f} us",
+                       f"round medians {r['call_lo']:.2f}-{r['call_hi']:.2f} us",
+                       f"compiled law alone {r['law_us']:.2f} us",
+                       f"{r['call_us'] / r['law_us']:.2f}x", r["call_us"] <= CALL_GOAL_US,
+                       f"{rounds} rounds, every call timed; input checks and dispatch included"))
     for r in laws:
-        lines.append(
-            f"| 9.2 10-s paper run, rigid-rod, compiled, `{r['name']}` | <= {RUN_GOAL_RATIO:g}x "
-            f"the CTC run | {r['run_ms']:.0f} ms | ratio per pair {r['ratio_lo']:.2f}-"
-            f"{r['ratio_hi']:.2f} | CTC {r['ctc_ms']:.0f} ms | {r['ratio']:.2f}x "
-            f"| {yes(r['ratio'] <= RUN_GOAL_RATIO)} | {repeats} pairs, interleaved |")
+        out.append(row(f"9.2 10-s paper run, rigid-rod, compiled, `{r['name']}`",
+                       f"<= {RUN_GOAL_RATIO:g}x the CTC run", f"{r['run_ms']:.0f} ms",
+                       f"ratio per pair {r['ratio_lo']:.2f}-{r['ratio_hi']:.2f}",
+                       f"CTC {r['ctc_ms']:.0f} ms", f"{r['ratio']:.2f}x",
+                       r["ratio"] <= RUN_GOAL_RATIO, f"{repeats} pairs, interleaved with CTC"))
     if cmp is not None:
-        lines.append(
-            f"| 9.3 `lindelta compare`, 7 controllers x 6 scenarios, rigid-rod | <= "
-            f"{COMPARE_GOAL_S:g} s on 2 cores | {cmp['wall']:.1f} s | {cmp['lo']:.1f}-"
-            f"{cmp['hi']:.1f} s over {cmp['n']} | runs alone {cmp['inside']:.1f} s "
-            f"(sum over the 42) | set-up and reports {cmp['wall'] - cmp['inside'] / cmp['workers']:.1f} s "
-            f"| {yes(cmp['wall'] <= COMPARE_GOAL_S)} | a new process, {cmp['workers']} local "
-            f"workers, examples/compare_controllers.toml without PID |")
+        setup = cmp["wall"] - cmp["inside"] / cmp["workers"]
+        out.append(row("9.3 `lindelta compare`, 7 controllers x 6 scenarios, rigid-rod",
+                       f"<= {COMPARE_GOAL_S:g} s on 2 cores", f"{cmp['wall']:.1f} s",
+                       f"{cmp['lo']:.1f}-{cmp['hi']:.1f} s over {cmp['n']}",
+                       f"the 42 runs alone {cmp['inside']:.1f} s (sum)",
+                       f"set-up and reports {setup:.1f} s", cmp["wall"] <= COMPARE_GOAL_S,
+                       f"a new process, {cmp['workers']} local workers, "
+                       f"examples/compare_controllers.toml without PID"))
+    return out
+
+
+def markdown(table) -> str:
+    keys = ("target", "goal", "measured", "spread", "baseline", "ratio", "met", "note")
+    lines = ["| " + " | ".join(keys).replace("measured", "measured (median)") + " |",
+             "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in table]
     return "\n".join(lines) + "\n"
+
+
+def bench_controllers(quick=False, rounds=7, calls=5000, repeats=7, compare_repeats=3,
+                      compare=True) -> list:
+    """Issue 9's three targets as table rows (``benchmarks/run.py --only controllers``)."""
+    if quick:
+        rounds, calls, repeats, compare_repeats = 2, 300, 1, 1
+    robot = ld.RobotParams.paper()
+    warm_up(("rigid-rod",))
+    print("[bench] laws: per call from Python, 10-s runs against CTC", file=sys.stderr)
+    laws = bench_laws(robot, calls, rounds, repeats)
+    cmp = None
+    if compare:
+        print("[bench] compare 7 x 6", file=sys.stderr)
+        cmp = bench_compare(compare_repeats)
+    return rows(laws, cmp, rounds, repeats)
 
 
 def main(argv=None):
@@ -215,19 +246,11 @@ def main(argv=None):
     ap.add_argument("--compare-repeats", type=int, default=3)
     ap.add_argument("--no-compare", action="store_true")
     a = ap.parse_args(argv)
-    if a.quick:
-        a.rounds, a.calls, a.repeats, a.compare_repeats = 2, 300, 1, 1
-    robot = ld.RobotParams.paper()
     t0 = time.perf_counter()
-    warm_up(("rigid-rod",))
-    print("[bench] laws: per call from Python, 10-s runs against CTC", file=sys.stderr)
-    laws = bench_laws(robot, a.calls, a.rounds, a.repeats)
-    cmp = None
-    if not a.no_compare:
-        print("[bench] compare 7 x 6", file=sys.stderr)
-        cmp = bench_compare(a.compare_repeats)
+    table = bench_controllers(a.quick, a.rounds, a.calls, a.repeats, a.compare_repeats,
+                              not a.no_compare)
     print(f"[bench] {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    print(markdown(laws, cmp, a.rounds, a.repeats))
+    print(markdown(table))
     return 0
 
 

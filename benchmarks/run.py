@@ -330,10 +330,11 @@ def bench_memory():
 
 
 from planning import bench_planning  # noqa: E402  (issue 11: workspace, timing, cycle)
+from controllers import bench_controllers  # noqa: E402  (issue 9: laws, 10-s runs, compare)
 
 BENCHES = {"control": bench_control, "run10s": bench_run10s, "mujoco": bench_mujoco,
            "reproduce": bench_reproduce, "sweep": bench_sweep, "memory": bench_memory,
-           "planning": bench_planning}
+           "planning": bench_planning, "controllers": bench_controllers}
 
 
 def write_md(rows, info, path, elapsed):
