@@ -6,7 +6,6 @@ those pairs the way ``lindelta compare`` does)."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
