@@ -366,6 +366,7 @@ from identification import bench_identification  # noqa: E402  (issue 10)
 from calibration import bench_calibration  # noqa: E402  (issue 12)
 from figures import bench_figures  # noqa: E402  (issue 8)
 from against_commit import bench_side_by_side  # noqa: E402  (issue 8)
+from controllers import bench_controllers  # noqa: E402  (issue 9: laws, 10-s runs, compare)
 
 #: name -> (section of BENCHMARKS.md, function returning rows)
 BENCHES = {
@@ -378,6 +379,7 @@ BENCHES = {
     "user_law": ("The plug-in design (issue 8)", bench_user_law),
     "figures": ("The plug-in design (issue 8)", bench_figures),
     "side_by_side": ("The plug-in design (issue 8)", bench_side_by_side),
+    "controllers": ("Controllers beyond the paper (issue 9)", bench_controllers),
     "identification": ("Identification and adaptive control (issue 10)", bench_identification),
     "planning": ("Workspace, time-optimal motion, cycle (issue 11)", bench_planning),
     "calibration": ("Geometric calibration (issue 12)", bench_calibration),
