@@ -87,11 +87,11 @@ def test_mjcf_options_reach_the_model():
 
 
 def test_slider_range_covers_the_workspace(plant):
-    lo, hi = plant.q_range
+    lo, hi = plant.q_range.T      # (3,) each: the range of sliders 1, 2, 3
     pts = np.array([[0, 0, ROBOT.z_min], [0, 0, ROBOT.z_max], [0.1, 0.05, ROBOT.z_max],
                     [-0.12, -0.05, ROBOT.z_min], *Helix.paper().evaluate(np.linspace(0, 10, 50))[0]])
     q = kin.inverse(ROBOT, pts)
-    assert q.min() > lo + 0.009 and q.max() < hi - 0.009
+    assert (q.min(axis=0) > lo + 0.009).all() and (q.max(axis=0) < hi - 0.009).all()
 
 
 def test_bad_options_are_refused():

@@ -75,7 +75,7 @@ def test_stroke_limits_refuse_and_name_the_bound():
     assert not kin.check_point(PRINTER.replace(q_min=0.2), [0.0, 0.0, 0.3]).ok
     # the MuJoCo sliders stop exactly at the stroke
     q_range, _, _, _ = joint_ranges(robot)
-    assert q_range.tolist() == [0.05, 0.2]
+    assert q_range.tolist() == [[0.05, 0.2]] * 3      # (rail, lower / upper)
     with pytest.raises(ParameterError, match="q_min < q_max"):
         PRINTER.replace(q_min=0.3, q_max=0.2)
 

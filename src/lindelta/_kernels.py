@@ -421,7 +421,7 @@ PATH_Z_LIMITS = 2
 PATH_UNREACHABLE = 3
 PATH_SINGULAR = 4
 PATH_FAR = 5          # more than FAR_RODS rod lengths from the origin (units?)
-PATH_STROKE = 6       # a carriage beyond the rail stroke [q_min, q_max]
+PATH_STROKE = 6       # a carriage beyond its rail's stroke [q_min_i, q_max_i]
 PATH_INCLINE = 7      # a universal joint beyond its incline range
 PATH_SKEW = 8         # a universal joint beyond its skew range
 PATH_ROD_RAIL = 9     # a rod too close to a rail, or a rail between a limb's rods
@@ -432,9 +432,10 @@ PATH_RAIL_BETWEEN = 11   # a rail passes between the two rods of a limb
 #: a probable units mistake.
 FAR_RODS = 100.0
 
-# packed indices of the limits (lindelta.params.PACK_FIELDS)
-_QMIN, _QMAX, _IMIN, _IMAX, _SKEW = 17, 18, 19, 20, 21
-_A, _C, _D, _W, _RODR, _RAILR = 22, 23, 24, 25, 26, 27
+# packed indices of the limits (lindelta.params.PACK_FIELDS; tests/test_params.py
+# checks them against it): the stroke of rail i is rp[_QMIN + i] .. rp[_QMAX + i]
+_QMIN, _QMAX, _IMIN, _IMAX, _SKEW = 17, 20, 23, 24, 25
+_A, _C, _D, _W, _RODR, _RAILR = 26, 27, 28, 29, 30, 31
 
 
 @kernel(inline=True)
@@ -565,7 +566,8 @@ def check_one(rp, p, cond_max, tol):
     """Every workspace test of one platform position p, in a fixed order.
 
     Returns (code, i, j, value, cond): ``code`` a PATH_* constant (the first
-    test that fails), ``i`` the limb or rail concerned (-1 if none), ``j`` a
+    test that fails), ``i`` the limb or rail concerned (-1 if none; for
+    PATH_STROKE the rail, checked against its own stroke), ``j`` a
     second index (the rail of PATH_ROD_RAIL, the bound 0 lower / 1 upper of
     PATH_STROKE and PATH_INCLINE), ``value`` the offending value (q_i m,
     angle rad, clearance shortfall m) and ``cond`` = cond(J) where known.
@@ -589,9 +591,9 @@ def check_one(rp, p, cond_max, tol):
             if not np.isfinite(q[i]):
                 return PATH_UNREACHABLE, i, -1, np.nan, np.inf
     for i in range(3):
-        if q[i] < rp[_QMIN] - tol:
+        if q[i] < rp[_QMIN + i] - tol:
             return PATH_STROKE, i, 0, q[i], np.nan
-        if q[i] > rp[_QMAX] + tol:
+        if q[i] > rp[_QMAX + i] + tol:
             return PATH_STROKE, i, 1, q[i], np.nan
     J, st = jac(rp, p, q)
     if st != OK:

@@ -76,8 +76,10 @@ def _robot_keys() -> dict:
         "gravity": ("m/s^2", "gravity vector in the base frame"),
         "rod_radius": ("m", "rod radius (multibody plant)"),
         "parallelogram_width": ("m", "distance between the two rods of a limb (multibody plant)"),
-        "q_min": ("m", "rail stroke: lowest carriage position (omitted: no stop)"),
-        "q_max": ("m", "rail stroke: highest carriage position (omitted: no stop)"),
+        "q_min": ("m", "rail stroke: lowest carriage position, one value for every rail or 3 "
+                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
+        "q_max": ("m", "rail stroke: highest carriage position, one value for every rail or 3 "
+                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
         "joint_incline_min_deg": ("deg", "universal joints: lowest rod incline from the rail, "
                                          "positive inwards"),
         "joint_incline_max_deg": ("deg", "universal joints: highest rod incline from the rail"),
@@ -88,7 +90,8 @@ def _robot_keys() -> dict:
     for name in RobotParams.field_names():
         unit, doc = docs.get(name, ("", ""))
         default = getattr(d, name)
-        chk = vec3() if isinstance(default, tuple) else real()
+        chk = (scalar_or_vec3() if name in ("q_min", "q_max") else
+               vec3() if isinstance(default, tuple) else real())
         keys[name] = Key(chk, list(default) if isinstance(default, tuple) else default, unit, doc)
     return keys
 

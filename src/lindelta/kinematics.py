@@ -155,9 +155,9 @@ def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceC
     The tests, in order (the first that fails is reported, naming the limit):
     a point more than 100 rod lengths away (a units mistake: lindelta uses
     SI units), the z limits [z_min, z_max], reach of every rod, the rail
-    stroke [q_min, q_max], near-singularity (cond(J) > ``cond_max``), the
-    universal-joint ranges (incline and skew) and the rail clearance of the
-    rods and the platform (``docs/workspace.md``).
+    stroke [q_min_i, q_max_i] of each rail, near-singularity (cond(J) >
+    ``cond_max``), the universal-joint ranges (incline and skew) and the rail
+    clearance of the rods and the platform (``docs/workspace.md``).
     """
     pts, single = _as_points(p, "p")
     if not single:
@@ -182,9 +182,13 @@ def _reason(robot: RobotParams, p, code, i, j, val, cond, cond_max) -> str:
     if code == K.PATH_UNREACHABLE:
         return f"unreachable: chain {i + 1} would need a rod longer than L = {robot.L} m"
     if code == K.PATH_STROKE:
-        name, lim = ("q_min", robot.q_min) if j == 0 else ("q_max", robot.q_max)
+        name = "q_min" if j == 0 else "q_max"
+        given = getattr(robot, name)
+        lim = (robot.q_min_rails if j == 0 else robot.q_max_rails)[i]
+        where = f"{name} = {lim} m" if not isinstance(given, tuple) else \
+            f"rail {i + 1}'s {name} = {lim} m ({name}[{i}])"
         return (f"rail stroke: carriage {i + 1} would be at q = {val:.6g} m, "
-                f"{'below' if j == 0 else 'above'} {name} = {lim} m")
+                f"{'below' if j == 0 else 'above'} {where}")
     if code == K.PATH_SINGULAR:
         return (f"near-singular: cond(J) = {cond:.3g} exceeds {cond_max:g} "
                 f"(a rod is close to perpendicular to its rail)")
@@ -230,10 +234,10 @@ def _rest_pose(robot: RobotParams):
 def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
     """Joint ranges of the multibody plant from the robot's limits.
 
-    The slide joints get the rail stroke [q_min, q_max] exactly (the end
-    stops); where no stroke is given, the slider positions any workspace
-    point can need, [z_min - L, z_max - L cos(skew_max) min cos(incline)],
-    widened by ``slider_margin``. The two hinges of each universal joint
+    The slide joint of rail i gets its rail stroke [q_min_i, q_max_i]
+    exactly (the end stops); where no stroke is given, the slider positions
+    any workspace point can need, [z_min - L, z_max - L cos(skew_max) min
+    cos(incline)], widened by ``slider_margin``. The two hinges of each universal joint
     (MuJoCo's hinge coordinates, zero at the rest pose p0 = (0, 0, (z_min +
     z_max) / 2)) get the joint ranges exactly: hinge 1 = incline(p0) -
     incline over [joint_incline_min_deg, joint_incline_max_deg], hinge 2 =
@@ -249,7 +253,8 @@ def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
 
     Returns
     -------
-    q_range : (2,) m
+    q_range : (3, 2) m
+        (rail, lower / upper), rails in tower order.
     hinge : (3, 2, 2) rad
         (limb, hinge 1 / 2, lower / upper).
     p0, q0 : (3,) the rest pose (platform position m, slider positions m).
@@ -259,19 +264,23 @@ def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
         math.radians(robot.joint_incline_max_deg)
     skew = math.radians(robot.joint_skew_max_deg)
     cos_inc = min(math.cos(inc_lo), math.cos(inc_hi))  # smallest cos over the range
-    lo = robot.z_min - robot.L - slider_margin if robot.q_min is None else robot.q_min
-    hi = (robot.z_max - robot.L * math.cos(skew) * cos_inc + slider_margin
-          if robot.q_max is None else robot.q_max)
-    if robot.q_min is None and robot.q_max is not None:
-        lo = min(lo, hi - slider_margin)
-    if robot.q_max is None and robot.q_min is not None:
-        hi = max(hi, lo + slider_margin)
+    q_range = np.empty((3, 2))
+    for i in range(3):
+        lo = robot.z_min - robot.L - slider_margin if robot.q_min is None else \
+            robot.q_min_rails[i]
+        hi = (robot.z_max - robot.L * math.cos(skew) * cos_inc + slider_margin
+              if robot.q_max is None else robot.q_max_rails[i])
+        if robot.q_min is None and robot.q_max is not None:
+            lo = min(lo, hi - slider_margin)
+        if robot.q_max is None and robot.q_min is not None:
+            hi = max(hi, lo + slider_margin)
+        q_range[i] = lo, hi
     hinge = np.empty((3, 2, 2))
     for i in range(3):
         inc0, _ = K.joint_angles(robot.packed, p0, q0, i)
         hinge[i, 0] = inc0 - inc_hi, inc0 - inc_lo
         hinge[i, 1] = -skew, skew
-    return np.array([lo, hi]), hinge, p0, q0
+    return q_range, hinge, p0, q0
 
 
 # --------------------------------------------------------------------------- #

@@ -28,12 +28,13 @@ from .errors import ParameterError
 
 #: Layout of the packed parameter vector that the compiled kernels read.
 #: ``R = a - c - d`` is the radius of the equivalent sphere centres.
-#: The physical limits follow (angles in rad; a stroke limit that is not
-#: given is -inf / +inf).
+#: The physical limits follow: the rail stroke of rails 1, 2, 3 (a stroke
+#: limit that is not given is -inf / +inf), then the joint ranges (rad).
 PACK_FIELDS = (
     "R", "L", "e1x", "e1y", "e2x", "e2y", "e3x", "e3y",
     "z_min", "z_max", "m_p", "m_s", "m_l", "m_load", "gx", "gy", "gz",
-    "q_min", "q_max", "incline_min", "incline_max", "skew_max",
+    "q_min1", "q_min2", "q_min3", "q_max1", "q_max2", "q_max3",
+    "incline_min", "incline_max", "skew_max",
     "a", "c", "d", "w", "rod_radius", "rail_radius",
 )
 #: Index of each packed field, for the kernels.
@@ -48,6 +49,25 @@ MAX_ROD_LENGTH = 5.0
 
 def _finite(name: str, value) -> float:
     return real_number(f"RobotParams.{name}", value, key=name.split("[")[0])
+
+
+def _stroke(name: str, value):
+    """A stroke limit as given: None, one float (every rail) or a tuple of 3
+    floats (rails 1, 2, 3 in tower order)."""
+    if value is None:
+        return None
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        if len(value) != 3:
+            raise ParameterError(
+                f"RobotParams.{name} must be one number (every rail) or a list of 3 (rails 1, 2, "
+                f"3 in tower order), got {len(value)} values", keys=name)
+        return tuple(_finite(f"{name}[{k}]", v) for k, v in enumerate(value))
+    if isinstance(value, (str, bytes, bool)) or not np.isscalar(value):
+        raise ParameterError(f"RobotParams.{name} must be None, a number or a list of 3 numbers "
+                             f"(m), got {value!r}", keys=name)
+    return _finite(name, value)
 
 
 @dataclass(frozen=True)
@@ -83,11 +103,13 @@ class RobotParams:
         the rods as slender).
     parallelogram_width : float
         Distance between the two rods of one limb, m (multibody plant only).
-    q_min, q_max : float or None
+    q_min, q_max : float, tuple of 3 float, or None
         Rail stroke: the lowest and highest carriage position q_i along the
-        rails, m, the same for the three rails (end stops or homing
-        position). None (default): no stop, the rails are as long as the
-        workspace needs.
+        rails, m (end stops or homing position): one number for the three
+        rails, or three, for rails 1, 2, 3 in tower order
+        (``tower_angles_deg``). None (default): no stop, the rails are as
+        long as the workspace needs. Kept as given (a float stays a float);
+        :attr:`q_min_rails` and :attr:`q_max_rails` give the three values.
     joint_incline_min_deg, joint_incline_max_deg : float
         Range of the universal joints' first axis (along t_i = e_z x e_i, the
         parallelogram's hinge): the rod's inclination from the rail in the
@@ -121,8 +143,8 @@ class RobotParams:
     gravity: tuple = (0.0, -9.81, 0.0)
     rod_radius: float = 0.005
     parallelogram_width: float = 0.040
-    q_min: float | None = None
-    q_max: float | None = None
+    q_min: float | tuple | None = None
+    q_max: float | tuple | None = None
     joint_incline_min_deg: float = -89.5
     joint_incline_max_deg: float = 89.5
     joint_skew_max_deg: float = 89.5
@@ -139,9 +161,12 @@ class RobotParams:
             scal[name] = _finite(name, getattr(self, name))
             object.__setattr__(self, name, scal[name])
         for name in ("q_min", "q_max"):
-            if getattr(self, name) is not None:
-                scal[name] = _finite(name, getattr(self, name))
-                object.__setattr__(self, name, scal[name])
+            v = _stroke(name, getattr(self, name))
+            object.__setattr__(self, name, v)
+            if isinstance(v, tuple):
+                scal.update({f"{name}[{k}]": x for k, x in enumerate(v)})
+            elif v is not None:
+                scal[name] = v
         for name in ("tower_angles_deg", "gravity"):
             raw = getattr(self, name)
             try:
@@ -156,7 +181,7 @@ class RobotParams:
         for name, v in scal.items():
             if abs(v) > 1e6:
                 raise ParameterError(f"RobotParams.{name} = {v!r} is beyond 1e6 (m or kg); "
-                                     f"lindelta works in SI units", keys=name)
+                                     f"lindelta works in SI units", keys=name.split("[")[0])
         gnorm = math.sqrt(sum(v * v for v in self.gravity))
         if gnorm > 1e3:
             raise ParameterError(f"RobotParams.gravity has magnitude {gnorm:.4g} m/s^2; allowed "
@@ -207,12 +232,11 @@ class RobotParams:
                 keys=("rod_radius", "L"))
         self._check_limits()
         e = [(math.cos(t), math.sin(t)) for t in th]
-        qlo = -math.inf if self.q_min is None else self.q_min
-        qhi = math.inf if self.q_max is None else self.q_max
         packed = np.array(
             [R, self.L, e[0][0], e[0][1], e[1][0], e[1][1], e[2][0], e[2][1],
              self.z_min, self.z_max, self.m_p, self.m_s, self.m_l, self.m_load,
-             *self.gravity, qlo, qhi, math.radians(self.joint_incline_min_deg),
+             *self.gravity, *self.q_min_rails, *self.q_max_rails,
+             math.radians(self.joint_incline_min_deg),
              math.radians(self.joint_incline_max_deg), math.radians(self.joint_skew_max_deg),
              self.a, self.c, self.d, self.parallelogram_width, self.rod_radius,
              self.rail_radius], dtype=np.float64)
@@ -221,10 +245,20 @@ class RobotParams:
 
     def _check_limits(self) -> None:
         """The physical limits: stroke, joint ranges, rail clearance at the carriage."""
-        if self.q_min is not None and self.q_max is not None and not self.q_min < self.q_max:
-            raise ParameterError(
-                f"RobotParams: need q_min < q_max (rail stroke), got q_min={self.q_min}, "
-                f"q_max={self.q_max}", keys=("q_min", "q_max"))
+        lo, hi = self.q_min_rails, self.q_max_rails
+        if not isinstance(self.q_min, tuple) and not isinstance(self.q_max, tuple):
+            if not lo[0] < hi[0]:
+                raise ParameterError(
+                    f"RobotParams: need q_min < q_max (rail stroke), got q_min={self.q_min}, "
+                    f"q_max={self.q_max}", keys=("q_min", "q_max"))
+        for i in range(3):
+            if not lo[i] < hi[i]:
+                a = f"q_min[{i}]" if isinstance(self.q_min, tuple) else "q_min"
+                b = f"q_max[{i}]" if isinstance(self.q_max, tuple) else "q_max"
+                raise ParameterError(
+                    f"RobotParams: need q_min < q_max on every rail (rail stroke), got "
+                    f"{a} = {lo[i]} >= {b} = {hi[i]} on rail {i + 1} (the lists give rails "
+                    f"1, 2, 3 in tower order)", keys=("q_min", "q_max"))
         lo, hi = self.joint_incline_min_deg, self.joint_incline_max_deg
         if not -90.0 < lo < hi < 90.0:
             raise ParameterError(
@@ -276,6 +310,20 @@ class RobotParams:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
     # ------------------------------------------------------------------ #
+    @property
+    def q_min_rails(self) -> tuple:
+        """The lowest carriage position of rails 1, 2, 3, m (3 floats; -inf
+        where no stop is given)."""
+        v = self.q_min
+        return (-math.inf,) * 3 if v is None else v if isinstance(v, tuple) else (v,) * 3
+
+    @property
+    def q_max_rails(self) -> tuple:
+        """The highest carriage position of rails 1, 2, 3, m (3 floats; +inf
+        where no stop is given)."""
+        v = self.q_max
+        return (math.inf,) * 3 if v is None else v if isinstance(v, tuple) else (v,) * 3
+
     @property
     def R(self) -> float:
         """a - c - d, m."""

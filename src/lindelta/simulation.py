@@ -210,7 +210,8 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
               q_log, qd_log, p_log, f_log, diag_log,
               fmax_act, bounds, info, k0, k1, n_sub):
     """Control ticks k0..k1-1 of a run (the module docstring says what a
-    tick does). ``bounds`` = (tracking bound, z low, z high), m.
+    tick does). ``bounds`` = (tracking bound, z low, z high, q low of rails
+    1-3, q high of rails 1-3), m.
 
     Returns (next tick, status): on a failure while reading the plant the
     failing sample is not part of the run (next tick = k); after the force
@@ -227,13 +228,13 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
             info[1] = bounds[1]
             info[2] = bounds[2]
             return k, S.WORKSPACE
-        for i in range(3):
+        for i in range(3):  # rail i's stroke: bounds[3 + i] .. bounds[6 + i]
             qi = q_log[k, i]
-            if not (qi >= bounds[3] and qi <= bounds[4]):
+            if not (qi >= bounds[3 + i] and qi <= bounds[6 + i]):
                 info[0] = i + 1
                 info[1] = qi
-                info[2] = bounds[3]
-                info[3] = bounds[4]
+                info[2] = bounds[3 + i]
+                info[3] = bounds[6 + i]
                 return k, S.STROKE
         ex = p_ref[k, 0] - p_log[k, 0]
         ey = p_ref[k, 1] - p_log[k, 1]
@@ -448,10 +449,13 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     q_0, qd_0, p_0 = plant.measure()
     e0 = float(np.linalg.norm(p_ref[0] - p_0)) if np.isfinite(p_0).all() else 0.0
     zr = robot.z_max - robot.z_min
-    q_lo = -np.inf if getattr(robot, "q_min", None) is None else float(robot.q_min)
-    q_hi = np.inf if getattr(robot, "q_max", None) is None else float(robot.q_max)
+    # the rail strokes, (3,) each: one value for every rail or one per rail
+    q_lo = np.broadcast_to(np.asarray(-np.inf if getattr(robot, "q_min", None) is None
+                                      else robot.q_min, dtype=float), (3,))
+    q_hi = np.broadcast_to(np.asarray(np.inf if getattr(robot, "q_max", None) is None
+                                      else robot.q_max, dtype=float), (3,))
     bounds = np.array([max_err + e0, robot.z_min - WORKSPACE_MARGIN * zr,
-                       robot.z_max + WORKSPACE_MARGIN * zr, q_lo, q_hi])
+                       robot.z_max + WORKSPACE_MARGIN * zr, *q_lo, *q_hi])
     diag_names = tuple(plant.diagnostics)
     diag_log = np.full((n, max(1, len(diag_names))), np.nan)
     info = np.zeros(6)

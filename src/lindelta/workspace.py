@@ -3,7 +3,7 @@
 A platform position p is *in the workspace* when it passes
 :func:`lindelta.kinematics.check_point` (compiled in
 :func:`lindelta._kernels.check_one`): z limits, reach, the rail stroke
-[q_min, q_max], cond(J) <= 100, the universal-joint ranges (incline, skew)
+[q_min_i, q_max_i] of each rail, cond(J) <= 100, the universal-joint ranges (incline, skew)
 and the rail clearance of the rods and the platform. This module
 
 * sizes the joint ranges of the multibody plant from the same limits
@@ -58,8 +58,8 @@ def check_run(robot: RobotParams, result, cond_max: float = COND_MAX, tol: float
     t = np.asarray(result.t, dtype=float)
     q = np.asarray(result.q, dtype=float)
     p = np.ascontiguousarray(result.p, dtype=float)
-    lo = -math.inf if robot.q_min is None else robot.q_min - tol
-    hi = math.inf if robot.q_max is None else robot.q_max + tol
+    lo = np.array(robot.q_min_rails) - tol      # (3,): rails 1, 2, 3
+    hi = np.array(robot.q_max_rails) + tol
     bad = ((q < lo) | (q > hi)).any(axis=1)
     k_stroke = int(np.argmax(bad)) if bad.any() else t.size
     k, code, _ = K.check_path(robot.packed_workspace, p[:k_stroke], float(cond_max), 1e-9)
@@ -69,7 +69,8 @@ def check_run(robot: RobotParams, result, cond_max: float = COND_MAX, tol: float
     if k_stroke < t.size:
         i = int(np.argmax((q[k_stroke] < lo) | (q[k_stroke] > hi)))
         return (f"the run passes the rail stroke at t = {t[k_stroke]:.6g} s: carriage {i + 1} at "
-                f"q = {q[k_stroke, i]:.6g} m, stroke [{robot.q_min}, {robot.q_max}] m")
+                f"q = {q[k_stroke, i]:.6g} m, rail {i + 1}'s stroke [{robot.q_min_rails[i]}, "
+                f"{robot.q_max_rails[i]}] m")
     return None
 
 
@@ -163,7 +164,7 @@ def _maps_point(rp, p, cond_max, q, J, out_v, out_f, lim):
         J[i, 1] = ly / lz
         J[i, 2] = 1.0
     for i in range(3):
-        if q[i] < rp[K._QMIN] - 1e-12 or q[i] > rp[K._QMAX] + 1e-12:
+        if q[i] < rp[K._QMIN + i] - 1e-12 or q[i] > rp[K._QMAX + i] + 1e-12:
             return K.PATH_STROKE, np.nan
     cj = _cond_rows(J[0, 0], J[0, 1], J[1, 0], J[1, 1], J[2, 0], J[2, 1])
     if not cj <= cond_max:
@@ -630,10 +631,11 @@ def _plot_3d(maps: WorkspaceMaps, path):
     V = view(P) * 1e3
     sc = ax.scatter(V[:, 0], V[:, 1], V[:, 2], c=c, s=2, cmap="viridis", alpha=0.5)
     fig.colorbar(sc, ax=ax, shrink=0.6, label="cond(J) on the workspace boundary")
-    q_range, _, _, _ = joint_ranges(robot)
+    q_range, _, _, _ = joint_ranges(robot)      # (3, 2): each rail's stroke
     for i in range(3):
         A = robot.a * robot.e[i]
-        seg = view(np.array([[A[0], A[1], q_range[0]], [A[0], A[1], max(q_range[1], robot.z_max)]]))
+        seg = view(np.array([[A[0], A[1], q_range[i, 0]],
+                             [A[0], A[1], max(q_range[i, 1], robot.z_max)]]))
         seg *= 1e3
         ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="0.3", lw=4)
         ax.text(*seg[1], f"rail {i + 1}", fontsize=8)
@@ -661,7 +663,8 @@ def _plot_3d(maps: WorkspaceMaps, path):
     ax.set_ylabel(f"{axis_name(h2)} (mm)")
     ax.set_zlabel(f"{axis_name(up)} (mm, up)")
     try:
-        ax.set_box_aspect(np.ptp(np.vstack([V, view(np.array([[0, 0, q_range[0]]])) * 1e3]), axis=0))
+        low = view(np.array([[0, 0, q_range[:, 0].min()]])) * 1e3
+        ax.set_box_aspect(np.ptp(np.vstack([V, low]), axis=0))
     except (AttributeError, ValueError):
         pass
     ax.set_title("Workspace boundary, rails and the robot at rest (gravity down)")

@@ -211,7 +211,8 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     -------
     spec : mujoco.MjSpec
     info : dict with ``q0`` (3,) m, ``p0`` (3,) m, ``R0`` (3, 3, 3),
-        ``geometry`` (the :class:`~lindelta.geometry.Geometry`)
+        ``geometry`` (the :class:`~lindelta.geometry.Geometry`), ``q_range``
+        (3, 2) m (each slide joint's range, rails in tower order)
     """
     from ..geometry import Geometry, GeometryErrors
 
@@ -248,6 +249,8 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     else:
         q_range, xy_radius, hinge, p0, q0 = slider_ranges(robot, xy_radius, slider_margin,
                                                          hinge_margin_deg)
+        q_range = np.tile(q_range, (3, 1))
+    # q_range (3, 2): the slide joint range of each rail, tower order
     if not geometry_errors.is_zero():
         p0 = geom.forward(q0)
     R0 = rest_frames(geom, p0, q0)
@@ -282,9 +285,9 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
     wb = spec.worldbody
     wb.add_light(pos=[0.0, 0.0, 2.5 * robot.z_max], dir=[0.0, 0.0, -1.0])
     wb.add_geom(name="base", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[robot.a * 1.2, 0.005, 0.0], pos=[0.0, 0.0, q_range[0] - 0.01],
+                size=[robot.a * 1.2, 0.005, 0.0], pos=[0.0, 0.0, q_range[:, 0].min() - 0.01],
                 rgba=[0.6, 0.6, 0.6, 0.3])
-    s_lo, s_hi = q_range[0] + geom.dq0, q_range[1] + geom.dq0
+    s_lo, s_hi = q_range[:, 0] + geom.dq0, q_range[:, 1] + geom.dq0
     for i in range(3):
         a0 = geom.A[i] + s_lo[i] * geom.u[i]
         a1 = geom.A[i] + s_hi[i] * geom.u[i]
@@ -298,7 +301,7 @@ def build_spec(robot: RobotParams, timestep: float = 1e-3, integrator: str = "RK
         pos = geom.A[i] + (q0[i] + geom.dq0[i]) * geom.u[i]
         sl = wb.add_body(name=f"slider{i + 1}", pos=pos)
         sl.add_joint(name=f"slide{i + 1}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=geom.u[i],
-                     ref=q0[i], range=q_range, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                     ref=q0[i], range=q_range[i], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                      damping=visc[i], frictionloss=coul[i])
         sl.mass = robot.m_s
         sl.ipos = [0.0, 0.0, 0.0]

@@ -313,7 +313,8 @@ class MujocoPlant(Plant):
         tags = [f"{i + 1}{ab}" for i in range(3) for ab in "ab"]
         s1 = [sid(f"rod{t}_end") for t in tags]
         s2 = [sid(f"plat{t}") for t in tags]
-        self.q_range = np.array(m.jnt_range[jid("slide1")])
+        # (3, 2): each slider's range, rails in tower order
+        self.q_range = np.array([m.jnt_range[jid(f"slide{i + 1}")] for i in range(3)])
         # limited joints: the sliders, then the hinges (status.JOINT_LIMIT names them)
         lim_names = [f"slide{i + 1}" for i in range(3)] + hinges
         lim = [(int(m.jnt_qposadr[jid(n)]), *m.jnt_range[jid(n)]) for n in lim_names]
@@ -342,11 +343,12 @@ class MujocoPlant(Plant):
         forward kinematics of q with velocity J^-1 qd, rods along D_i - C_i
         with the hinge rates that keep the rod ends on the platform."""
         q, qd = check_reset_state(q, qd)
-        lo, hi = self.q_range
-        if q.min() < lo or q.max() > hi:
-            raise WorkspaceError(
-                f"q = {q.tolist()} leaves the model's slider range [{lo:.4g}, {hi:.4g}] m "
-                f"(the workspace z in [{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
+        for i, (lo, hi) in enumerate(self.q_range):
+            if not lo <= q[i] <= hi:
+                raise WorkspaceError(
+                    f"q = {q.tolist()} leaves the model's slider range of rail {i + 1}, "
+                    f"[{lo:.4g}, {hi:.4g}] m (the rail stroke, or where none is given the workspace z in "
+                    f"[{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
         rp = self.robot.packed
         p, st = K.fk(rp, q)
         if st != K.OK:
