@@ -632,12 +632,17 @@ def _plot_3d(maps: WorkspaceMaps, path):
     sc = ax.scatter(V[:, 0], V[:, 1], V[:, 2], c=c, s=2, cmap="viridis", alpha=0.5)
     fig.colorbar(sc, ax=ax, shrink=0.6, label="cond(J) on the workspace boundary")
     q_range, _, _, _ = joint_ranges(robot)      # (3, 2): each rail's stroke
+    given = robot.q_min is not None or robot.q_max is not None
     for i in range(3):
         A = robot.a * robot.e[i]
-        seg = view(np.array([[A[0], A[1], q_range[i, 0]],
-                             [A[0], A[1], max(q_range[i, 1], robot.z_max)]]))
-        seg *= 1e3
-        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="0.3", lw=4)
+        top = max(q_range[i, 1], robot.z_max)
+        seg = view(np.array([[A[0], A[1], q_range[i, 0]], [A[0], A[1], top]])) * 1e3
+        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="0.6", lw=2,
+                label="rail" if i == 0 else None)
+        if given:  # the carriage travel of this rail, thick
+            st = view(np.array([[A[0], A[1], q_range[i, 0]], [A[0], A[1], q_range[i, 1]]])) * 1e3
+            ax.plot(st[:, 0], st[:, 1], st[:, 2], color="0.15", lw=5,
+                    label="rail stroke (q_min .. q_max)" if i == 0 else None)
         ax.text(*seg[1], f"rail {i + 1}", fontsize=8)
     # the robot at the rest pose
     p0, q0 = _rest_pose(robot)
@@ -667,6 +672,7 @@ def _plot_3d(maps: WorkspaceMaps, path):
         ax.set_box_aspect(np.ptp(np.vstack([V, low]), axis=0))
     except (AttributeError, ValueError):
         pass
+    ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Workspace boundary, rails and the robot at rest (gravity down)")
     path = atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
