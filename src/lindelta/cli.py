@@ -95,6 +95,8 @@ def _cmd_simulate(args) -> int:
     if args.zoom is not None and not args.plots:
         raise ConfigError("--zoom applies to the figures: pass --plots with it")
     zoom = _parse_zoom(args.zoom)
+    for note in exp.warnings:  # e.g. a pick-and-place cycle scaled to fit (results.json too)
+        print(f"lindelta: warning: {note}", file=sys.stderr, flush=True)
     out = OutputDir(args.out, force=args.force)  # after validation: bad input writes nothing
     # claim the output names now: a name taken by a file lindelta did not write
     # is refused before the simulation runs, not after it
@@ -118,7 +120,8 @@ def _cmd_simulate(args) -> int:
     name = str(res["controller"]["type"])
     doc = results_document("simulate", {name: run_entry(result, res, csv_path.name, wall)},
                            res["plant"]["type"], bool(result.complete),
-                           message=result.message or "", source=exp.source)
+                           message=result.message or "", source=exp.source,
+                           warnings=list(exp.warnings))
     try:  # actuator requirements of the run (issue 11): peak/RMS force, speed, power
         from .sizing import sizing
         doc["runs"][name]["sizing"] = sizing(result, robot=exp.robot)

@@ -41,6 +41,7 @@ import functools
 import inspect
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -391,6 +392,9 @@ class Experiment:
         loads again to the same experiment.
     config : dict (property, a copy)
         The configuration exactly as given (what :meth:`with_overrides` edits).
+    warnings : tuple of str
+        What the loader warns about, one line each (a ``pick_place`` cycle
+        of default size scaled down to fit the workspace); empty if nothing.
     """
 
     source: str
@@ -400,6 +404,9 @@ class Experiment:
     sensor: Any
     _resolved: dict = field(repr=False)
     _config: dict = field(repr=False, compare=False)
+    #: what the loader warns about (one line each, e.g. a pick-and-place
+    #: cycle scaled to fit); the CLI prints them and results.json records them
+    warnings: tuple = field(default=(), compare=False)
 
     @property
     def resolved(self) -> dict:
@@ -446,8 +453,19 @@ class Experiment:
                             SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
         try:
             traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
+            # made for this robot (the pick-and-place cycle's default size is
+            # scaled to its workspace); what it warns is kept with the run
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                fitted = traj.for_robot(robot)
         except ParameterError as exc:
             raise ctx.error("trajectory", ", ".join(exc.keys) or None, exc.reason) from None
+        notes = tuple(f"[trajectory]: {w.message}" for w in caught
+                      if issubclass(w.category, UserWarning))
+        if fitted is not traj:  # record what runs, so that the resolved config reruns it
+            traj = fitted
+            tr = {"type": tr["type"], **{k: v for k, v in fitted.config().items()
+                                         if k != "type"}}
         res["trajectory"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                              for k, v in tr.items()}
 
@@ -558,7 +576,7 @@ class Experiment:
                                                 f"checked over [0, {n_ticks * period:g}] s "
                                                 f"before simulating)")
         return cls(source=str(source), robot=robot, model_robot=model_robot, trajectory=traj,
-                   sensor=sensor, _resolved=res, _config=copy.deepcopy(d))
+                   sensor=sensor, _resolved=res, _config=copy.deepcopy(d), warnings=notes)
 
     # ------------------------------------------------------------------ #
     def with_overrides(self, overrides: dict, source: str | None = None) -> "Experiment":

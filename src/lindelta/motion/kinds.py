@@ -22,7 +22,7 @@ from .paths import BlendedPath
 from .profiles import make_profile
 
 __all__ = ["PathTrajectory", "PointToPoint", "Waypoints", "Recorded", "PickPlaceCycle",
-           "pick_place_points", "fit_pick_place", "up_axis", "VENDOR_CYCLE"]
+           "pick_place_points", "fit_pick_place", "up_axis", "VENDOR_CYCLE", "FIT_MARGIN"]
 
 #: The vendors' pick-and-place test cycle: 25 mm up, 305 mm across, 25 mm down, m.
 VENDOR_CYCLE = (0.025, 0.305, 0.025)
@@ -212,14 +212,29 @@ def pick_place_points(robot: RobotParams, height_up=0.025, span=0.305, height_do
     return np.array([a_top - hu * up, a_top, b_top, b_top - hd * up])
 
 
+#: The scale :func:`fit_pick_place` takes is this fraction below the largest
+#: one found: a margin for the path points between the ``n_check`` it tests
+#: (a run's check samples the path at other points, on its time grid).
+FIT_MARGIN = 1e-3
+
+
 def fit_pick_place(robot: RobotParams, height_up=0.025, span=0.305, height_down=None,
-                   orientation_deg=0.0, center=None, blend_fraction=0.9, n_check=2001):
+                   orientation_deg=0.0, center=None, blend_fraction=0.9, n_check=2001,
+                   scale_to_fit: bool = True):
     """The pick-and-place path, scaled down (with a warning) until it fits the workspace.
 
     The corner points of :func:`pick_place_points` are scaled about their
-    centre by the largest factor <= 1 (bisection to 1e-4) for which the
-    blended path (blend = ``blend_fraction`` times the smaller height) passes
-    the workspace check at ``n_check`` points.
+    centre by the largest factor <= 1 (bisection to 1e-4, then
+    :data:`FIT_MARGIN` below it) for which the blended path (blend =
+    ``blend_fraction`` times the smaller height) passes the workspace check
+    at ``n_check`` points. The one rule for ``lindelta cycle`` and for a
+    ``pick_place`` trajectory of an experiment file.
+
+    Parameters
+    ----------
+    scale_to_fit : bool
+        False: take the cycle as given; WorkspaceError naming the limit if it
+        does not fit.
 
     Returns
     -------
@@ -227,42 +242,46 @@ def fit_pick_place(robot: RobotParams, height_up=0.025, span=0.305, height_down=
     info : dict: scale, span_m, height_up_m, height_down_m, blend_m, points_m,
         warning (None if not scaled)
     """
-    from ..kinematics import check_points
+    from ..kinematics import check_point, in_workspace
 
     pts0 = pick_place_points(robot, height_up, span, height_down, orientation_deg, center)
     mid = 0.5 * (pts0[1] + pts0[2]) - 0.5 * (pts0[1] - pts0[0])
     hu0 = float(np.linalg.norm(pts0[1] - pts0[0]))
     hd0 = float(np.linalg.norm(pts0[2] - pts0[3]))
     sp0 = float(np.linalg.norm(pts0[2] - pts0[1]))
+    size = f"{hu0 * 1e3:.4g}/{sp0 * 1e3:.4g}/{hd0 * 1e3:.4g} mm"
 
     def build(k):
-        pts = mid + k * (pts0 - mid)
+        pts = mid + k * (pts0 - mid) if k != 1.0 else pts0
         return pts, BlendedPath(pts, blend_fraction * k * min(hu0, hd0))
 
-    def fits(k):
+    def problem(k):
+        """None if the path at scale k passes the workspace check, else where
+        and why not."""
         _, path = build(k)
-        s = np.linspace(0.0, path.length, n_check)
-        try:
-            check_points(robot, s, path(s)[0])
-        except WorkspaceError:
-            return False
-        return True
+        P = path(np.linspace(0.0, path.length, n_check))[0]
+        ok = in_workspace(robot, P)
+        if ok.all():
+            return None
+        j = int(np.argmin(ok))
+        shown = "[" + ", ".join(f"{x:.6g}" for x in P[j]) + "]"
+        return f"at p = {shown} m, {check_point(robot, P[j]).reason}"
 
     scale, why = 1.0, None
-    if not fits(1.0):
+    first = problem(1.0)
+    if first is not None and not scale_to_fit:
+        raise WorkspaceError(f"the {size} pick-and-place cycle about {mid.tolist()} m does not "
+                             f"fit the workspace: {first}")
+    if first is not None:
         lo, hi = 0.0, 1.0
-        if not fits(1e-3):
-            _, path = build(1e-3)
-            s = np.linspace(0.0, path.length, n_check)
-            try:
-                check_points(robot, s, path(s)[0])
-            except WorkspaceError as exc:
-                raise WorkspaceError(f"the pick-and-place cycle does not fit the workspace even "
-                                     f"scaled to 1/1000 about its centre {mid.tolist()}: {exc}") from None
+        tiny = problem(1e-3)
+        if tiny is not None:
+            raise WorkspaceError(f"the pick-and-place cycle does not fit the workspace even "
+                                 f"scaled to 1/1000 about its centre {mid.tolist()}: {tiny}")
         while hi - lo > 1e-4:
             m = 0.5 * (lo + hi)
-            lo, hi = (m, hi) if fits(m) else (lo, m)
-        scale = lo
+            lo, hi = (m, hi) if problem(m) is None else (lo, m)
+        scale = lo * (1.0 - FIT_MARGIN)
         why = (f"the {hu0 * 1e3:.0f}/{sp0 * 1e3:.0f}/{hd0 * 1e3:.0f} mm pick-and-place cycle "
                f"does not fit the workspace; scaled by {scale:.4f} to {hu0 * scale * 1e3:.1f}/"
                f"{sp0 * scale * 1e3:.1f}/{hd0 * scale * 1e3:.1f} mm")
@@ -271,7 +290,7 @@ def fit_pick_place(robot: RobotParams, height_up=0.025, span=0.305, height_down=
     info = {"scale": scale, "span_m": sp0 * scale, "height_up_m": hu0 * scale,
             "height_down_m": hd0 * scale, "blend_m": blend_fraction * scale * min(hu0, hd0),
             "orientation_deg": float(orientation_deg), "points_m": pts.tolist(),
-            "up": up_axis(robot).tolist(), "warning": why}
+            "center_m": mid.tolist(), "up": up_axis(robot).tolist(), "warning": why}
     return path, info
 
 

@@ -9,8 +9,10 @@ A trajectory is one module: a subclass of :class:`Trajectory` that declares
   fields too: waypoints, recorded paths);
 * ``evaluate(t) -> (p, pd, pdd)``: platform position (m), velocity (m/s) and
   acceleration (m/s^2), each (N, 3), at times t (N,) s, vectorised;
-* optionally ``validate()`` for checks across fields, and
-  ``duration_hint`` (s), the natural length of the motion (None: endless).
+* optionally ``validate()`` for checks across fields,
+  ``duration_hint`` (s), the natural length of the motion (None: endless),
+  and ``for_robot(robot)``, the trajectory adapted to a robot (default:
+  itself).
 
 Instances are immutable; their fields are the schema's keys, set by keyword
 (or positionally, in schema order). :func:`joint_reference` maps a
@@ -62,6 +64,17 @@ class Trajectory(Configurable):
 
     def evaluate(self, t):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def for_robot(self, robot: RobotParams) -> "Trajectory":
+        """This trajectory made for ``robot`` (default: ``self``).
+
+        The experiment loader calls it once the robot is known, before the
+        workspace check, and records what it returns (its ``config()``) as
+        the run's resolved trajectory; a UserWarning it raises is reported
+        with the run (``Experiment.warnings``). The pick-and-place cycle
+        scales its default size to the robot's workspace here.
+        """
+        return self
 
 
 def as_times(t) -> np.ndarray:

@@ -5,11 +5,14 @@ derivatives) and ``pick_place`` (the pick-and-place cycle).
 
 Each one only declares its schema and hands the math to
 :mod:`lindelta.motion` (``docs/planning.md``); ``duration_hint`` is the
-length of the motion (it holds its last point afterwards). In an experiment
-file the pick-and-place cycle is taken as given: it needs its ``center`` and
-the ``up`` direction, and the workspace check before the run refuses it,
-naming the limit, where it does not fit; ``lindelta cycle`` and
-:func:`lindelta.motion.fit_pick_place` scale it down to fit, with a warning.
+length of the motion (it holds its last point afterwards). The
+pick-and-place cycle needs its ``center`` and the ``up`` direction; with its
+size left out (no ``span``, ``height_up``, ``height_down``) it is the
+vendors' 25/305/25 mm cycle, and :meth:`PickPlaceTrajectory.for_robot`
+(which the experiment loader calls once the robot is known) scales it down to
+fit the robot's workspace, with a warning, by the rule of ``lindelta cycle``
+(:func:`lindelta.motion.fit_pick_place`). A size that is given is taken as
+given: where it does not fit, it is refused naming the key and the limit.
 """
 
 from __future__ import annotations
@@ -130,8 +133,11 @@ class PickPlaceTrajectory(_Delegating):
         center=Field(vec3(), REQUIRED, "m", "centre of the cycle (between pick and place, "
                                             "half the height up)"),
         up=Field(vec3(), [0.0, 0.0, 1.0], "-", "the direction 'up' (against gravity)"),
-        height_up=Field(real(positive=True), 0.025, "m", "lift at the pick point"),
-        span=Field(real(positive=True), 0.305, "m", "pick to place, horizontal"),
+        height_up=Field(optional(real(positive=True)), None, "m",
+                        "lift at the pick point (default 0.025; with span and height_down "
+                        "omitted, the 25/305/25 mm cycle scaled to fit the robot)"),
+        span=Field(optional(real(positive=True)), None, "m",
+                   "pick to place, horizontal (default 0.305, scaled to fit as height_up)"),
         height_down=Field(optional(real(positive=True)), None, "m",
                           "descent at the place point (default: height_up)"),
         orientation_deg=Field(real(), 0.0, "deg", "span direction about 'up'"),
@@ -156,9 +162,55 @@ class PickPlaceTrajectory(_Delegating):
         # the geometry of lindelta.motion.pick_place_points for a robot whose
         # gravity is -up (only the direction is used)
         dummy = RobotParams(gravity=tuple(-9.81 * up / n))
-        pts = pick_place_points(dummy, self.height_up, self.span, self.height_down,
-                                self.orientation_deg, center=np.asarray(self.center, float))
-        hmin = min(self.height_up, self.height_down or self.height_up)
-        path = BlendedPath(pts, self.blend_fraction * hmin)
+        hu, sp, hd = self._size()
+        pts = pick_place_points(dummy, hu, sp, hd, self.orientation_deg,
+                                center=np.asarray(self.center, float))
+        path = BlendedPath(pts, self.blend_fraction * min(hu, hd))
         self._set(PickPlaceCycle(path, self.dwell, self.profile, self.duration, self.v_max,
                                  self.a_max, self.j_max, cycles=self.cycles))
+
+    def _size(self):
+        """(height_up, span, height_down), m, with the defaults filled in."""
+        from ..motion import VENDOR_CYCLE
+
+        hu = VENDOR_CYCLE[0] if self.height_up is None else self.height_up
+        sp = VENDOR_CYCLE[1] if self.span is None else self.span
+        return hu, sp, hu if self.height_down is None else self.height_down
+
+    def for_robot(self, robot):
+        """This cycle on ``robot``: the vendors' default, where its size is
+        left out, scaled down to fit the workspace (a UserWarning says how
+        much; :func:`lindelta.motion.fit_pick_place`, the rule of ``lindelta
+        cycle``), returned with the scaled size given; else ``self``.
+
+        Raises ParameterError naming ``span``, ``height_up`` or
+        ``height_down`` (those given) when a given size does not fit, and
+        naming ``center`` when even 1/1000 of the cycle does not fit there.
+        """
+        from ..errors import WorkspaceError
+        from ..motion import fit_pick_place
+
+        given = tuple(k for k in ("height_up", "span", "height_down")
+                      if getattr(self, k) is not None)
+        up = np.asarray(self.up, dtype=float)
+        # the robot's limits with "up" along this cycle's up (gravity takes no
+        # part in the workspace check; it only orients the cycle)
+        rob = robot.replace(gravity=tuple(-9.81 * up / float(np.linalg.norm(up))))
+        hu, sp, hd = self._size()
+        try:
+            _, info = fit_pick_place(rob, hu, sp, hd, self.orientation_deg,
+                                     np.asarray(self.center, float), self.blend_fraction,
+                                     scale_to_fit=not given)
+        except WorkspaceError as exc:
+            if given:
+                raise ParameterError(
+                    f"{exc}; give a smaller size (span, height_up, height_down), or leave all "
+                    f"three out to have the 25/305/25 mm cycle scaled to fit",
+                    keys=given) from None
+            raise ParameterError(str(exc), keys="center") from None
+        if info["scale"] == 1.0:
+            return self
+        vals = {k: v for k, v in self.config().items() if k != "type"}
+        vals.update(height_up=info["height_up_m"], span=info["span_m"],
+                    height_down=info["height_down_m"])
+        return type(self)(**vals)
