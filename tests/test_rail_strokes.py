@@ -260,3 +260,17 @@ def test_workspace_command_on_the_printer_with_a_stroke_per_rail(tmp_path, capsy
     assert doc["workspace"]["volume_m3"] < doc_ref["workspace"]["volume_m3"]
     assert doc["workspace"]["cylinder"]["z_high_m"] < doc_ref["workspace"]["cylinder"]["z_high_m"]
     capsys.readouterr()
+
+
+def test_on_mujoco_the_same_fall_ends_at_that_rails_joint_range():
+    """The MuJoCo slider of rail 2 alone has the higher stop: the run ends
+    there, naming slider 2, when the rigid-rod run leaves the stroke."""
+    robot = PRINTER.replace(q_min=[0.0, 0.08, 0.0])
+    rigid = _fall(robot)
+    res = ld.simulate(ld.plants.make_plant("mujoco", robot), _Off(),
+                      ld.Hold(point=(0.0, 0.0, 0.35)), 0.5, start=[0.0, 0.0, 0.35],
+                      on_failure="return", max_tracking_error=np.inf)
+    assert not res.complete and "slider 2" in res.message, res.message
+    assert res.meta["status"] in ("joint-limit", "stroke")
+    assert abs(res.t[-1] - rigid.t[-1]) <= 0.003          # measured 0.078 s and 0.078 s
+    assert res.q[-1, 1] == pytest.approx(0.08, abs=1e-3)
