@@ -12,7 +12,8 @@ and allowed values)::
                             model only (e.g. a payload it does not know)
     [plant]                 type = "mujoco" | "rigid-rod"; physics_dt, viscous,
                             coulomb and the plant's other options
-    [simulation]            duration, control_rate, start, force_limit, engine
+    [simulation]            duration, control_rate, start, force_limit, external_force,
+                            engine
     [sensor]                SensorModel fields
 
 Values are checked as they are read. Every problem raises
@@ -38,13 +39,10 @@ from __future__ import annotations
 
 import copy
 import functools
-import inspect
-import math
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -59,6 +57,8 @@ __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experime
 
 from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, choice, real, \
     optional, scalar_or_vec3, start_value, text, vec3
+from .schema import REGISTRY_VERSION
+
 
 def _robot_keys() -> dict:
     d = RobotParams.paper()
@@ -140,6 +140,9 @@ def _registry_schema() -> dict:
                              "[x, y, z]: at rest there"),
                 "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
                                    "actuator saturation of the applied force"),
+                "external_force": Key(optional(scalar_or_vec3()), None, "N",
+                                      "constant force on the rails that the controller does "
+                                      "not know (a disturbance), beside the actuator force"),
                 "engine": Key(choice("auto", "python", "compiled"), "auto", "",
                               "simulation loop: compiled when the controller's law is compiled"),
                 "max_tracking_error": Key(real(positive=True), DEFAULT_MAX_TRACKING_ERROR, "m",
@@ -152,11 +155,19 @@ def _registry_schema() -> dict:
 
 
 class _Schema(dict):
-    """``SCHEMA``: the registry schema, rebuilt on each access (a plug-in
-    registered later is seen)."""
+    """``SCHEMA``: the registry schema, rebuilt when a registry has changed
+    since the last access (a plug-in registered later is seen). Building it
+    takes about 1 ms and a config is read with ~15 lookups, so it is kept
+    while the registries stay the same (treat it as read-only)."""
+
+    _version = None
+    _value = None
 
     def _get(self):
-        return _registry_schema()
+        if self._version != REGISTRY_VERSION[0] or self._value is None:
+            value = _registry_schema()  # may register the MuJoCo plant: read the count after
+            self._value, self._version = value, REGISTRY_VERSION[0]
+        return self._value
 
     def __getitem__(self, k):
         return self._get()[k]
@@ -726,7 +737,8 @@ def build(experiment: Experiment):
               "start": s["start"] if isinstance(s["start"], str) else np.array(s["start"]),
               "sensor": experiment.sensor, "force_limit": s["force_limit"],
               "engine": s["engine"], "check_workspace": False,
-              "max_tracking_error": s["max_tracking_error"]}
+              "max_tracking_error": s["max_tracking_error"],
+              "external_force": s["external_force"]}
     return plant, controller, experiment.trajectory, kwargs
 
 

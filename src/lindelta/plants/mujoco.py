@@ -23,10 +23,8 @@ Frame, tower order and signs are those of docs/conventions.md (:mod:`lindelta.pa
 
 from __future__ import annotations
 
-import json
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 
@@ -37,8 +35,9 @@ from .._jit import kernel
 from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Invalid, Schema, array, choice, optional, real
-from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state, three
-from .mjcf import DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf, export_mjcf  # noqa: F401
+from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
+from .mjcf import (DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf,  # noqa: F401
+                   build_spec, export_mjcf, spec_xml)
 from .mjcf import slider_ranges  # noqa: F401  (public: the joint ranges of the model)
 
 try:  # MuJoCo is a hard dependency, but keep the import error readable
@@ -117,7 +116,8 @@ DEFAULT_TILT_LIMIT = 1e-3
 # the plant
 #
 # pi: m, d, mj_step, mj_kinematics, qpos, qvel, ctrl, site_xpos (addresses),
-#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim)
+#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim),
+#     qfrc_applied (address)
 # pf: residual limit, tilt limit, ctrl limit, lim lo/hi (2 nlim)
 _PI_QA, _PI_VA, _PI_PQ, _PI_S1, _PI_S2, _PI_NLIM = 11, 14, 17, 18, 24, 30
 
@@ -174,10 +174,14 @@ def mujoco_read(pf, pi, q, qd, p, diag, info):
 
 
 @kernel(signature=STEP_SIG)
-def mujoco_step(pf, pi, f, n, f_applied, info):
+def mujoco_step(pf, pi, f, fe, n, f_applied, info):
     ctrl = carray(f8_ptr(pi[6]), 3)
+    qfrc = carray(f8_ptr(pi[_PI_NLIM + 1 + pi[_PI_NLIM]]), pi[9])
     lim = pf[2]
     for i in range(3):
+        if not abs(fe[i]) <= _MJ_MAXVAL:
+            return S.BAD_CTRL
+        qfrc[pi[_PI_VA + i]] = fe[i]  # on the slide joint: not an actuator, never clipped
         x = f[i]
         if not abs(x) <= _MJ_MAXVAL:  # MuJoCo would refuse it and warn
             return S.BAD_CTRL
@@ -190,6 +194,24 @@ def mujoco_step(pf, pi, f, n, f_applied, info):
     for _ in range(n):
         call_void2(pi[2], pi[0], pi[1])
     return S.OK
+
+
+def _geometry_errors(v):
+    """The 18 geometric errors as a plain dict (groups of 3, m and rad)."""
+    from ..geometry import GROUPS, GeometryErrors
+
+    if isinstance(v, GeometryErrors):
+        return v.to_dict()
+    if not isinstance(v, dict):
+        raise Invalid(f"must be a table of geometric errors ({', '.join(GROUPS)}: 3 numbers "
+                      f"each, m or rad), got {type(v).__name__}")
+    try:
+        return GeometryErrors.from_dict(v, source="geometry_errors").to_dict()
+    except ParameterError as exc:
+        raise Invalid(str(exc).replace("geometry_errors: ", "")) from None
+
+
+_geometry_errors.kind = "table of geometric errors (lindelta.geometry.GeometryErrors fields)"
 
 
 def _solimp(v):
@@ -225,6 +247,7 @@ class MujocoPlant(Plant):
     """
 
     name = "mujoco"
+    label = "MuJoCo multibody"
     summary_text = "MuJoCo multibody model: two rods per limb, universal joints, loop closures"
     read = mujoco_read
     step_fn = mujoco_step
@@ -254,6 +277,10 @@ class MujocoPlant(Plant):
                                "margin of the universal-joint ranges beyond the workspace"),
         platform_thickness=Field(optional(real(lo=1e-5, hi=1.0)), None, "m",
                                  "thickness of the platform disc (default a fifth of its radius)"),
+        geometry_errors=Field(optional(_geometry_errors), None, "m, rad",
+                              "the robot as built: the 18 errors of docs/calibration.md "
+                              "(dtheta, da, dq0, tilt_r, tilt_t, dL, 3 each) that the "
+                              "controller's model does not know"),
     )
 
     @classmethod
@@ -292,8 +319,15 @@ class MujocoPlant(Plant):
         mjcf = {k: o[k] for k in ("integrator", "solref", "solimp", "ctrlrange", "xy_radius",
                                   "slider_margin", "hinge_margin_deg", "platform_thickness")}
         self._mjcf_options = {k: v for k, v in mjcf.items() if v is not None}
-        self.xml = build_mjcf(robot, timestep=self.physics_dt, viscous=self.viscous,
-                              coulomb=self.coulomb, **self._mjcf_options)
+        from ..geometry import GeometryErrors
+
+        errors = GeometryErrors.from_dict(o["geometry_errors"] or {})
+        spec, info = build_spec(robot, timestep=self.physics_dt, viscous=self.viscous,
+                                coulomb=self.coulomb, geometry_errors=errors,
+                                **self._mjcf_options)
+        self.xml = spec_xml(spec, robot)
+        #: the error model of the robot as built (None: the nominal robot)
+        self.geometry = None if errors.is_zero() else info["geometry"]
         try:
             self.model = m = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
@@ -321,7 +355,7 @@ class MujocoPlant(Plant):
         self._lim_names = lim_names
         p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
         q0, _ = K.ik(robot.packed, p0)
-        self._R0 = _rod_rest_frames(robot, p0, q0)
+        self._R0 = _rod_rest_frames(robot, p0, q0) if self.geometry is None else info["R0"]
         self._e = robot.e
         self._solref = tuple(float(v) for v in m.eq_solref[0])
         self._solimp = tuple(float(v) for v in m.eq_solimp[0])
@@ -332,7 +366,8 @@ class MujocoPlant(Plant):
                             d.qpos.ctypes.data, d.qvel.ctypes.data, d.ctrl.ctypes.data,
                             d.site_xpos.ctypes.data, m.nq, m.nv, m.nsite,
                             *self._qa, *self._va, self._pq, *s1, *s2, len(lim),
-                            *[a for a, _, _ in lim]], dtype=np.int64)
+                            *[a for a, _, _ in lim], d.qfrc_applied.ctypes.data],
+                           dtype=np.int64)
         self._warn = [d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)],
                       d.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]]
         self._warn0 = [w.number for w in self._warn]
@@ -347,16 +382,31 @@ class MujocoPlant(Plant):
             if not lo <= q[i] <= hi:
                 raise WorkspaceError(
                     f"q = {q.tolist()} leaves the model's slider range of rail {i + 1}, "
-                    f"[{lo:.4g}, {hi:.4g}] m (the rail stroke, or where none is given the workspace z in "
-                    f"[{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
-        rp = self.robot.packed
-        p, st = K.fk(rp, q)
-        if st != K.OK:
-            raise WorkspaceError(f"q = {q.tolist()} has no forward-kinematics solution")
-        J, st = K.jac(rp, p, q)
-        if st != K.OK:
-            raise WorkspaceError(f"q = {q.tolist()} is singular")
-        pd = np.linalg.solve(J, qd)
+                    f"[{lo:.4g}, {hi:.4g}] m (the rail stroke, or where none is given the "
+                    f"workspace z in [{self.robot.z_min}, {self.robot.z_max}] m plus margin)")
+        if self.geometry is None:
+            rp = self.robot.packed
+            p, st = K.fk(rp, q)
+            if st != K.OK:
+                raise WorkspaceError(f"q = {q.tolist()} has no forward-kinematics solution")
+            J, st = K.jac(rp, p, q)
+            if st != K.OK:
+                raise WorkspaceError(f"q = {q.tolist()} is singular")
+            pd = np.linalg.solve(J, qd)
+            rods = [(p - self.robot.R * self._e[i] - q[i] * np.array([0.0, 0.0, 1.0]),
+                     np.array([0.0, 0.0, 1.0]), self.robot.L) for i in range(3)]
+        else:
+            # the robot as built: rod i runs from S_i = b_i + (q_i + dq0_i) u_i
+            # to the platform, |P - S_i| = L_i, so n_i . pd = (n_i . u_i) qd_i
+            g = self.geometry
+            p = g.forward(q)
+            S = g.centres(q[None])[0]
+            n = (p[None] - S) / g.L[:, None]
+            A = n / np.linalg.norm(n, axis=1)[:, None]
+            if abs(np.linalg.det(A)) < 1e-9:
+                raise WorkspaceError(f"q = {q.tolist()} is singular for the robot as built")
+            pd = np.linalg.solve(A, np.einsum("ij,ij->i", A, g.u) * qd)
+            rods = [(p - S[i], g.u[i], g.L[i]) for i in range(3)]
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         qpos = d.qpos
@@ -367,10 +417,10 @@ class MujocoPlant(Plant):
         qpos[self._pq + 3:self._pq + 7] = (1.0, 0.0, 0.0, 0.0)
         qvel[self._pv:self._pv + 3] = pd
         qvel[self._pv + 3:self._pv + 6] = 0.0
-        ez = np.array([0.0, 0.0, 1.0])
         for i in range(3):
-            l = (p - self.robot.R * self._e[i] - q[i] * ez) / self.robot.L
-            ld = (pd - qd[i] * ez) / self.robot.L
+            rod, rail, length = rods[i]
+            l = rod / length
+            ld = (pd - qd[i] * rail) / length
             th1, th2, v = _hinge_angles(self._R0[i], l)
             vd = self._R0[i].T @ ld
             th2d = vd[0] / math.cos(th2)
@@ -409,6 +459,8 @@ class MujocoPlant(Plant):
                 "viscous_n_s_per_m": self.viscous.tolist(), "coulomb_n": self.coulomb.tolist(),
                 "residual_limit_m": self.residual_limit, "tilt_limit_rad": self.tilt_limit,
                 "slider_range_m": self.q_range.tolist(),
+                "geometry_errors": None if self.geometry is None else
+                self.geometry.errors.to_dict(),
                 "nq": int(m.nq), "nv": int(m.nv), "n_equality_rows": 3 * int(m.neq),
                 "mjcf_options": {k: (list(v) if isinstance(v, tuple) else v)
                                  for k, v in self._mjcf_options.items()},

@@ -46,10 +46,12 @@ def rigid_read(pf, pi, q, qd, p, diag, info):
 
 
 @kernel(signature=STEP_SIG)
-def rigid_step(pf, pi, f, n, f_applied, info):
+def rigid_step(pf, pi, f, fe, n, f_applied, info):
+    ft = np.empty(3)
     for i in range(3):
         f_applied[i] = f[i]
-    q, qd, st = K.rk4_steps(pf[_RP:_CO], pf[_CO:_VI], pf[_Q:_QD], pf[_QD:_N], f, pf[_DT], n,
+        ft[i] = f[i] + fe[i]
+    q, qd, st = K.rk4_steps(pf[_RP:_CO], pf[_CO:_VI], pf[_Q:_QD], pf[_QD:_N], ft, pf[_DT], n,
                             pf[_VI:_CU], pf[_CU:_VC], pf[_VC])
     if st != K.OK:
         return S.DIVERGED
@@ -85,6 +87,7 @@ class RigidRodPlant(Plant):
     """
 
     name = "rigid-rod"
+    label = "analytic rigid-rod"
     summary_text = "the exact rigid-rod model, RK4"
     read = rigid_read
     step_fn = rigid_step
@@ -102,7 +105,8 @@ class RigidRodPlant(Plant):
         coulomb = np.broadcast_to(np.asarray(options.get("coulomb", 0.0), float), (3,))
         v_c = float(options.get("coulomb_velocity", 1e-3))
         dt = float(options.get("physics_dt", 1e-3))
-        damping = float(np.max(viscous + coulomb / v_c))
+        with np.errstate(over="ignore"):  # huge friction: damping = inf, refused below
+            damping = float(np.max(viscous + coulomb / v_c))
         if damping > 0:
             m_min = min_mass_eigenvalue(RigidRodModel(robot))
             if damping * dt / m_min > RK4_REAL_LIMIT:
@@ -110,9 +114,13 @@ class RigidRodPlant(Plant):
                 fc = float(np.max(coulomb))
                 vmin = fc * dt / (RK4_REAL_LIMIT * m_min - float(np.max(viscous)) * dt) \
                     if RK4_REAL_LIMIT * m_min > float(np.max(viscous)) * dt else np.inf
-                hint = (f"use physics_dt <= {dt_max:.3g} s" +
-                        (f" or coulomb_velocity >= {vmin:.3g} m/s" if fc > 0 and np.isfinite(vmin)
-                         else ""))
+                if dt_max > 1e-12:
+                    hint = (f"use physics_dt <= {dt_max:.3g} s" +
+                            (f" or coulomb_velocity >= {vmin:.3g} m/s"
+                             if fc > 0 and np.isfinite(vmin) else ""))
+                else:  # no step would do: the friction itself is out of scale
+                    hint = ("no physics step is small enough: lower the friction (viscous in "
+                            "N s/m, coulomb in N) or raise coulomb_velocity (m/s)")
                 reason = (f"rail friction too stiff for RK4 at physics_dt = {dt:g} s: "
                           f"(viscous + coulomb / coulomb_velocity) / m_min * dt = "
                           f"{damping * dt / m_min:.3g} exceeds RK4's stability limit "
