@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -76,8 +77,10 @@ def _robot_keys() -> dict:
         "gravity": ("m/s^2", "gravity vector in the base frame"),
         "rod_radius": ("m", "rod radius (multibody plant)"),
         "parallelogram_width": ("m", "distance between the two rods of a limb (multibody plant)"),
-        "q_min": ("m", "rail stroke: lowest carriage position (omitted: no stop)"),
-        "q_max": ("m", "rail stroke: highest carriage position (omitted: no stop)"),
+        "q_min": ("m", "rail stroke: lowest carriage position, one value for every rail or 3 "
+                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
+        "q_max": ("m", "rail stroke: highest carriage position, one value for every rail or 3 "
+                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
         "joint_incline_min_deg": ("deg", "universal joints: lowest rod incline from the rail, "
                                          "positive inwards"),
         "joint_incline_max_deg": ("deg", "universal joints: highest rod incline from the rail"),
@@ -88,7 +91,8 @@ def _robot_keys() -> dict:
     for name in RobotParams.field_names():
         unit, doc = docs.get(name, ("", ""))
         default = getattr(d, name)
-        chk = vec3() if isinstance(default, tuple) else real()
+        chk = (scalar_or_vec3() if name in ("q_min", "q_max") else
+               vec3() if isinstance(default, tuple) else real())
         keys[name] = Key(chk, list(default) if isinstance(default, tuple) else default, unit, doc)
     return keys
 
@@ -399,6 +403,9 @@ class Experiment:
         loads again to the same experiment.
     config : dict (property, a copy)
         The configuration exactly as given (what :meth:`with_overrides` edits).
+    warnings : tuple of str
+        What the loader warns about, one line each (a ``pick_place`` cycle
+        of default size scaled down to fit the workspace); empty if nothing.
     """
 
     source: str
@@ -408,6 +415,9 @@ class Experiment:
     sensor: Any
     _resolved: dict = field(repr=False)
     _config: dict = field(repr=False, compare=False)
+    #: what the loader warns about (one line each, e.g. a pick-and-place
+    #: cycle scaled to fit); the CLI prints them and results.json records them
+    warnings: tuple = field(default=(), compare=False)
 
     @property
     def resolved(self) -> dict:
@@ -454,8 +464,19 @@ class Experiment:
                             SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
         try:
             traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
+            # made for this robot (the pick-and-place cycle's default size is
+            # scaled to its workspace); what it warns is kept with the run
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                fitted = traj.for_robot(robot)
         except ParameterError as exc:
             raise ctx.error("trajectory", ", ".join(exc.keys) or None, exc.reason) from None
+        notes = tuple(f"[trajectory]: {w.message}" for w in caught
+                      if issubclass(w.category, UserWarning))
+        if fitted is not traj:  # record what runs, so that the resolved config reruns it
+            traj = fitted
+            tr = {"type": tr["type"], **{k: v for k, v in fitted.config().items()
+                                         if k != "type"}}
         res["trajectory"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                              for k, v in tr.items()}
 
@@ -566,7 +587,7 @@ class Experiment:
                                                 f"checked over [0, {n_ticks * period:g}] s "
                                                 f"before simulating)")
         return cls(source=str(source), robot=robot, model_robot=model_robot, trajectory=traj,
-                   sensor=sensor, _resolved=res, _config=copy.deepcopy(d))
+                   sensor=sensor, _resolved=res, _config=copy.deepcopy(d), warnings=notes)
 
     # ------------------------------------------------------------------ #
     def with_overrides(self, overrides: dict, source: str | None = None) -> "Experiment":
