@@ -150,6 +150,21 @@ def test_for_robot_from_python():
     assert hold.for_robot(PRINTER) is hold
 
 
+def test_simulate_makes_the_cycle_for_its_plants_robot():
+    """ld.simulate applies for_robot as the config loader does: the default
+    cycle, too large for the printer, is scaled (with the warning), runs to
+    completion, and the run records the cycle it ran."""
+    cyc = PickPlace(center=[0.0, 0.0, 0.35], v_max=0.5, a_max=5.0)
+    plant = ld.plants.make_plant("rigid-rod", PRINTER)
+    ctrl = ld.PDFeedforward(ld.RigidRodModel(PRINTER), omega_n=40.0, zeta=1.0)
+    with pytest.warns(UserWarning, match="scaled by 0.64"):
+        res = ld.simulate(plant, ctrl, cyc, 1.0, start="reference")
+    assert res.complete
+    ran = res.meta["trajectory"]
+    assert ran["type"] == "pick_place" and ran["span"] == pytest.approx(cyc.for_robot(PRINTER).span)
+    assert np.abs(res.p_ref[:, 0]).max() < 0.5 * 0.305   # not the 305 mm span
+
+
 def _toml(cfg: dict) -> str:
     """A small TOML writer for the flat tables of these tests."""
     def val(v):

@@ -448,11 +448,16 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                              f"({period:.9g} s)", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
-    robot = plant.robot
 
     n = n_ticks + 1
     t = np.arange(n) * period
     fext, fext_meta = _external_force(external_force, t)
+    robot = plant.robot
+    # the trajectory made for this robot (the pick-and-place cycle's default
+    # size scales to the workspace, with a UserWarning), as the config loader does
+    fit = getattr(trajectory, "for_robot", None)
+    if callable(fit):
+        trajectory = fit(robot)
     p_ref, pd_ref, pdd_ref = (np.ascontiguousarray(a, dtype=float)
                               for a in trajectory.evaluate(t))
     if check_workspace:
@@ -471,7 +476,9 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                 "start": start if isinstance(start, str) else list(map(float, start)),
                 "sensor": sensor.config(),
                 "force_limit_n": None if force_limit is None else fmax_act.tolist(),
-                "max_tracking_error_m": max_err, "external_force_n": fext_meta}
+                "max_tracking_error_m": max_err, "external_force_n": fext_meta,
+                "trajectory": trajectory.config() if callable(getattr(trajectory, "config", None))
+                else repr(trajectory)}
 
     compiled_law = isinstance(controller, Controller) and controller.compiled
     if engine == "compiled" and not (compiled_law and plant.compiled):

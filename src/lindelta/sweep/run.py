@@ -95,7 +95,8 @@ def run_one(base, item) -> dict:
         entry = run_entry(res, exp.resolved, timeseries=None, wall_time_s=wall,
                           metrics=sweep_metrics(res))
         del res
-    rec = {"id": rid, "index": int(index), "overrides": ov, "wall_s": wall, **entry}
+    rec = {"id": rid, "index": int(index), "overrides": ov, "wall_s": wall, **entry,
+           "warnings": list(getattr(exp, "warnings", ()) if entry.get("config") else ())}
     return jsonable(rec, nonfinite="none")
 
 
