@@ -61,39 +61,15 @@ from .schema import REGISTRY_VERSION
 
 
 def _robot_keys() -> dict:
-    d = RobotParams.paper()
-    docs = {
-        "a": ("m", "distance from the base centre to each rail axis"),
-        "c": ("m", "carriage offset, from the rail axis inwards to the rod joints"),
-        "d": ("m", "platform radius, from P to the platform's rod joints"),
-        "L": ("m", "rod length, joint centre to joint centre"),
-        "tower_angles_deg": ("deg", "rail angles theta_1..3 about Z"),
-        "z_min": ("m", "lowest platform height of the workspace"),
-        "z_max": ("m", "highest platform height of the workspace"),
-        "m_p": ("kg", "platform mass"),
-        "m_s": ("kg", "slider (carriage) mass"),
-        "m_l": ("kg", "mass of ONE rod (each limb has two)"),
-        "m_load": ("kg", "payload carried by the platform"),
-        "gravity": ("m/s^2", "gravity vector in the base frame"),
-        "rod_radius": ("m", "rod radius (multibody plant)"),
-        "parallelogram_width": ("m", "distance between the two rods of a limb (multibody plant)"),
-        "q_min": ("m", "rail stroke: lowest carriage position, one value for every rail or 3 "
-                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
-        "q_max": ("m", "rail stroke: highest carriage position, one value for every rail or 3 "
-                       "(rails 1, 2, 3 in tower order) (omitted: no stop)"),
-        "joint_incline_min_deg": ("deg", "universal joints: lowest rod incline from the rail, "
-                                         "positive inwards"),
-        "joint_incline_max_deg": ("deg", "universal joints: highest rod incline from the rail"),
-        "joint_skew_max_deg": ("deg", "universal joints: largest sideways skew of a limb"),
-        "rail_radius": ("m", "rail radius for the rod-rail clearance check"),
-    }
+    """The [robot] table: RobotParams' fields with their units, docs and
+    defaults (declared once, as dataclass metadata in lindelta.params)."""
+    checks = {"number": real, "vec3": vec3, "stroke": scalar_or_vec3}
     keys = {}
-    for name in RobotParams.field_names():
-        unit, doc = docs.get(name, ("", ""))
-        default = getattr(d, name)
-        chk = (scalar_or_vec3() if name in ("q_min", "q_max") else
-               vec3() if isinstance(default, tuple) else real())
-        keys[name] = Key(chk, list(default) if isinstance(default, tuple) else default, unit, doc)
+    for name, info in RobotParams.field_info().items():
+        default = info["default"]
+        keys[name] = Key(checks[info["shape"]](),
+                         list(default) if isinstance(default, tuple) else default,
+                         info["unit"], info["doc"])
     return keys
 
 

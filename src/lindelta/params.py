@@ -70,6 +70,12 @@ def _stroke(name: str, value):
     return _finite(name, value)
 
 
+def _meta(unit: str, doc: str, shape: str) -> dict:
+    """A field's unit, its one-line description (configuration tables) and
+    its shape ("number", "vec3", or "stroke": a number or 3)."""
+    return {"unit": unit, "doc": doc, "shape": shape}
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Geometry, masses and gravity of a linear delta robot.
@@ -129,26 +135,48 @@ class RobotParams:
         The rails are taken as infinite vertical lines (docs/workspace.md).
     """
 
-    a: float = 0.280
-    c: float = 0.030
-    d: float = 0.05351
-    L: float = 0.365
-    tower_angles_deg: tuple = (210.0, 330.0, 90.0)
-    z_min: float = 0.3411
-    z_max: float = 0.8521
-    m_p: float = 0.180
-    m_s: float = 0.560
-    m_l: float = 0.080
-    m_load: float = 0.0
-    gravity: tuple = (0.0, -9.81, 0.0)
-    rod_radius: float = 0.005
-    parallelogram_width: float = 0.040
-    q_min: float | tuple | None = None
-    q_max: float | tuple | None = None
-    joint_incline_min_deg: float = -89.5
-    joint_incline_max_deg: float = 89.5
-    joint_skew_max_deg: float = 89.5
-    rail_radius: float = 0.0
+    a: float = field(default=0.280, metadata=_meta(
+        'm', 'distance from the base centre to each rail axis', 'number'))
+    c: float = field(default=0.030, metadata=_meta(
+        'm', 'carriage offset, from the rail axis inwards to the rod joints', 'number'))
+    d: float = field(default=0.05351, metadata=_meta(
+        'm', "platform radius, from P to the platform's rod joints", 'number'))
+    L: float = field(default=0.365, metadata=_meta(
+        'm', 'rod length, joint centre to joint centre', 'number'))
+    tower_angles_deg: tuple = field(default=(210.0, 330.0, 90.0), metadata=_meta(
+        'deg', 'rail angles theta_1..3 about Z', 'vec3'))
+    z_min: float = field(default=0.3411, metadata=_meta(
+        'm', 'lowest platform height of the workspace', 'number'))
+    z_max: float = field(default=0.8521, metadata=_meta(
+        'm', 'highest platform height of the workspace', 'number'))
+    m_p: float = field(default=0.180, metadata=_meta(
+        'kg', 'platform mass', 'number'))
+    m_s: float = field(default=0.560, metadata=_meta(
+        'kg', 'slider (carriage) mass', 'number'))
+    m_l: float = field(default=0.080, metadata=_meta(
+        'kg', 'mass of ONE rod (each limb has two)', 'number'))
+    m_load: float = field(default=0.0, metadata=_meta(
+        'kg', 'payload carried by the platform', 'number'))
+    gravity: tuple = field(default=(0.0, -9.81, 0.0), metadata=_meta(
+        'm/s^2', 'gravity vector in the base frame', 'vec3'))
+    rod_radius: float = field(default=0.005, metadata=_meta(
+        'm', 'rod radius (multibody plant)', 'number'))
+    parallelogram_width: float = field(default=0.040, metadata=_meta(
+        'm', 'distance between the two rods of a limb (multibody plant)', 'number'))
+    q_min: float | tuple | None = field(default=None, metadata=_meta(
+        'm', 'rail stroke: lowest carriage position, one value for every rail or 3 '
+             '(rails 1, 2, 3 in tower order) (omitted: no stop)', 'stroke'))
+    q_max: float | tuple | None = field(default=None, metadata=_meta(
+        'm', 'rail stroke: highest carriage position, one value for every rail or 3 '
+             '(rails 1, 2, 3 in tower order) (omitted: no stop)', 'stroke'))
+    joint_incline_min_deg: float = field(default=-89.5, metadata=_meta(
+        'deg', 'universal joints: lowest rod incline from the rail, positive inwards', 'number'))
+    joint_incline_max_deg: float = field(default=89.5, metadata=_meta(
+        'deg', 'universal joints: highest rod incline from the rail', 'number'))
+    joint_skew_max_deg: float = field(default=89.5, metadata=_meta(
+        'deg', 'universal joints: largest sideways skew of a limb', 'number'))
+    rail_radius: float = field(default=0.0, metadata=_meta(
+        'm', 'rail radius for the rod-rail clearance check', 'number'))
     _packed: np.ndarray = field(init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ #
@@ -308,6 +336,13 @@ class RobotParams:
     @classmethod
     def field_names(cls) -> tuple:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
+
+    @classmethod
+    def field_info(cls) -> dict:
+        """name -> {"unit", "doc", "shape", "default"} of every field: the one
+        place the configuration's [robot] table takes them from."""
+        return {f.name: {**f.metadata, "default": f.default}
+                for f in dataclasses.fields(cls) if f.init}
 
     # ------------------------------------------------------------------ #
     @property
