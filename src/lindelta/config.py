@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import inspect
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,8 +81,11 @@ def _registry_schema() -> dict:
     from .plants import COMMON, PLANTS
     from .plants import mujoco as _mujoco  # noqa: F401  (registers the MuJoCo plant)
     from .sensor import SensorModel
-    from .simulation import DEFAULT_MAX_TRACKING_ERROR
+    from .simulation import simulate
     from .trajectories import TRAJECTORIES
+
+    # simulate's own defaults (stated once, in its signature)
+    sim = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
 
     def kinds(reg):
         return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
@@ -110,18 +114,19 @@ def _registry_schema() -> dict:
             "common": {
                 "duration": Key(real(positive=True), 10.0, "s",
                                 "length of the run; a whole number of control periods"),
-                "control_rate": Key(real(positive=True), 1000.0, "Hz", "controller sample rate"),
-                "start": Key(start_value(), "paper", "m",
+                "control_rate": Key(real(positive=True), sim["control_rate"], "Hz",
+                                    "controller sample rate"),
+                "start": Key(start_value(), sim["start"], "m",
                              "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
                              "[x, y, z]: at rest there"),
-                "force_limit": Key(optional(scalar_or_vec3(positive=True)), None, "N",
+                "force_limit": Key(optional(scalar_or_vec3(positive=True)), sim["force_limit"], "N",
                                    "actuator saturation of the applied force"),
-                "external_force": Key(optional(scalar_or_vec3()), None, "N",
+                "external_force": Key(optional(scalar_or_vec3()), sim["external_force"], "N",
                                       "constant force on the rails that the controller does "
                                       "not know (a disturbance), beside the actuator force"),
-                "engine": Key(choice("auto", "python", "compiled"), "auto", "",
+                "engine": Key(choice("auto", "python", "compiled"), sim["engine"], "",
                               "simulation loop: compiled when the controller's law is compiled"),
-                "max_tracking_error": Key(real(positive=True), DEFAULT_MAX_TRACKING_ERROR, "m",
+                "max_tracking_error": Key(real(positive=True), sim["max_tracking_error"], "m",
                                           "the run stops, incomplete, when |p_ref - p| exceeds "
                                           "this plus the error at t = 0"),
             },
