@@ -386,14 +386,37 @@ BENCHES = {
 }
 
 
-def write_md(sections, info, path, elapsed):
-    """``sections``: {title: rows} in order."""
+def _section_order():
+    seen = []
+    for title, _ in BENCHES.values():
+        if title not in seen:
+            seen.append(title)
+    return seen
+
+
+def _old_sections(path) -> dict:
+    """title -> text (without its heading) of the sections of an earlier file."""
+    try:
+        text = Path(path).read_text()
+    except OSError:
+        return {}
+    out = {}
+    for chunk in text.split("\n## ")[1:]:
+        title, _, body = chunk.partition("\n")
+        out[title.strip()] = body.strip("\n")
+    return out
+
+
+def write_md(sections, info, path, elapsed, keep=None):
+    """``sections``: {title: (when, rows)}; ``keep``: {title: text} of an
+    earlier file for the sections not measured now."""
     now = _dt.datetime.now().astimezone()
     lines = [
         "# lindelta benchmarks",
         "",
-        f"Written by `python benchmarks/run.py` (or `make bench`) on {now:%Y-%m-%d %H:%M %Z}, "
-        f"in {elapsed:.0f} s.",
+        f"Written by `python benchmarks/run.py` (or `make bench`); last run on "
+        f"{now:%Y-%m-%d %H:%M %Z}, {elapsed:.0f} s. Each section says when it was measured "
+        f"and the machine's load average (1 min) before and after.",
         "",
         "Machine: " + ", ".join(f"{k} {v}" for k, v in info.items()) + ".",
         "",
@@ -401,14 +424,18 @@ def write_md(sections, info, path, elapsed):
         "in the same run. The machine is shared, so absolute numbers move by 10-30 % between "
         "runs; the ratios move less.",
     ]
-    for title, rows in sections.items():
-        lines += ["", f"## {title}", "",
-                  "| target | goal | measured (median) | spread | baseline | ratio | met | note |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            lines.append("| " + " | ".join(str(r[k]).replace("|", "/") for k in
-                                            ("target", "goal", "measured", "spread", "baseline",
-                                             "ratio", "met", "note")) + " |")
+    for title in _section_order():
+        if title in sections:
+            when, rows = sections[title]
+            lines += ["", f"## {title}", "", when, "",
+                      "| target | goal | measured (median) | spread | baseline | ratio | met | "
+                      "note |", "|---|---|---|---|---|---|---|---|"]
+            for r in rows:
+                lines.append("| " + " | ".join(str(r[k]).replace("|", "/") for k in
+                                                ("target", "goal", "measured", "spread",
+                                                 "baseline", "ratio", "met", "note")) + " |")
+        elif keep and title in keep:
+            lines += ["", f"## {title}", "", keep[title]]
     Path(path).write_text("\n".join(lines) + "\n")
 
 
@@ -416,24 +443,33 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--only", default=",".join(BENCHES), help="comma-separated: " + ",".join(BENCHES))
     ap.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
+    ap.add_argument("--update", action="store_true",
+                    help="keep the sections of --out that this run does not measure")
     args = ap.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     bad = [n for n in names if n not in BENCHES]
     if bad:
         ap.error(f"unknown benchmark {bad[0]!r}; choose from {', '.join(BENCHES)}")
+    keep = _old_sections(args.out) if args.update else None
     sections = {}
     t0 = time.perf_counter()
     for n in names:
         print(f"[bench] {n} ...", file=sys.stderr, flush=True)
         t1 = time.perf_counter()
         title, fn = BENCHES[n]
+        load0 = os.getloadavg()[0]
+        start = _dt.datetime.now().astimezone()
         got = fn()
         for r in got:
             print(f"  {r['target']}: {r['measured']} (baseline {r['baseline']}, ratio {r['ratio']}, "
                   f"met {r['met']})", file=sys.stderr)
-        print(f"  ({time.perf_counter() - t1:.0f} s)", file=sys.stderr)
-        sections.setdefault(title, []).extend(got)
-    write_md(sections, machine(), args.out, time.perf_counter() - t0)
+        took = time.perf_counter() - t1
+        print(f"  ({took:.0f} s)", file=sys.stderr)
+        when = (f"`{n}`: measured {start:%Y-%m-%d %H:%M %Z}, {took:.0f} s, load average "
+                f"{load0:.1f} before, {os.getloadavg()[0]:.1f} after.")
+        old_when, rows = sections.get(title, ("", []))
+        sections[title] = ((old_when + " " + when).strip(), rows + got)
+    write_md(sections, machine(), args.out, time.perf_counter() - t0, keep)
     print(f"wrote {args.out}", file=sys.stderr)
 
 
