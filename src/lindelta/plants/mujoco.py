@@ -278,6 +278,15 @@ class MujocoPlant(Plant):
             raise ParameterError(f"rod_radius = {rr} m is not slender: it must be < L/4 = "
                                  f"{0.25 * robot.L:g} m", keys="rod_radius",
                                  reason=f"must be < L/4 = {0.25 * robot.L:g} m, got {rr}")
+        xy = options.get("xy_radius")
+        if xy is not None:  # the joint ranges of that disc must exist (else: refused at build)
+            try:
+                slider_ranges(robot, xy, options.get("slider_margin", 0.01),
+                              options.get("hinge_margin_deg", 3.0))
+            except LindeltaError as exc:
+                raise ParameterError(f"xy_radius = {xy:g} m: {exc}", keys="xy_radius",
+                                     reason=f"the joint ranges cannot be sized for this disc: "
+                                            f"{exc}") from None
 
     def _build(self):
         o = self.options

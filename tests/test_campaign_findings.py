@@ -1,0 +1,83 @@
+"""Findings of the closing hostile campaign (issue 13, campaign/hostile.py):
+each test failed before its fix."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lindelta.cli import main
+from lindelta.config import paper_experiment
+from lindelta.errors import ConfigError
+from lindelta.io import MARKER
+from lindelta.sweep import run_sweep
+
+PRINTER = ('[robot]\na = 0.12\nc = 0.02\nd = 0.03\nL = 0.25\nz_min = 0.25\nz_max = 0.45\n'
+           'm_p = 0.1\nm_s = 0.15\nm_l = 0.02\ngravity = [0.0, 0.0, -9.81]\n'
+           'rod_radius = 0.003\nparallelogram_width = 0.04\n')
+
+
+# --------------------------------------------------------------------------- #
+# plant.xy_radius beyond the robot's reach was refused only when the MuJoCo
+# model was built, after the output directory had been claimed (RUNNING left,
+# the message naming neither file nor key)
+@pytest.mark.parametrize("xy", [10.0, 0.5])
+def test_unreachable_xy_radius_is_refused_at_load_naming_the_key(xy):
+    with pytest.raises(ConfigError) as info:
+        paper_experiment("ctc", plant="mujoco").with_overrides({"plant.xy_radius": xy})
+    msg = str(info.value)
+    assert "[plant] xy_radius" in msg and "out of reach" in msg, msg
+    assert info.value.table == "plant" and info.value.key == "xy_radius"
+
+
+def test_unreachable_xy_radius_leaves_the_directory_unclaimed(tmp_path, capsys):
+    cfg = tmp_path / "printer.toml"
+    cfg.write_text(PRINTER + '[trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.35]\n'
+                   '[controller]\ntype = "ctc"\nkp = 1500.0\nkv = 200.0\n'
+                   '[plant]\ntype = "mujoco"\nxy_radius = 10.0\n'
+                   '[simulation]\nduration = 0.05\nstart = [0.0, 0.0, 0.35]\n')
+    out = tmp_path / "out"
+    assert main(["simulate", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{cfg}: [plant] xy_radius" in err, err
+    assert not out.exists()
+    # a reachable disc of the same robot runs
+    cfg.write_text(cfg.read_text().replace("xy_radius = 10.0", "xy_radius = 0.05"))
+    assert main(["simulate", str(cfg), "--out", str(out)]) == 0
+    assert json.loads((out / "results.json").read_text())["complete"] is True
+
+
+# --------------------------------------------------------------------------- #
+# a sweep interrupted after it claimed its directory but before it wrote
+# sweep.json left a directory that the same command refused to resume
+SWEEP = ('[base.plant]\ntype = "rigid-rod"\n[base.controller]\ntype = "ctc"\nkp = 1500.0\n'
+         'kv = 200.0\n[base.simulation]\nduration = 0.05\n[sweep]\nmode = "grid"\n'
+         '[sweep.grid]\n"controller.kp" = [1000.0, 1500.0]\n')
+
+
+def test_a_sweep_interrupted_before_sweep_json_resumes(tmp_path):
+    sf = tmp_path / "s.toml"
+    sf.write_text(SWEEP)
+    out = tmp_path / "out"
+    out.mkdir()
+    # the state such a sweep leaves: its claims recorded, nothing written yet
+    (out / MARKER).write_text("sweep.json\nruns.jsonl\nsummary.csv\nsummary.md\n")
+    s = run_sweep(sf, out, workers=0, progress=False)
+    assert (s.n_runs, s.n_computed, s.n_complete) == (2, 2, 2)
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 2
+
+
+def test_a_directory_with_other_files_is_still_refused_without_force(tmp_path):
+    sf = tmp_path / "s.toml"
+    sf.write_text(SWEEP)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MARKER).write_text("sweep.json\nruns.jsonl\n")
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(Exception, match="already holds lindelta results"):
+        run_sweep(sf, out, workers=0, progress=False)
+    (out / "notes.txt").unlink()
+    (out / MARKER).write_text("results.json\ntimeseries.csv\n")  # a simulate output
+    with pytest.raises(Exception, match="already holds lindelta results"):
+        run_sweep(sf, out, workers=0, progress=False)
