@@ -120,6 +120,21 @@ class SweepSummary:
     invocation: int = 0
 
 
+def _claimed_before_start(p: Path) -> bool:
+    """Whether directory ``p`` is what a sweep interrupted before it wrote
+    sweep.json leaves: lindelta's record lists only sweep outputs, nothing
+    else is there, and no run was saved."""
+    from ..io import LOCK, RUNNING, TEMPS
+
+    written = set((p / MARKER).read_text().split())
+    if not written <= set(OUTPUTS) | {"runs.jsonl", RUNNING}:
+        return False
+    if {x.name for x in p.iterdir()} - {MARKER, LOCK, TEMPS} - written:
+        return False
+    runs = p / "runs.jsonl"
+    return not runs.exists() or runs.stat().st_size == 0
+
+
 def _open_dir(spec: SweepSpec, out_dir, force: bool):
     """Lock the output directory, then open it: new, resumable (the same
     sweep) or refused. Returns (OutputDir, resumable, the old sweep.json)."""
@@ -156,6 +171,10 @@ def _open_dir(spec: SweepSpec, out_dir, force: bool):
                 if name in out.written:
                     (p / name).unlink(missing_ok=True)
             return out, False, old
+        if ours.exists() and not sj.exists() and _claimed_before_start(p):
+            # an interrupted sweep that claimed the directory but had not yet
+            # written sweep.json: nothing to resume or to lose; start it here
+            return OutputDir(p, force=True, lock=lock), False, None
         return OutputDir(p, force=force, lock=lock), False, None
     except BaseException:
         lock.release()
