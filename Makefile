@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 OUT    ?= results
 
-.PHONY: setup reproduce test bench clean
+.PHONY: setup reproduce test bench clean campaign
 
 $(BIN)/.lindelta-installed: pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "lindelta needs Python 3.11+, found " + sys.version.split()[0]'
@@ -25,6 +25,10 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/run.py
+
+# the hostile campaign of issue 13 (about 20 min; campaign/README.md)
+campaign: setup
+	nice -n 10 $(BIN)/python campaign/hostile.py --out campaign-results --force
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache
