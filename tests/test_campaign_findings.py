@@ -81,3 +81,17 @@ def test_a_directory_with_other_files_is_still_refused_without_force(tmp_path):
     (out / MARKER).write_text("results.json\ntimeseries.csv\n")  # a simulate output
     with pytest.raises(Exception, match="already holds lindelta results"):
         run_sweep(sf, out, workers=0, progress=False)
+
+
+# --------------------------------------------------------------------------- #
+# Ctrl-C while the command line was being built (the plug-ins' imports: MuJoCo
+# starts a subprocess to probe GLFW) gave a KeyboardInterrupt traceback
+def test_ctrl_c_while_the_parser_is_built_is_exit_130_without_a_traceback(monkeypatch, capsys):
+    import lindelta.cli as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["simulate", "x.toml", "--out", "o"]) == 130
+    assert capsys.readouterr().err == "lindelta: interrupted\n"

@@ -441,9 +441,8 @@ def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
     argparse usage errors exit with status 2 (SystemExit)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
+    try:  # building the parser imports the plug-ins (MuJoCo): Ctrl-C may come then too
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
