@@ -74,9 +74,11 @@ def _one_line_error(se: str) -> bool:
 SWEEP = {"name": "campaign-interrupt",
          "base": {"plant": {"type": "rigid-rod"},
                   "controller": {"type": "ctc", "kp": 1500.0, "kv": 200.0},
-                  "simulation": {"duration": 2.0}},
-         "sweep": {"mode": "grid", "grid": {"controller.kp": [800.0, 1200.0, 1500.0, 2500.0],
-                                            "controller.kv": [120.0, 200.0, 300.0]}}}
+                  "simulation": {"duration": 4.0}},
+         # one axis: no heat map to draw, so an invocation costs little beyond its runs
+         "sweep": {"mode": "grid", "grid": {"controller.kp": [
+             600.0, 800.0, 1000.0, 1200.0, 1500.0, 1800.0, 2000.0, 2500.0, 3000.0, 4000.0,
+             5000.0, 6000.0]}}}
 
 
 def sweep_file(work: Path, batch_size=None) -> Path:
@@ -121,9 +123,25 @@ def compare_runs(out: Path, ref: dict) -> str:
 
 
 def gen_interrupt(rng, n):
+    """A third of the interrupts at a random time from the start (start-up
+    included), the rest a random moment after a random number of runs is saved."""
     modes = ["int-group", "int-group", "int-parent", "kill-parent", "kill-group"]
-    return [{"i": i, "mode": modes[i % len(modes)], "after_s": round(rng.uniform(0.3, 5.0), 2),
-             "batch": rng.choice([None, None, 1, 2])} for i in range(n)]
+    out = []
+    for i in range(n):
+        when = "time" if i % 3 == 0 else "runs"
+        out.append({"i": i, "mode": modes[i % len(modes)], "when": when,
+                    "after_s": round(rng.uniform(0.3, 5.0) if when == "time"
+                                     else rng.uniform(0.0, 0.4), 2),
+                    "after_runs": rng.randrange(0, 12) if when == "runs" else None,
+                    "batch": rng.choice([None, None, 1, 2])})
+    return out
+
+
+def _saved_runs(path: Path) -> int:
+    try:
+        return path.read_bytes().count(b"\n")
+    except OSError:
+        return 0
 
 
 def run_interrupt(spec, case_dir: Path, ctx):
@@ -132,7 +150,16 @@ def run_interrupt(spec, case_dir: Path, ctx):
     out = case_dir / "out"
     argv = LINDELTA + ["sweep", str(sf), "--out", str(out), "--workers", "2"]
     p = _start(argv)
+    if spec["when"] == "runs":  # wait for the sweep to start and save k runs
+        t0 = time.time()
+        while p.poll() is None and time.time() - t0 < 120:
+            if (out / "RUNNING").exists() and _saved_runs(out / "runs.jsonl") >= \
+                    spec["after_runs"]:
+                break
+            time.sleep(0.01)
     time.sleep(spec["after_s"])
+    when = (f"at {spec['after_s']} s" if spec["when"] == "time" else
+            f"{spec['after_s']} s after {spec['after_runs']} runs were saved")
     sig = signal.SIGINT if spec["mode"].startswith("int") else signal.SIGKILL
     try:
         if spec["mode"].endswith("group"):
@@ -150,7 +177,8 @@ def run_interrupt(spec, case_dir: Path, ctx):
         time.sleep(0.1)
     if _group_alive(p.pid):
         _kill_group(p.pid)
-        return outcome("wrong-outcome", f"worker processes outlived the sweep ({spec['mode']})")
+        return outcome("wrong-outcome", f"worker processes outlived the sweep ({spec['mode']} "
+                                        f"{when})")
     if "Traceback" in se:
         return outcome("traceback", f"traceback after {spec['mode']}", stderr=se[-3000:])
     if sig == signal.SIGINT and rc not in (0, 130):
@@ -164,14 +192,14 @@ def run_interrupt(spec, case_dir: Path, ctx):
         return outcome("hang", "the resumed sweep did not finish")
     if rc2 != 0 or "Traceback" in se2:
         return outcome("traceback" if "Traceback" in se2 else "wrong-outcome",
-                       f"{spec['mode']} at {spec['after_s']} s gave exit {rc}; the resume "
+                       f"{spec['mode']} {when} gave exit {rc}; the resume "
                        f"(the same command) gave exit {rc2}: {se2.strip()[-300:]}",
                        stderr=se[-1500:] + "\n---\n" + se2[-1500:])
     why = compare_runs(out, ref)
     if why:
         return outcome("wrong-outcome", why)
     n_before = so2.split(" already done")[0].rsplit("(", 1)[-1] if "already done" in so2 else "?"
-    return outcome("resumed", f"{spec['mode']} at {spec['after_s']} s (exit {rc}); resumed with "
+    return outcome("resumed", f"{spec['mode']} {when} (exit {rc}); resumed with "
                               f"{n_before} runs already done" + (" (it had finished)"
                                                                  if finished_first else ""))
 
@@ -262,17 +290,22 @@ def run_concurrent(spec, case_dir: Path, ctx):
     if ctx.get("reference") is not None and rng.random() < 0.5:
         shutil.copytree(ctx["reference"], out, dirs_exist_ok=True)
     sums = plant_user_files(out, rng)
-    # a run long enough that the two overlap: MuJoCo 6 s or rigid-rod 60 s
-    dur = (4.0, 3.0) if spec["plant"] == "mujoco" else (200.0, 150.0)
+    # runs long enough that the two overlap: MuJoCo 3 s or rigid-rod 60 s
+    dur = (3.0, 2.5) if spec["plant"] == "mujoco" else (60.0, 50.0)
     a = _conc_config(case_dir, spec["plant"], "A", dur[0], 1500.0)
     b = _conc_config(case_dir, spec["plant"], "B", dur[1], 2000.0)
-    pa = _start(LINDELTA + ["simulate", str(a), "--out", str(out), "--force"])
-    time.sleep(spec["delay_s"])
-    pb = _start(LINDELTA + ["simulate", str(b), "--out", str(out), "--force"])
-    ra, sa_out, sa, ha = _finish(pa)
-    rb, sb_out, sb, hb = _finish(pb)
-    if ha or hb:
-        return outcome("hang", "a concurrent run did not finish")
+    sequential = 0
+    for attempt in range(3):  # both exit 0: they did not overlap (start-up jitter); again
+        pa = _start(LINDELTA + ["simulate", str(a), "--out", str(out), "--force"])
+        time.sleep(spec["delay_s"])
+        pb = _start(LINDELTA + ["simulate", str(b), "--out", str(out), "--force"])
+        ra, sa_out, sa, ha = _finish(pa)
+        rb, sb_out, sb, hb = _finish(pb)
+        if ha or hb:
+            return outcome("hang", "a concurrent run did not finish")
+        if not (ra == 0 and rb == 0):
+            break
+        sequential += 1
     lost = lost_user_files(out, sums)
     if lost:
         return outcome("files-lost", "; ".join(lost))
@@ -312,7 +345,9 @@ def run_concurrent(spec, case_dir: Path, ctx):
     if viol:
         return outcome("wrong-outcome", "; ".join(viol))
     return outcome("one-refused", f"{winner} ran ({spec['plant']}), the other was refused "
-                                  f"naming pid {l_other_pid}")
+                                  f"naming pid {l_other_pid}" + (
+                                      f" ({sequential} earlier attempt(s) did not overlap)"
+                                      if sequential else ""))
 
 
 # --------------------------------------------------------------------------- #
