@@ -864,10 +864,10 @@ def _api_cases():
                  ("z_min", 2.0), ("m_p", -1.0), ("m_s", NAN), ("m_l", "heavy"), ("m_load", -0.1),
                  ("gravity", (0, 0)), ("gravity", "down"), ("gravity", (NAN, 0, 0)),
                  ("tower_angles_deg", [1, 2]), ("tower_angles_deg", [0, 0, 0]),
-                 ("rod_radius", -1.0), ("parallelogram_width", -0.04), ("q_min", 5.0),
+                 ("rod_radius", -1.0), ("parallelogram_width", -0.04), ("q_min", NAN),
                  ("d", 1e300), ("a", 10 ** 400), ("a", None), ("a", True)]:
         add(f"RobotParams({k}={v!r})", lambda k=k, v=v: ld.RobotParams(**{k: v}))
-    add("RobotParams(unknown=1)", lambda: ld.RobotParams(unknown=1))
+    add("RobotParams(unknown=1)", lambda: ld.RobotParams(unknown=1), True)
     add("RobotParams.replace(L='x')", lambda: R().replace(L="x"))
     add("MassSplitModel(robot, w=2)", lambda: ld.MassSplitModel(R(), w=2.0))
     add("MassSplitModel(robot, w=nan)", lambda: ld.MassSplitModel(R(), w=NAN))

@@ -4,6 +4,9 @@ each test failed before its fix."""
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
 
 import pytest
 
@@ -95,3 +98,77 @@ def test_ctrl_c_while_the_parser_is_built_is_exit_130_without_a_traceback(monkey
     monkeypatch.setattr(cli, "build_parser", interrupted)
     assert cli.main(["simulate", "x.toml", "--out", "o"]) == 130
     assert capsys.readouterr().err == "lindelta: interrupted\n"
+
+
+# --------------------------------------------------------------------------- #
+# API misuse that escaped as AttributeError / ValueError / TypeError instead
+# of a LindeltaError naming the argument
+def _api_misuses():
+    import numpy as np
+
+    import lindelta as ld
+
+    R = ld.RobotParams.paper()
+    plant, helix = ld.RigidRodPlant(R), ld.Helix.paper()
+    ctc = ld.ComputedTorque(ld.MassSplitModel(R), 1500, 200)
+    ref = ld.JointReference(np.zeros(3), np.zeros(3), np.zeros(3))
+    return {
+        "MassSplitModel('robot')": (lambda: ld.MassSplitModel("robot"), "robot must be"),
+        "RigidRodModel(None)": (lambda: ld.RigidRodModel(None), "robot must be"),
+        "terms('q', qd)": (lambda: ld.RigidRodModel(R).terms("q", [0, 0, 0]), "q must be"),
+        "ctc(q (2,))": (lambda: ctc(0.0, [0.1, 0.1], [0, 0, 0], ref), "shape (3,)"),
+        "pid(ref=None)": (lambda: ld.PID(1, 0, 0)(0.0, [0.1] * 3, [0] * 3, None), "JointReference"),
+        "simulate(plant=None)": (lambda: ld.simulate(None, ctc, helix, 0.01), "plant must be"),
+        "simulate(plant='rigid-rod')": (lambda: ld.simulate("rigid-rod", ctc, helix, 0.01),
+                                        "plant must be"),
+        "simulate(ctrl=None)": (lambda: ld.simulate(plant, None, helix, 0.01),
+                                "controller must be"),
+        "simulate(ctrl without reset)": (lambda: ld.simulate(plant, lambda t: 0, helix, 0.01),
+                                         "controller must be"),
+        "simulate(traj='helix')": (lambda: ld.simulate(plant, ctc, "helix", 0.01),
+                                   "trajectory must be"),
+        "simulate(sensor='x')": (lambda: ld.simulate(plant, ctc, helix, 0.01, sensor="x"),
+                                 "sensor must be"),
+        "Helix.evaluate('t')": (lambda: helix.evaluate("t"), "times must be numbers"),
+    }
+
+
+@pytest.mark.parametrize("name", list(_api_misuses()))
+def test_api_misuse_raises_a_lindelta_error_naming_the_argument(name):
+    from lindelta.errors import ParameterError
+
+    fn, words = _api_misuses()[name]
+    with pytest.raises(ParameterError, match=re.escape(words)):
+        fn()
+
+
+# --------------------------------------------------------------------------- #
+# plant.ctrlrange: the last sample's force was logged unclipped (140 N with a
+# 0.5 N ctrlrange), so max_abs_force_n and f1_n..f3_n were not the applied forces
+def test_every_logged_force_is_within_the_engines_ctrlrange():
+    import numpy as np
+
+    from lindelta.config import run_experiment
+    from lindelta.experiments.metrics import run_metrics
+
+    exp = paper_experiment("ctc", plant="mujoco").with_overrides(
+        {"simulation.duration": 0.1, "plant.ctrlrange": 0.5})
+    res = run_experiment(exp, on_failure="return")
+    assert np.isfinite(res.f).all()
+    assert np.abs(res.f).max() == pytest.approx(0.5)  # it saturates, on every sample
+    assert run_metrics(res)["max_abs_force_n"] <= 0.5
+
+
+# MuJoCo's own warning reached stderr through logging's last-resort handler,
+# beside the CLI's one line
+def test_an_unstable_mujoco_run_prints_one_line(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[controller]\ntype = "ctc"\nkp = 1500.0\nkv = 200.0\n'
+                   '[plant]\ntype = "mujoco"\nsolref = [0.002, 1e-09]\nphysics_dt = 0.0005\n'
+                   '[simulation]\nduration = 0.1\n')
+    # a fresh process: pytest's own log handlers would hide logging's last resort
+    r = subprocess.run([sys.executable, "-m", "lindelta", "simulate", str(cfg), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("lindelta: error: the physics engine"), r.stderr

@@ -28,10 +28,18 @@ from .params import RobotParams
 
 
 def _vec3(x, name: str) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be 3 numbers, got {x!r:.80}") from None
     if arr.shape != (3,):
         raise ParameterError(f"{name} must have shape (3,), got {arr.shape}")
     return arr
+
+
+def _check_robot(robot) -> None:
+    if not isinstance(robot, RobotParams):
+        raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
 
 
 class DynamicModel:
@@ -122,6 +130,7 @@ class MassSplitModel(DynamicModel):
     name = "mass-split"
 
     def __init__(self, robot: RobotParams, w: float = 0.5):
+        _check_robot(robot)
         try:
             w = float(w)
         except (TypeError, ValueError, OverflowError):
@@ -154,6 +163,7 @@ class RigidRodModel(DynamicModel):
     name = "rigid-rod"
 
     def __init__(self, robot: RobotParams):
+        _check_robot(robot)
         ml = robot.m_l
         mP = robot.m_p + robot.m_load
         super().__init__(robot, (robot.m_s + 2.0 * ml / 3.0, mP + 2.0 * ml, ml / 3.0,

@@ -193,8 +193,16 @@ class Controller:
     def __call__(self, t, q, qd, ref) -> np.ndarray:
         """f (3,) N for measured (q, qd) and ref = (q, qd, qdd) at time t (s)."""
         f = np.empty(3)
-        st = ready(type(self).law)(float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]),
-                            self.params, self.state, f)
+        try:
+            args = (float(t), f64(q), f64(qd), f64(ref[0]), f64(ref[1]), f64(ref[2]))
+        except (TypeError, ValueError, IndexError, KeyError):
+            raise ParameterError(f"{type(self).__name__}: t must be a number, q and qd 3 numbers "
+                                 f"and ref a JointReference (q, qd, qdd), got ref = "
+                                 f"{ref!r:.60}") from None
+        if any(a.shape != (3,) for a in args[1:]):
+            raise ParameterError(f"{type(self).__name__}: q, qd and the reference must each "
+                                 f"have shape (3,), got {[a.shape for a in args[1:]]}")
+        st = ready(type(self).law)(*args, self.params, self.state, f)
         if st != 0:
             f[:] = np.nan
         return f

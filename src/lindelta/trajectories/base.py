@@ -66,7 +66,10 @@ class Trajectory(Configurable):
 
 def as_times(t) -> np.ndarray:
     """Times as a C-contiguous float64 (N,) array."""
-    return np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+    try:
+        return np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+    except (TypeError, ValueError):
+        raise ParameterError(f"times must be numbers (s), got {t!r:.80}") from None
 
 
 def make_trajectory(name: str, values: dict) -> Trajectory:
