@@ -369,6 +369,17 @@ _INTERRUPT = None
 
 def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
               force_limit, check_workspace, engine, on_failure, max_tracking_error):
+    for what, obj, needs, hint in (
+            ("plant", plant, ("physics_dt", "reset", "measure", "robot"),
+             "a lindelta plant (RigidRodPlant, plants.make_plant)"),
+            ("controller", controller, ("reset", "__call__"),
+             "a lindelta Controller or a callable f = controller(t, q, qd, ref) with reset()"),
+            ("trajectory", trajectory, ("evaluate",), "a lindelta Trajectory (Helix, Hold, ...)")):
+        if not all(hasattr(obj, a) for a in needs):
+            raise ParameterError(f"{what} must be {hint}, got {type(obj).__name__}", keys=what)
+    if sensor is not None and not isinstance(sensor, SensorModel):
+        raise ParameterError(f"sensor must be a SensorModel or None, got {type(sensor).__name__}",
+                             keys="sensor")
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
@@ -399,6 +410,9 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                              f"({period:.9g} s)", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
+    # the engine's own actuator limit (MuJoCo's ctrlrange) applied by the loop too, so
+    # that every logged force, the last sample's included, is the force applied
+    fmax_act = np.minimum(fmax_act, getattr(plant, "actuator_limit", np.inf))
     robot = plant.robot
 
     n = n_ticks + 1

@@ -89,6 +89,8 @@ def _route_mujoco_warnings():
     if not _WARNINGS_ROUTED and mujoco.get_mju_user_warning() is None:
         log = logging.getLogger("lindelta.mujoco")
         mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg))
+        if not log.hasHandlers():  # a library does not print: the run's message names the
+            log.addHandler(logging.NullHandler())  # warning; logging config shows them
     _WARNINGS_ROUTED = True
 
 
@@ -334,6 +336,7 @@ class MujocoPlant(Plant):
         self._solref = tuple(float(v) for v in m.eq_solref[0])
         self._solimp = tuple(float(v) for v in m.eq_solimp[0])
         ctrl_lim = float(o["ctrlrange"]) if o["ctrlrange"] is not None else np.inf
+        self.actuator_limit = ctrl_lim  # the loop saturates to it as well (simulation.py)
         self.pf = np.array([self.residual_limit, self.tilt_limit, ctrl_lim]
                            + [x for _, lo, hi in lim for x in (lo, hi)], dtype=float)
         self.pi = np.array([m._address, d._address, step_addr, kin_addr,
