@@ -118,7 +118,11 @@ def compare_runs(out: Path, ref: dict) -> str:
     got = _metrics_by_id(runs)
     diff = [i for i in ref if got[i] != ref[i]]
     if diff:
-        return f"metrics differ from the uninterrupted sweep in {len(diff)} runs"
+        a, b = json.loads(got[diff[0]]), json.loads(ref[diff[0]])
+        keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        shown = "; ".join(f"{k}: {a.get(k)!r:.80} vs {b.get(k)!r:.80}" for k in keys[:3])
+        return (f"metrics differ from the uninterrupted sweep in {len(diff)} runs, e.g. "
+                f"{diff[0]}: {shown}")
     return ""
 
 

@@ -172,3 +172,31 @@ def test_an_unstable_mujoco_run_prints_one_line(tmp_path, capsys):
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1, r.stderr
     assert r.stderr.startswith("lindelta: error: the physics engine"), r.stderr
+
+
+# --------------------------------------------------------------------------- #
+# a sweep worker ignores Ctrl-C, but each run installed its own SIGINT handler:
+# a Ctrl-C to the process group stopped the workers' runs in flight, and they
+# were saved as finished runs "interrupted at t = ..." that a resume kept
+def test_a_process_that_ignores_ctrl_c_runs_to_the_end(monkeypatch):
+    import os
+    import signal
+    import threading
+
+    import lindelta as ld
+
+    robot = ld.RobotParams.paper()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        timer.start()
+        res = ld.simulate(ld.RigidRodPlant(robot),
+                          ld.ComputedTorque(ld.MassSplitModel(robot), 1500, 200),
+                          ld.Hold(point=(0.0, 0.0, 0.5)), 60.0, start=[0.0, 0.0, 0.5],
+                          on_failure="return")
+        timer.join()
+        assert res.complete, res.message
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, old)

@@ -298,6 +298,8 @@ class _InterruptFlag:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
+            if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+                return self  # the process ignores Ctrl-C (a sweep's worker): so does the run
             try:
                 self._old = signal.signal(signal.SIGINT, self._handler)
             except (ValueError, OSError):  # pragma: no cover
