@@ -375,7 +375,7 @@ def main(argv=None) -> int:
             ctx["reference"] = _reference_subprocess(work)
         # two lanes on the two cores: the sweeps that start worker pools (B) beside
         # everything else (A); each lane runs its families one after the other
-        lane_b = [f for f in fams if f in ("interrupted-sweeps", "ctrl-c", "dask")]
+        lane_b = [f for f in fams if f in ("interrupted-sweeps", "dask")]
         lane_a = [f for f in fams if f not in lane_b]
         tb = threading.Thread(target=lane, args=(lane_b, errors), daemon=True)
         tb.start()
