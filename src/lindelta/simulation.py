@@ -338,6 +338,8 @@ class _InterruptFlag:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
+            if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+                return self  # the process ignores Ctrl-C (a sweep's worker): so does the run
             try:
                 self._old = signal.signal(signal.SIGINT, self._handler)
             except (ValueError, OSError):  # pragma: no cover
@@ -418,6 +420,17 @@ _INTERRUPT = None
 def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
               force_limit, check_workspace, engine, on_failure, max_tracking_error,
               external_force):
+    for what, obj, needs, hint in (
+            ("plant", plant, ("physics_dt", "reset", "measure", "robot"),
+             "a lindelta plant (RigidRodPlant, plants.make_plant)"),
+            ("controller", controller, ("reset", "__call__"),
+             "a lindelta Controller or a callable f = controller(t, q, qd, ref) with reset()"),
+            ("trajectory", trajectory, ("evaluate",), "a lindelta Trajectory (Helix, Hold, ...)")):
+        if not all(hasattr(obj, a) for a in needs):
+            raise ParameterError(f"{what} must be {hint}, got {type(obj).__name__}", keys=what)
+    if sensor is not None and not isinstance(sensor, SensorModel):
+        raise ParameterError(f"sensor must be a SensorModel or None, got {type(sensor).__name__}",
+                             keys="sensor")
     try:
         duration = float(duration)
     except (TypeError, ValueError, OverflowError):
@@ -448,6 +461,9 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                              f"({period:.9g} s)", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
+    # the engine's own actuator limit (MuJoCo's ctrlrange) applied by the loop too, so
+    # that every logged force, the last sample's included, is the force applied
+    fmax_act = np.minimum(fmax_act, getattr(plant, "actuator_limit", np.inf))
 
     n = n_ticks + 1
     t = np.arange(n) * period

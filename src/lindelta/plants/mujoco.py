@@ -88,6 +88,8 @@ def _route_mujoco_warnings():
     if not _WARNINGS_ROUTED and mujoco.get_mju_user_warning() is None:
         log = logging.getLogger("lindelta.mujoco")
         mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg))
+        if not log.hasHandlers():  # a library does not print: the run's message names the
+            log.addHandler(logging.NullHandler())  # warning; logging config shows them
     _WARNINGS_ROUTED = True
 
 
@@ -305,6 +307,15 @@ class MujocoPlant(Plant):
             raise ParameterError(f"rod_radius = {rr} m is not slender: it must be < L/4 = "
                                  f"{0.25 * robot.L:g} m", keys="rod_radius",
                                  reason=f"must be < L/4 = {0.25 * robot.L:g} m, got {rr}")
+        xy = options.get("xy_radius")
+        if xy is not None:  # the joint ranges of that disc must exist (else: refused at build)
+            try:
+                slider_ranges(robot, xy, options.get("slider_margin", 0.01),
+                              options.get("hinge_margin_deg", 3.0))
+            except LindeltaError as exc:
+                raise ParameterError(f"xy_radius = {xy:g} m: {exc}", keys="xy_radius",
+                                     reason=f"the joint ranges cannot be sized for this disc: "
+                                            f"{exc}") from None
 
     def _build(self):
         o = self.options
@@ -360,6 +371,7 @@ class MujocoPlant(Plant):
         self._solref = tuple(float(v) for v in m.eq_solref[0])
         self._solimp = tuple(float(v) for v in m.eq_solimp[0])
         ctrl_lim = float(o["ctrlrange"]) if o["ctrlrange"] is not None else np.inf
+        self.actuator_limit = ctrl_lim  # the loop saturates to it as well (simulation.py)
         self.pf = np.array([self.residual_limit, self.tilt_limit, ctrl_lim]
                            + [x for _, lo, hi in lim for x in (lo, hi)], dtype=float)
         self.pi = np.array([m._address, d._address, step_addr, kin_addr,
