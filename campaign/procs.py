@@ -26,9 +26,15 @@ ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 TIMEOUT = 180.0
 
 
+def _default_sigint():
+    # a campaign started in the background of a non-interactive shell inherits
+    # SIGINT ignored; a terminal's lindelta has Python's handler
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(argv, **kw):
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env=ENV, **kw)
+                            start_new_session=True, env=ENV, preexec_fn=_default_sigint, **kw)
 
 
 def _finish(p, timeout=TIMEOUT):
