@@ -21,7 +21,11 @@ from common import (lost_user_files, outcome, plant_user_files, read_csv, strict
                     toml_dumps, verify_complete)
 
 PY = sys.executable
-LINDELTA = [PY, "-m", "lindelta"]
+# the console script a user runs (its entry point catches a Ctrl-C that comes
+# while lindelta is still importing); `python -m lindelta` imports the
+# package before any lindelta code can catch one
+_SCRIPT = Path(PY).with_name("lindelta")
+LINDELTA = [str(_SCRIPT)] if _SCRIPT.is_file() else [PY, "-m", "lindelta"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 TIMEOUT = 180.0
 

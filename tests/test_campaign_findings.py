@@ -201,3 +201,33 @@ def test_a_process_that_ignores_ctrl_c_runs_to_the_end(monkeypatch):
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, old)
+
+
+def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
+    """The console script's entry point lives outside the package: a Ctrl-C
+    during `import lindelta` (numpy, numba, the plug-ins: a second or more)
+    gives the CLI's one line and exit status 130, not a traceback. Found by
+    the campaign (interrupted sweeps 6 and 42)."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = Path(sys.executable).with_name("lindelta")
+    if not script.is_file():
+        script = shutil.which("lindelta")
+    assert script, "the lindelta console script is installed with the package"
+    cfg = Path(__file__).resolve().parents[1] / "examples" / "paper_ctc.toml"
+    for delay in (0.05, 0.3):
+        p = subprocess.Popen([str(script), "simulate", str(cfg), "--out", str(tmp_path / "o"),
+                              "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                         signal.SIG_DFL))
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 130, (delay, p.returncode, err)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert "interrupted" in err
