@@ -162,8 +162,11 @@ def test_ctrl_c_saves_the_samples_and_exits_130(tmp_path, plant, duration):
                    f'[plant]\ntype = "{plant}"\n'
                    f'[simulation]\nduration = {duration}\nstart = [0.0, 0.0, 0.5]\n')
     out = tmp_path / "out"
+    # SIGINT at its default in the child, as in a terminal (a suite run in the
+    # background of a shell, e.g. under nohup, would have it ignored)
     p = subprocess.Popen(LINDELTA + ["simulate", str(cfg), "--out", str(out)],
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not (out / "RUNNING").exists() and time.time() - t0 < 120:
         time.sleep(0.02)

@@ -1000,9 +1000,12 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     base = BASE + '[base.trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.6]\n'
     path = write(tmp_path, body, base=base)
     out = tmp_path / "o"
+    # SIGINT at its default in the child, as in a terminal (a suite run in the
+    # background of a shell, e.g. under nohup, would have it ignored)
     proc = subprocess.Popen([sys.executable, "-m", "lindelta", "sweep", str(path), "--out",
                              str(out), "--workers", "2"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         rj = out / "runs.jsonl"
         t0 = time.monotonic()

@@ -180,6 +180,11 @@ _TABLES = ("robot", "trajectory", "controller", "plant", "simulation", "sensor")
 
 
 _TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
+#: tables of a robot file that ``lindelta workspace`` and ``lindelta cycle``
+#: read and check (the actuators' limits, the test cycle, the drive); an
+#: experiment accepts them and does not use them, so that one robot file
+#: serves every command
+PLANNING_TABLES = ("actuators", "cycle", "transmission")
 
 
 # --------------------------------------------------------------------------- #
@@ -291,9 +296,9 @@ def _check_top(ctx: _Ctx, d) -> dict:
     if not isinstance(d, dict):
         raise ctx.error(None, None, f"a configuration must be a table of tables, got "
                                     f"{type(d).__name__}")
-    allowed_top = list(_TABLES) + list(_TOP_KEYS)
+    allowed_top = list(_TABLES) + list(PLANNING_TABLES) + list(_TOP_KEYS)
     for k, v in d.items():
-        if k in _TOP_KEYS:
+        if k in _TOP_KEYS or (k in PLANNING_TABLES and isinstance(v, dict)):
             continue
         if k not in SCHEMA:
             near = _nearest(k, allowed_top)
@@ -301,7 +306,8 @@ def _check_top(ctx: _Ctx, d) -> dict:
             hint = f"; did you mean [{near}]?" if near in SCHEMA else \
                 f"; did you mean {near!r}?" if near else ""
             raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
-                            + ", ".join(f"[{t}]" for t in _TABLES) + ", description")
+                            + ", ".join(f"[{t}]" for t in _TABLES + PLANNING_TABLES)
+                            + ", description")
     res: dict = {}
     for k, spec in _TOP_KEYS.items():
         if k in d:
@@ -432,9 +438,12 @@ class Experiment:
         ctx = _Ctx(str(source))
         res = _check_top(ctx, d)
         if "controller" not in d:
+            from .controllers import CONTROLLERS
+
             raise ctx.error("controller", None,
-                            "missing required table; it needs type = 'ctc' (with kp, kv) or "
-                            "type = 'pid' (with kp, ki, kd)")
+                            "missing required table; it needs type = one of "
+                            + ", ".join(repr(n) for n in CONTROLLERS)
+                            + " with that controller's keys (e.g. type = 'ctc' with kp, kv)")
 
         # [robot]
         robot = _robot_table(ctx, d.get("robot"))

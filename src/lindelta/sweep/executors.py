@@ -229,8 +229,12 @@ class LocalPool:
 
     def _submit(self, fn, b):
         # spawned children inherit SIG_IGN: a Ctrl-C while a worker starts up
-        # cannot make it print a traceback before its initializer runs
-        main = threading.current_thread() is threading.main_thread()
+        # cannot make it print a traceback before its initializer runs. Only
+        # while the pool may still start a worker (it starts them on submit,
+        # up to n_slots): afterwards a Ctrl-C here must reach the parent
+        started = len(getattr(self._ex, "_processes", None) or {})
+        main = (threading.current_thread() is threading.main_thread()
+                and started < self.n_slots)
         old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:
             return self._ex.submit(_run_batch, fn, b)
