@@ -351,3 +351,26 @@ def test_forced_rerun_leaves_no_stale_output_of_an_earlier_run(tmp_path):
     assert sorted(p.name for p in d.iterdir()) == [".lindelta-output", "notes.txt",
                                                    "results.json"]
     assert (d / ".lindelta-output").read_text().split() == ["results.json"]
+
+
+def test_a_directory_claimed_by_a_run_that_wrote_nothing_is_reusable(tmp_path):
+    """A run refused or interrupted after claiming its directory but before
+    writing any output leaves only its marks (RUNNING, the marker): the next
+    run may use the directory without --force. Once an output exists, it is
+    protected again (found by a newcomer's try: `cycle` refusing a span left
+    the directory unusable, 'already holds lindelta results')."""
+    from lindelta.errors import OutputError
+    from lindelta.io import OutputDir, atomic_write_text
+
+    p = tmp_path / "o"
+    o = OutputDir(p)
+    o.file("results.json")
+    o.start()
+    o.close()
+    assert (p / "RUNNING").exists() and not (p / "results.json").exists()
+    o = OutputDir(p)                     # no --force needed: nothing to protect
+    atomic_write_text(o.file("results.json"), "{}\n")
+    o.start()
+    o.finish()
+    with pytest.raises(OutputError, match="already holds lindelta results"):
+        OutputDir(p)

@@ -357,7 +357,13 @@ def run(args) -> int:
                              "peak_force_over_limit": float(np.abs(f).max() /
                                                             np.max(spec["force_limit"]))},
            "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed}
-    atomic_write_text(paths["cycle_table.md"], _table_md(rows, spec, robot))
+    from .sizing import verdict
+
+    motor = verdict(size)
+    doc["limiting_case"]["motor_verdict"] = motor
+    atomic_write_text(paths["cycle_table.md"], _table_md(rows, spec, robot) +
+                      (f"\nLimiting case (payload {limiting['payload_kg']:.3g} kg), {motor}.\n"
+                       if motor else ""))
     atomic_write_json(paths["cycle.json"], jsonable(doc, nonfinite="none"))
     out.finish()
     for r in rows:
@@ -365,6 +371,8 @@ def run(args) -> int:
               f"{r['picks_per_minute']:.1f} picks/min")
     for w in sorted(set(scaled)):
         print(f"lindelta: warning: {w}")
+    if motor:
+        print(f"limiting case (payload {limiting['payload_kg']:.3g} kg), {motor}")
     if verify is not None:
         print(f"MuJoCo under CTC, limiting case: peak force {verify['peak_force_over_limit']:.4f} "
               f"of the limit, max tracking error {verify['max_error_m'] * 1e3:.3f} mm")

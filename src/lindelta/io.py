@@ -367,7 +367,10 @@ class OutputDir:
         self.written: list[str] = []
         if marker.exists():
             self.written = [ln for ln in marker.read_text().splitlines() if ln]
-            if not force:
+            # a run refused or interrupted before it wrote any output left only
+            # its marks (RUNNING): nothing to protect, the directory is reusable
+            outputs = [n for n in self.written if n != RUNNING and (p / n).exists()]
+            if not force and outputs:
                 raise OutputError(
                     f"output directory {str(p)!r} already holds lindelta results; pass --force "
                     f"(force=True) to overwrite them, or choose another directory")

@@ -208,6 +208,36 @@ def sizing(result, transmission: Transmission | None = None, robot=None) -> dict
     return out
 
 
+def verdict(size: dict) -> str | None:
+    """One line saying whether the motor of a :func:`sizing` result is
+    enough: its peak torque against the rated curve (rotor inertia included),
+    its RMS torque against the continuous rating and the largest inertia
+    ratio; None when the transmission gives no rating to judge by."""
+    axes = size.get("axes") or []
+    parts, ok = [], True
+    worst = [a.get("worst_torque_to_rated") for a in axes]
+    if any(w is not None for w in worst):
+        k = int(np.nanargmax([w if w is not None else -1.0 for w in worst]))
+        good = worst[k] <= 1.0
+        ok &= good
+        parts.append(f"peak torque {worst[k]:.2f} of the rated curve (axis {k + 1}, rotor "
+                     f"inertia included): {'within' if good else 'OUTSIDE'} it")
+    rms = [a.get("rms_to_rated") for a in axes]
+    if any(r is not None for r in rms):
+        k = int(np.nanargmax([r if r is not None else -1.0 for r in rms]))
+        good = rms[k] <= 1.0
+        ok &= good
+        parts.append(f"RMS torque {rms[k]:.2f} of the continuous rating (axis {k + 1})"
+                     + ("" if good else ": OVER it"))
+    if not parts:
+        return None
+    ratio = [a.get("inertia_ratio_max") for a in axes if a.get("inertia_ratio_max") is not None]
+    if ratio:
+        parts.append(f"load-to-rotor inertia ratio up to {max(ratio):.1f}")
+    return ("motor: " + ("enough" if ok else "NOT enough") + " for this motion; "
+            + "; ".join(parts))
+
+
 def plot_sizing(result, path, transmission: Transmission | None = None, title: str = ""):
     """Force against speed per axis (the run's operating points), with the
     motor's rated curve mapped to the carriage (f = tau eta / k, v = k

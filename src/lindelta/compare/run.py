@@ -170,4 +170,7 @@ def run(args) -> int:
           f"{res['wall_s']:.1f} s; results in {args.out}")
     from .report import markdown
     print(markdown(spec, res["records"], spec.options["metrics"][0]))
-    return 1 if n_bad else 0
+    # a controller that loses the robot in a scenario is a result of the
+    # comparison (ranked last there, "stopped" in the tables), not a failure of
+    # the command: every pair ran, as a sweep counts its failed runs and exits 0
+    return 0
