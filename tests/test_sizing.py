@@ -120,3 +120,19 @@ def test_simulate_writes_the_sizing_of_the_run(tmp_path):
     rows = list(csv.DictReader(lines))
     f1 = [abs(float(r["f1_n"])) for r in rows[:-1]]
     assert axes[0]["peak_force_N"] == pytest.approx(max(f1), rel=1e-9)
+
+
+def test_verdict_names_the_worst_axis_and_says_not_enough():
+    from lindelta.sizing import verdict
+
+    ok = {"axes": [{"worst_torque_to_rated": 0.5, "rms_to_rated": 0.3, "inertia_ratio_max": 2.0},
+                   {"worst_torque_to_rated": 0.8, "rms_to_rated": 0.4}]}
+    assert verdict(ok).startswith("motor: enough") and "0.80 of the rated curve (axis 2" in \
+        verdict(ok) and "inertia ratio up to 2.0" in verdict(ok)
+    peak = {"axes": [{"worst_torque_to_rated": 0.5}, {"worst_torque_to_rated": 1.24},
+                     {"worst_torque_to_rated": 0.9}]}
+    assert verdict(peak).startswith("motor: NOT enough") and "1.24" in verdict(peak) \
+        and "axis 2" in verdict(peak) and "OUTSIDE" in verdict(peak)
+    rms = {"axes": [{"worst_torque_to_rated": 0.9, "rms_to_rated": 1.1}]}
+    assert verdict(rms).startswith("motor: NOT enough") and "OVER" in verdict(rms)
+    assert verdict({"axes": [{"peak_force_N": 3.0}]}) is None   # no rating: no verdict

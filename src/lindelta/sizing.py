@@ -214,21 +214,22 @@ def verdict(size: dict) -> str | None:
     its RMS torque against the continuous rating and the largest inertia
     ratio; None when the transmission gives no rating to judge by."""
     axes = size.get("axes") or []
+
+    def worst(key):
+        """(axis, value) of the largest ``key`` over the axes, or None."""
+        vals = [(a.get(key), i) for i, a in enumerate(axes) if a.get(key) is not None]
+        return None if not vals else max(vals)[::-1]
+
     parts, ok = [], True
-    worst = [a.get("worst_torque_to_rated") for a in axes]
-    if any(w is not None for w in worst):
-        k = int(np.nanargmax([w if w is not None else -1.0 for w in worst]))
-        good = worst[k] <= 1.0
-        ok &= good
-        parts.append(f"peak torque {worst[k]:.2f} of the rated curve (axis {k + 1}, rotor "
-                     f"inertia included): {'within' if good else 'OUTSIDE'} it")
-    rms = [a.get("rms_to_rated") for a in axes]
-    if any(r is not None for r in rms):
-        k = int(np.nanargmax([r if r is not None else -1.0 for r in rms]))
-        good = rms[k] <= 1.0
-        ok &= good
-        parts.append(f"RMS torque {rms[k]:.2f} of the continuous rating (axis {k + 1})"
-                     + ("" if good else ": OVER it"))
+    peak, rms = worst("worst_torque_to_rated"), worst("rms_to_rated")
+    if peak is not None:
+        ok &= peak[1] <= 1.0
+        parts.append(f"peak torque {peak[1]:.2f} of the rated curve (axis {peak[0] + 1}, rotor "
+                     f"inertia included): {'within' if peak[1] <= 1.0 else 'OUTSIDE'} it")
+    if rms is not None:
+        ok &= rms[1] <= 1.0
+        parts.append(f"RMS torque {rms[1]:.2f} of the continuous rating (axis {rms[0] + 1})"
+                     + ("" if rms[1] <= 1.0 else ": OVER it"))
     if not parts:
         return None
     ratio = [a.get("inertia_ratio_max") for a in axes if a.get("inertia_ratio_max") is not None]
