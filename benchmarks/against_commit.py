@@ -44,16 +44,18 @@ if what in ("ctc", "pid"):
     ld.simulate(plant, c, traj, 1.0)  # compile / cache load
     ts = []
     for _ in range(5):
-        t0 = time.perf_counter(); ld.simulate(plant, c, traj, 10.0); ts.append(time.perf_counter() - t0)
-    out["s"] = sorted(ts)[2]
+        t0, c0 = time.perf_counter(), time.process_time(); ld.simulate(plant, c, traj, 10.0)
+        ts.append((time.perf_counter() - t0, time.process_time() - c0))
+    out["s"] = sorted(w for w, _ in ts)[2]; out["cpu"] = sorted(c for _, c in ts)[2]
 elif what == "mujoco":
     plant = ld.plants.make_plant("mujoco", robot)
     c = make("ctc")
     ld.simulate(plant, c, traj, 0.2)
     ts = []
     for _ in range(3):
-        t0 = time.perf_counter(); ld.simulate(plant, c, traj, 2.0); ts.append(time.perf_counter() - t0)
-    out["s"] = sorted(ts)[1]
+        t0, c0 = time.perf_counter(), time.process_time(); ld.simulate(plant, c, traj, 2.0)
+        ts.append((time.perf_counter() - t0, time.process_time() - c0))
+    out["s"] = sorted(w for w, _ in ts)[1]; out["cpu"] = sorted(c for _, c in ts)[1]
 elif what == "sweep":
     import tempfile, pathlib
     from lindelta.sweep import run_sweep
@@ -64,13 +66,20 @@ print(json.dumps(out))
 """
 
 
+#: which clock the comparisons use: "s" (wall) or "cpu" (the process's CPU
+#: time, which a shared machine's load moves less; the sweep, which runs in
+#: worker processes, is always timed by the wall clock)
+CLOCK = "s"
+
+
 def run(src: Path, what: str, *extra) -> float:
     env = dict(os.environ, PYTHONPATH=str(src))
     r = subprocess.run([sys.executable, "-c", SNIPPET, what, *extra], env=env,
                        capture_output=True, text=True, timeout=3600)
     if r.returncode:
         raise SystemExit(f"{what} failed under {src}:\n{r.stderr[-2000:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])["s"]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    return got.get(CLOCK, got["s"])
 
 
 def sweep_spec(tmp: Path) -> Path:
@@ -133,7 +142,11 @@ def main(argv=None):
                                                  "landing before the plug-in redesign)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--sweep", action="store_true", help="also the 1,000-run sweep (slow)")
+    ap.add_argument("--cpu", action="store_true",
+                    help="compare process CPU time instead of wall time (a loaded machine)")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = "cpu" if args.cpu else "s"
     got = measure(args.base, args.rounds, args.sweep)
     print(f"| measurement | before ({args.base}) | after | after / before | rounds |")
     print("|---|---:|---:|---:|---:|")
