@@ -2,17 +2,30 @@
 
 Importing :mod:`lindelta` loads numpy, numba and the plug-ins, which takes a
 second or two; a Ctrl-C in that time would end in a KeyboardInterrupt
-traceback before :func:`lindelta.cli.main` could catch it. This module
-imports nothing heavy itself, so it can turn that Ctrl-C into the CLI's own
-"interrupted" line and exit status 130.
+traceback before :func:`lindelta.cli.main` could catch it, and MuJoCo's
+import starts a short-lived Python subprocess (GLFW's library probe) that a
+terminal's Ctrl-C, sent to the whole process group, would make print one of
+its own. So SIGINT is blocked while lindelta and its plug-ins import (a
+blocked signal stays blocked in the children started meanwhile) and
+unblocked afterwards, when a Ctrl-C that came in the meantime is delivered
+here: the CLI's one line "lindelta: interrupted", exit status 130.
 """
 
+import signal
 import sys
 
 
 def main() -> int:
+    blocked = hasattr(signal, "pthread_sigmask")
     try:
-        from lindelta.cli import main as cli_main
+        if blocked:
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            from lindelta.cli import main as cli_main
+            from lindelta.plants import mujoco as _mujoco  # noqa: F401  (imports MuJoCo)
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending Ctrl-C lands here
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
         return 130

@@ -220,13 +220,17 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
         script = shutil.which("lindelta")
     assert script, "the lindelta console script is installed with the package"
     cfg = Path(__file__).resolve().parents[1] / "examples" / "paper_ctc.toml"
-    for delay in (0.05, 0.3):
+    import os
+
+    for delay in (0.05, 0.3, 0.8):
+        # to the whole process group, as a terminal sends it: MuJoCo's import
+        # starts a Python subprocess (GLFW's probe) that must not print either
         p = subprocess.Popen([str(script), "simulate", str(cfg), "--out", str(tmp_path / "o"),
                               "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT,
-                                                                         signal.SIG_DFL))
+                             text=True, start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         time.sleep(delay)
-        p.send_signal(signal.SIGINT)
+        os.killpg(p.pid, signal.SIGINT)
         out, err = p.communicate(timeout=120)
         assert p.returncode == 130, (delay, p.returncode, err)
         assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
