@@ -82,6 +82,8 @@ def test_a_directory_with_other_files_is_still_refused_without_force(tmp_path):
         run_sweep(sf, out, workers=0, progress=False)
     (out / "notes.txt").unlink()
     (out / MARKER).write_text("results.json\ntimeseries.csv\n")  # a simulate output
+    for name in ("results.json", "timeseries.csv"):
+        (out / name).write_text("x\n")
     with pytest.raises(Exception, match="already holds lindelta results"):
         run_sweep(sf, out, workers=0, progress=False)
 

@@ -368,9 +368,11 @@ class OutputDir:
         if marker.exists():
             self.written = [ln for ln in marker.read_text().splitlines() if ln]
             # a run refused or interrupted before it wrote any output left only
-            # its marks (RUNNING): nothing to protect, the directory is reusable
+            # its marks (RUNNING, the marker): with nothing else there, nothing
+            # to protect, and the directory is reusable without --force
             outputs = [n for n in self.written if n != RUNNING and (p / n).exists()]
-            if not force and outputs:
+            others = [n for n in existing if n not in (MARKER, RUNNING)]
+            if not force and (outputs or others):
                 raise OutputError(
                     f"output directory {str(p)!r} already holds lindelta results; pass --force "
                     f"(force=True) to overwrite them, or choose another directory")
