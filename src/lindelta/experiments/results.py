@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,7 @@ import numpy as np
 from .._util import jsonable
 from ..errors import OutputError
 from ..io import atomic_write_text
+from ..simulation import SimResult
 
 FORMAT = "lindelta-results"
 #: Version of the layout written by :func:`results_document`. 1 is the name
@@ -147,32 +148,10 @@ def _num(x) -> float:
 
 
 @dataclass
-class RunSeries:
-    """The samples of one run read back from its CSV (the fields of SimResult).
-
-    Attributes
-    ----------
-    t : (N,) s
-    q, qd, q_ref, qd_ref, qdd_ref : (N, 3) m, m/s, m/s^2
-    p, p_ref : (N, 3) m, platform position and its reference, base frame
-    f : (N, 3) N, the applied actuator forces
-    extra : dict of (N,) arrays, the plant's diagnostic columns
-    complete : bool
-    message : str
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    q_ref: np.ndarray
-    qd_ref: np.ndarray
-    qdd_ref: np.ndarray
-    p: np.ndarray
-    p_ref: np.ndarray
-    f: np.ndarray
-    extra: dict = field(default_factory=dict)
-    complete: bool = True
-    message: str = ""
+class RunSeries(SimResult):
+    """The samples of one run read back from its CSV: the fields of
+    :class:`~lindelta.simulation.SimResult` (declared there once), with
+    ``meta`` empty (the run's settings are in its results.json entry)."""
 
 
 @dataclass
