@@ -217,10 +217,19 @@ class LocalPool:
 
     def _died(self) -> str:
         """Which worker died, and how (the pool terminates the others with SIGTERM)."""
-        for p in self._procs.values():
-            with contextlib.suppress(Exception):
-                p.join(timeout=1.0)
-        dead = [(pid, p.exitcode) for pid, p in self._procs.items() if p.exitcode is not None]
+        # the pool fails the futures before its own thread joins the workers, and
+        # two threads reaping one child race (the loser sees ECHILD and no exit
+        # code), so read the exit codes until they are known, for a few seconds
+        deadline = time.monotonic() + 5.0
+        while True:
+            for p in self._procs.values():
+                with contextlib.suppress(Exception):
+                    p.join(timeout=0.2)
+            codes = {pid: p.exitcode for pid, p in self._procs.items()}
+            if all(c is not None for c in codes.values()) or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        dead = [(pid, c) for pid, c in codes.items() if c is not None]
         first = [d for d in dead if d[1] != -signal.SIGTERM] or dead
         if not first:
             return "a worker process died"
