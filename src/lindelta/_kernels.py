@@ -28,8 +28,9 @@ SINGULAR = 2
 
 
 @kernel(inline=True)
-def inv3(A):
-    """Inverse and determinant of a 3x3 matrix by its adjugate."""
+def inv3_into(A, out):
+    """``out`` = A^-1 of a 3x3 matrix by its adjugate (NaN if singular);
+    returns the determinant. ``out`` must not be ``A``."""
     a, b, c = A[0, 0], A[0, 1], A[0, 2]
     d, e, f = A[1, 0], A[1, 1], A[1, 2]
     g, h, i = A[2, 0], A[2, 1], A[2, 2]
@@ -37,10 +38,9 @@ def inv3(A):
     c01 = f * g - d * i
     c02 = d * h - e * g
     det = a * c00 + b * c01 + c * c02
-    out = np.empty((3, 3))
     if det == 0.0 or not np.isfinite(det):
         out[:, :] = np.nan
-        return out, det
+        return det
     r = 1.0 / det
     out[0, 0] = c00 * r
     out[0, 1] = (c * h - b * i) * r
@@ -51,14 +51,28 @@ def inv3(A):
     out[2, 0] = c02 * r
     out[2, 1] = (b * g - a * h) * r
     out[2, 2] = (a * e - b * d) * r
+    return det
+
+
+@kernel(inline=True)
+def inv3(A):
+    """Inverse and determinant of a 3x3 matrix by its adjugate."""
+    out = np.empty((3, 3))
+    det = inv3_into(A, out)
     return out, det
+
+
+@kernel(inline=True)
+def matvec3_into(A, x, y):
+    """y = A x for a 3x3 A (y must not be x)."""
+    for i in range(3):
+        y[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
 
 
 @kernel(inline=True)
 def matvec3(A, x):
     y = np.empty(3)
-    for i in range(3):
-        y[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    matvec3_into(A, x, y)
     return y
 
 
@@ -94,25 +108,18 @@ def ik(rp, p):
     return q, status
 
 
-@kernel
-def fk(rp, q):
-    """Forward kinematics: intersection of the three spheres |P - S_i| = L.
-
-    ``S_i = (R e_i, q_i)``. Of the two intersections the one with the larger z
-    is taken (platform farther from the base than the sliders). Returns
-    (p, status). Written with scalars (no temporary arrays): it runs in every
-    dynamics evaluation.
-    """
+@kernel(inline=True)
+def fk_into(rp, q, p):
+    """Forward kinematics into ``p`` (3,); returns the status (see :func:`fk`)."""
     R = rp[0]
     L = rp[1]
-    p = np.empty(3)
     # sphere centres S_1 (origin of the local frame), S_2, S_3
     c1x, c1y, c1z = R * rp[2], R * rp[3], q[0]
     exx, exy, exz = R * rp[4] - c1x, R * rp[5] - c1y, q[1] - c1z
     dd = np.sqrt(exx * exx + exy * exy + exz * exz)
     if not dd > 0.0:
         p[:] = np.nan
-        return p, SINGULAR
+        return SINGULAR
     exx, exy, exz = exx / dd, exy / dd, exz / dd
     tx, ty, tz = R * rp[6] - c1x, R * rp[7] - c1y, q[2] - c1z
     i = exx * tx + exy * ty + exz * tz
@@ -120,7 +127,7 @@ def fk(rp, q):
     j = np.sqrt(eyx * eyx + eyy * eyy + eyz * eyz)
     if not j > 0.0:
         p[:] = np.nan
-        return p, SINGULAR
+        return SINGULAR
     eyx, eyy, eyz = eyx / j, eyy / j, eyz / j
     ezx = exy * eyz - exz * eyy
     ezy = exz * eyx - exx * eyz
@@ -130,21 +137,33 @@ def fk(rp, q):
     z2 = L * L - x * x - y * y
     if not z2 >= 0.0:
         p[:] = np.nan
-        return p, NO_SOLUTION
+        return NO_SOLUTION
     z = np.sqrt(z2)
     if ezz < 0.0:
         z = -z
     p[0] = c1x + x * exx + y * eyx + z * ezx
     p[1] = c1y + x * exy + y * eyy + z * ezy
     p[2] = c1z + x * exz + y * eyz + z * ezz
-    return p, OK
+    return OK
+
+
+@kernel
+def fk(rp, q):
+    """Forward kinematics: intersection of the three spheres |P - S_i| = L.
+
+    ``S_i = (R e_i, q_i)``. Of the two intersections the one with the larger z
+    is taken (platform farther from the base than the sliders). Returns
+    (p, status). Written with scalars (no temporary arrays): it runs in every
+    dynamics evaluation.
+    """
+    p = np.empty(3)
+    return p, fk_into(rp, q, p)
 
 
 @kernel(inline=True)
-def jac(rp, p, q):
-    """Jacobian J (qd = J pd), rows l_i^T / (l_i . u). Returns (J, status)."""
+def jac_into(rp, p, q, J):
+    """Jacobian into ``J`` (3, 3); returns the status (see :func:`jac`)."""
     R = rp[0]
-    J = np.empty((3, 3))
     status = OK
     for i in range(3):
         lx = p[0] - R * rp[2 + 2 * i]
@@ -155,7 +174,14 @@ def jac(rp, p, q):
         J[i, 0] = lx / lz
         J[i, 1] = ly / lz
         J[i, 2] = 1.0
-    return J, status
+    return status
+
+
+@kernel(inline=True)
+def jac(rp, p, q):
+    """Jacobian J (qd = J pd), rows l_i^T / (l_i . u). Returns (J, status)."""
+    J = np.empty((3, 3))
+    return J, jac_into(rp, p, q, J)
 
 
 @kernel(inline=True)
@@ -183,15 +209,16 @@ def bias(p, q, pd, qd):
 # with U the 3x3 matrix whose rows are u_i^T = e_z^T (docs/derivations.md).
 
 
-@kernel
-def terms_at(rp, coef, p, q, qd):
-    """(M, c, G, pd, status) at a known platform position p."""
+@kernel(inline=True)
+def terms_at_into(rp, coef, p, q, qd, J, Ji, M, c, G, pd):
+    """:func:`terms_at` into M (3, 3), c, G, pd (3,), with J, Ji (3, 3) as
+    scratch (J and J^-1 on return); returns the status."""
     alpha, beta, gamma, sigma, pim = coef[0], coef[1], coef[2], coef[3], coef[4]
-    J, status = jac(rp, p, q)
-    Ji, det = inv3(J)
+    status = jac_into(rp, p, q, J)
+    det = inv3_into(J, Ji)
     if status != OK or not np.isfinite(det):
         status = SINGULAR
-    pd = matvec3(Ji, qd)
+    matvec3_into(Ji, qd, pd)
     # h_i = |pd - qd_i u|^2 / (p_z - q_i), then a = J^-1 h
     h0 = (pd[0] * pd[0] + pd[1] * pd[1] + (pd[2] - qd[0]) ** 2) / (p[2] - q[0])
     h1 = (pd[0] * pd[0] + pd[1] * pd[1] + (pd[2] - qd[1]) ** 2) / (p[2] - q[1])
@@ -200,9 +227,6 @@ def terms_at(rp, coef, p, q, qd):
     a1 = Ji[1, 0] * h0 + Ji[1, 1] * h1 + Ji[1, 2] * h2
     a2 = Ji[2, 0] * h0 + Ji[2, 1] * h1 + Ji[2, 2] * h2
     g0, g1, g2 = rp[14], rp[15], rp[16]
-    M = np.empty((3, 3))
-    c = np.empty(3)
-    G = np.empty(3)
     for r in range(3):
         for k in range(r, 3):
             s = Ji[0, r] * Ji[0, k] + Ji[1, r] * Ji[1, k] + Ji[2, r] * Ji[2, k]
@@ -214,18 +238,48 @@ def terms_at(rp, coef, p, q, qd):
         jtg = Ji[0, r] * g0 + Ji[1, r] * g1 + Ji[2, r] * g2
         c[r] = -(beta * jta + gamma * a2)
         G[r] = -sigma * g2 - pim * jtg
+    return status
+
+
+@kernel
+def terms_at(rp, coef, p, q, qd):
+    """(M, c, G, pd, status) at a known platform position p."""
+    J = np.empty((3, 3))
+    Ji = np.empty((3, 3))
+    M = np.empty((3, 3))
+    c = np.empty(3)
+    G = np.empty(3)
+    pd = np.empty(3)
+    status = terms_at_into(rp, coef, p, q, qd, J, Ji, M, c, G, pd)
     return M, c, G, pd, status
+
+
+#: scratch layout of the allocation-free dynamics (a (6, 3, 3) array W):
+#: W[0] J, W[1] J^-1, W[2] M, W[3] M^-1, W[4] rows p, c, G, W[5] rows pd, b, ff
+N_WORK = 6
+
+
+@kernel(inline=True)
+def terms_into(rp, coef, q, qd, W):
+    """:func:`terms` into the scratch ``W`` (layout at :data:`N_WORK`): M in
+    W[2], p, c, G in W[4], pd in W[5, 0]; all NaN where q has no forward
+    kinematics. Returns the status."""
+    status = fk_into(rp, q, W[4, 0])
+    if status != OK:
+        W[2, :, :] = np.nan
+        W[4, 1:, :] = np.nan
+        W[5, 0, :] = np.nan
+        return status
+    return terms_at_into(rp, coef, W[4, 0], q, qd, W[0], W[1], W[2], W[4, 1], W[4, 2],
+                         W[5, 0])
 
 
 @kernel(inline=True)
 def terms(rp, coef, q, qd):
     """(M, c, G, p, pd, status) at joint state (q, qd), p by forward kinematics."""
-    p, status = fk(rp, q)
-    if status != OK:
-        nan3 = np.full(3, np.nan)
-        return np.full((3, 3), np.nan), nan3, nan3.copy(), p, nan3.copy(), status
-    M, c, G, pd, status = terms_at(rp, coef, p, q, qd)
-    return M, c, G, p, pd, status
+    W = np.empty((N_WORK, 3, 3))
+    status = terms_into(rp, coef, q, qd, W)
+    return W[2].copy(), W[4, 1].copy(), W[4, 2].copy(), W[4, 0].copy(), W[5, 0].copy(), status
 
 
 @kernel(inline=True)
@@ -235,10 +289,26 @@ def solve3(M, b):
 
 
 @kernel(inline=True)
+def forward_dyn_into(rp, coef, q, qd, f, qdd, W):
+    """qdd = M^-1 (f - c - G) into ``qdd``, with the scratch ``W``
+    (:data:`N_WORK`); returns the status. No array is allocated: this runs
+    four times per physics step of the rigid-rod plant."""
+    status = terms_into(rp, coef, q, qd, W)
+    b = W[5, 1]
+    for i in range(3):
+        b[i] = f[i] - W[4, 1, i] - W[4, 2, i]
+    inv3_into(W[2], W[3])
+    matvec3_into(W[3], b, qdd)
+    return status
+
+
+@kernel(inline=True)
 def forward_dyn(rp, coef, q, qd, f):
     """qdd = M^-1 (f - c - G). Returns (qdd, status)."""
-    M, c, G, p, pd, status = terms(rp, coef, q, qd)
-    return solve3(M, f - c - G), status
+    qdd = np.empty(3)
+    W = np.empty((N_WORK, 3, 3))
+    status = forward_dyn_into(rp, coef, q, qd, f, qdd, W)
+    return qdd, status
 
 
 @kernel
@@ -262,47 +332,59 @@ def energy(rp, coef_e, q, qd):
 
 
 @kernel(inline=True)
-def plant_accel(rp, coef, q, qd, f, visc, coul, v_eps):
-    """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps)."""
-    ff = np.empty(3)
+def plant_accel_into(rp, coef, q, qd, f, visc, coul, v_eps, qdd, W):
+    """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps),
+    into ``qdd``, with the scratch ``W`` (:data:`N_WORK`); returns the status."""
+    ff = W[5, 2]
     for i in range(3):
         ff[i] = f[i] - visc[i] * qd[i]
         if coul[i] != 0.0:
             ff[i] -= coul[i] * np.tanh(qd[i] / v_eps)
-    return forward_dyn(rp, coef, q, qd, ff)
+    return forward_dyn_into(rp, coef, q, qd, ff, qdd, W)
+
+
+@kernel(inline=True)
+def plant_accel(rp, coef, q, qd, f, visc, coul, v_eps):
+    """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps).
+    Returns (qdd, status)."""
+    qdd = np.empty(3)
+    W = np.empty((N_WORK, 3, 3))
+    status = plant_accel_into(rp, coef, q, qd, f, visc, coul, v_eps, qdd, W)
+    return qdd, status
 
 
 @kernel
-def rk4_steps(rp, coef, q, qd, f, dt, n, visc, coul, veps):
+def rk4_steps(rp, coef, q0, qd0, f, dt, n, visc, coul, veps):
     """n classical RK4 steps of size dt under a constant force. Returns (q, qd, status).
 
-    The stage states are updated in place in preallocated arrays (the state is
-    six numbers; temporaries would cost more than the arithmetic)."""
-    q = q.copy()
-    qd = qd.copy()
-    q2 = np.empty(3)
-    v2 = np.empty(3)
-    q3 = np.empty(3)
-    v3 = np.empty(3)
-    q4 = np.empty(3)
-    v4 = np.empty(3)
+    The stage states, accelerations and the dynamics' scratch live in two
+    arrays allocated once per call (the state is six numbers; temporaries
+    would cost more than the arithmetic)."""
+    S = np.empty((14, 3))
+    W = np.empty((N_WORK, 3, 3))
+    q, qd = S[0], S[1]
+    q2, v2, q3, v3, q4, v4 = S[2], S[3], S[4], S[5], S[6], S[7]
+    a1, a2, a3, a4 = S[8], S[9], S[10], S[11]
+    for i in range(3):
+        q[i] = q0[i]
+        qd[i] = qd0[i]
     status = OK
     h = 0.5 * dt
     w = dt / 6.0
     for _ in range(n):
-        a1, s1 = plant_accel(rp, coef, q, qd, f, visc, coul, veps)
+        s1 = plant_accel_into(rp, coef, q, qd, f, visc, coul, veps, a1, W)
         for i in range(3):
             q2[i] = q[i] + h * qd[i]
             v2[i] = qd[i] + h * a1[i]
-        a2, s2 = plant_accel(rp, coef, q2, v2, f, visc, coul, veps)
+        s2 = plant_accel_into(rp, coef, q2, v2, f, visc, coul, veps, a2, W)
         for i in range(3):
             q3[i] = q[i] + h * v2[i]
             v3[i] = qd[i] + h * a2[i]
-        a3, s3 = plant_accel(rp, coef, q3, v3, f, visc, coul, veps)
+        s3 = plant_accel_into(rp, coef, q3, v3, f, visc, coul, veps, a3, W)
         for i in range(3):
             q4[i] = q[i] + dt * v3[i]
             v4[i] = qd[i] + dt * a3[i]
-        a4, s4 = plant_accel(rp, coef, q4, v4, f, visc, coul, veps)
+        s4 = plant_accel_into(rp, coef, q4, v4, f, visc, coul, veps, a4, W)
         finite = True
         for i in range(3):
             q[i] += w * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
@@ -341,15 +423,33 @@ def joint_ref(rp, p, pd, pdd):
 # control laws
 
 
+@kernel(inline=True)
+def ctc_law_into(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr, f, W):
+    """Computed torque, eq. (8): f = M (qdd_d + Kv e' + Kp e) + c + G at the
+    measured state, into ``f``, with the scratch ``W`` (:data:`N_WORK`);
+    returns the status."""
+    status = terms_into(rp, coef, q, qd, W)
+    e, ed, a = W[5, 0], W[5, 2], W[5, 1]  # pd and the friction slot are free here
+    for i in range(3):
+        e[i] = qr[i] - q[i]
+        ed[i] = qdr[i] - qd[i]
+    for i in range(3):
+        a[i] = (qddr[i] + (Kv[i, 0] * ed[0] + Kv[i, 1] * ed[1] + Kv[i, 2] * ed[2])
+                + (Kp[i, 0] * e[0] + Kp[i, 1] * e[1] + Kp[i, 2] * e[2]))
+    M = W[2]
+    for i in range(3):
+        f[i] = (M[i, 0] * a[0] + M[i, 1] * a[1] + M[i, 2] * a[2]) + W[4, 1, i] + W[4, 2, i]
+    return status
+
+
 @kernel
 def ctc_law(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr):
     """Computed torque, eq. (8): f = M (qdd_d + Kv e' + Kp e) + c + G at the
     measured state. Returns (f, status)."""
-    M, c, G, p, pd, status = terms(rp, coef, q, qd)
-    e = qr - q
-    ed = qdr - qd
-    a = qddr + matvec3(Kv, ed) + matvec3(Kp, e)
-    return matvec3(M, a) + c + G, status
+    f = np.empty(3)
+    W = np.empty((N_WORK, 3, 3))
+    status = ctc_law_into(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr, f, W)
+    return f, status
 
 
 @kernel
@@ -368,24 +468,40 @@ def pid_law(Kp, Ki, Kd, fmax, e, ed, integ, dt):
 
 
 @kernel(inline=True)
-def saturate(f, fmax):
-    out = np.empty(3)
+def saturate_into(f, fmax, out):
+    """out = f clipped to +-fmax, NaN kept (out may be f)."""
     for i in range(3):
         if f[i] != f[i]:  # keep NaN visible
             out[i] = f[i]
         else:
             out[i] = min(max(f[i], -fmax[i]), fmax[i])
+
+
+@kernel(inline=True)
+def saturate(f, fmax):
+    out = np.empty(3)
+    saturate_into(f, fmax, out)
     return out
+
+
+@kernel(inline=True)
+def ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, W):
+    """:func:`ctc_law` then :func:`saturate` into ``f``, with the scratch
+    ``W`` (:data:`N_WORK`); NaN where the measured state has no kinematics
+    (so the loop stops visibly)."""
+    st = ctc_law_into(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr, f, W)
+    if st != OK:
+        f[:] = np.nan
+    saturate_into(f, fmax, f)
 
 
 @kernel
 def ctc_command(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr):
     """:func:`ctc_law` then :func:`saturate`, in one call; NaN where the
     measured state has no kinematics (so the loop stops visibly)."""
-    f, st = ctc_law(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr)
-    if st != OK:
-        f[:] = np.nan
-    return saturate(f, fmax)
+    f = np.empty(3)
+    ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, np.empty((N_WORK, 3, 3)))
+    return f
 
 
 @kernel

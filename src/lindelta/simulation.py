@@ -219,6 +219,7 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
     is computed it is (k + 1)."""
     n = q_log.shape[0]
     f = np.empty(3)
+    fs = np.empty(3)
     per_tick = fext.shape[0] > 1
     for k in range(k0, k1):
         st = read(pf, pi, q_log[k], qd_log[k], p_log[k], diag_log[k], info)
@@ -261,7 +262,7 @@ def run_ticks(law, cparams, cstate, read, step, pf, pi,
             for i in range(3):
                 f_log[k, i] = f[i]
             return k + 1, S.NAN_FORCE
-        fs = K.saturate(f, fmax_act)
+        K.saturate_into(f, fmax_act, fs)
         if k == n - 1:
             for i in range(3):
                 f_log[k, i] = fs[i]

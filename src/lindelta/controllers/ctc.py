@@ -30,9 +30,8 @@ def ctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     coef = params[_CO:_KP]
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
-    out = K.ctc_command(rp, coef, Kp, Kv, params[_FM:_N], q, qd, qr, qdr, qddr)
-    for i in range(3):
-        f[i] = out[i]
+    K.ctc_command_into(rp, coef, Kp, Kv, params[_FM:_N], q, qd, qr, qdr, qddr, f,
+                       np.empty((K.N_WORK, 3, 3)))
     return 0
 
 
