@@ -96,3 +96,31 @@ def test_compiled_kernels_equal_python_reference():
     # and the rk4 runs really moved
     assert compiled["pid_law_saturated"][3] == 1e-4
     assert compiled["rk4_rr"][:3] != compiled["ik"][:3]
+
+
+def test_cached_machine_code_is_dropped_when_any_source_changes(tmp_path):
+    """numba keys a cache on the function's own file only; lindelta's guard
+    drops the package's cached code when any of its sources changed."""
+    pkg = tmp_path / "pkg"
+    (pkg / "sub" / "__pycache__").mkdir(parents=True)
+    (pkg / "__pycache__").mkdir()
+    (pkg / "a.py").write_text("x = 1\n")
+    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    cached = [pkg / "__pycache__" / "a.f-3.py311.nbi", pkg / "sub" / "__pycache__" / "b.g-1.py311.nbc"]
+    for c in cached:
+        c.write_bytes(b"machine code")
+    keep = pkg / "__pycache__" / "a.cpython-311.pyc"
+    keep.write_bytes(b"bytecode")
+
+    assert jit.guard_cache(pkg) is True  # no stamp yet: whatever is cached is of unknown sources
+    assert not any(c.exists() for c in cached) and keep.exists()
+    for c in cached:
+        c.write_bytes(b"machine code")
+    assert jit.guard_cache(pkg) is False  # sources unchanged: the cache stays
+    assert all(c.exists() for c in cached)
+
+    st = (pkg / "sub" / "b.py").stat()
+    os.utime(pkg / "sub" / "b.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    assert jit.guard_cache(pkg) is True  # one file elsewhere in the package was edited
+    assert not any(c.exists() for c in cached) and keep.exists()
+    assert (pkg / "__pycache__" / jit.CACHE_STAMP).read_text() == jit.sources_stamp(pkg)

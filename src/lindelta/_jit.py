@@ -20,6 +20,63 @@ if JIT_ENABLED:
     except ImportError:  # pragma: no cover - numba is a hard dependency
         JIT_ENABLED = False
 
+#: the file, in the package's __pycache__, that records which sources the
+#: cached machine code was compiled from
+CACHE_STAMP = "lindelta-sources.stamp"
+
+
+def sources_stamp(package_dir) -> str:
+    """A digest of the name, size and modification time of every ``.py``
+    file of the package."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(package_dir)
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        st = path.stat()
+        h.update(f"{path.relative_to(root).as_posix()}:{st.st_size}:{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
+
+
+def guard_cache(package_dir=None) -> bool:
+    """Drop numba's cached machine code of lindelta when any of its sources
+    changed since it was written; True if it did.
+
+    numba keys a cached function on its own file only: a kernel of
+    ``_kernels.py`` compiled into a loop of ``simulation.py`` stays in that
+    loop's cache after ``_kernels.py`` is edited (numba documents this
+    limit), so an edited checkout could run the old code. Only the cache
+    next to the sources is guarded (the default for a writable tree, such as
+    an editable install); a NUMBA_CACHE_DIR elsewhere is the user's to clear.
+    """
+    from pathlib import Path
+
+    root = Path(package_dir or Path(__file__).resolve().parent)
+    stamp_file = root / "__pycache__" / CACHE_STAMP
+    try:
+        stamp = sources_stamp(root)
+        if stamp_file.is_file() and stamp_file.read_text() == stamp:
+            return False
+        dropped = False
+        for cached in root.rglob("__pycache__/*.nb[ic]"):
+            try:
+                cached.unlink()
+                dropped = True
+            except FileNotFoundError:  # another process dropped it first
+                pass
+        stamp_file.parent.mkdir(exist_ok=True)
+        tmp = stamp_file.with_name(f"{CACHE_STAMP}.{os.getpid()}")
+        tmp.write_text(stamp)
+        os.replace(tmp, stamp_file)
+        return dropped
+    except OSError:  # a read-only install: numba then caches elsewhere
+        return False
+
+
+if JIT_ENABLED and not os.environ.get("NUMBA_CACHE_DIR"):
+    guard_cache()
+
 
 def kernel(fn=None, *, inline: bool = False, signature=None):
     """Compile ``fn`` with numba (nopython, cached) unless JIT is disabled.

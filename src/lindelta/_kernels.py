@@ -108,7 +108,7 @@ def ik(rp, p):
     return q, status
 
 
-@kernel(inline=True)
+@kernel
 def fk_into(rp, q, p):
     """Forward kinematics into ``p`` (3,); returns the status (see :func:`fk`)."""
     R = rp[0]
@@ -209,7 +209,7 @@ def bias(p, q, pd, qd):
 # with U the 3x3 matrix whose rows are u_i^T = e_z^T (docs/derivations.md).
 
 
-@kernel(inline=True)
+@kernel
 def terms_at_into(rp, coef, p, q, qd, J, Ji, M, c, G, pd):
     """:func:`terms_at` into M (3, 3), c, G, pd (3,), with J, Ji (3, 3) as
     scratch (J and J^-1 on return); returns the status."""
@@ -259,7 +259,7 @@ def terms_at(rp, coef, p, q, qd):
 N_WORK = 6
 
 
-@kernel(inline=True)
+@kernel
 def terms_into(rp, coef, q, qd, W):
     """:func:`terms` into the scratch ``W`` (layout at :data:`N_WORK`): M in
     W[2], p, c, G in W[4], pd in W[5, 0]; all NaN where q has no forward
@@ -288,7 +288,7 @@ def solve3(M, b):
     return matvec3(Mi, b)
 
 
-@kernel(inline=True)
+@kernel
 def forward_dyn_into(rp, coef, q, qd, f, qdd, W):
     """qdd = M^-1 (f - c - G) into ``qdd``, with the scratch ``W``
     (:data:`N_WORK`); returns the status. No array is allocated: this runs
@@ -331,7 +331,7 @@ def energy(rp, coef_e, q, qd):
 # plant integration (analytic plant)
 
 
-@kernel(inline=True)
+@kernel
 def plant_accel_into(rp, coef, q, qd, f, visc, coul, v_eps, qdd, W):
     """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps),
     into ``qdd``, with the scratch ``W`` (:data:`N_WORK`); returns the status."""
@@ -423,7 +423,7 @@ def joint_ref(rp, p, pd, pdd):
 # control laws
 
 
-@kernel(inline=True)
+@kernel
 def ctc_law_into(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr, f, W):
     """Computed torque, eq. (8): f = M (qdd_d + Kv e' + Kp e) + c + G at the
     measured state, into ``f``, with the scratch ``W`` (:data:`N_WORK`);
@@ -484,7 +484,7 @@ def saturate(f, fmax):
     return out
 
 
-@kernel(inline=True)
+@kernel
 def ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, W):
     """:func:`ctc_law` then :func:`saturate` into ``f``, with the scratch
     ``W`` (:data:`N_WORK`); NaN where the measured state has no kinematics
