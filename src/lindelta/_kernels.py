@@ -108,7 +108,7 @@ def ik(rp, p):
     return q, status
 
 
-@kernel
+@kernel(inline=True)
 def fk_into(rp, q, p):
     """Forward kinematics into ``p`` (3,); returns the status (see :func:`fk`)."""
     R = rp[0]
@@ -209,7 +209,7 @@ def bias(p, q, pd, qd):
 # with U the 3x3 matrix whose rows are u_i^T = e_z^T (docs/derivations.md).
 
 
-@kernel
+@kernel(inline=True)
 def terms_at_into(rp, coef, p, q, qd, J, Ji, M, c, G, pd):
     """:func:`terms_at` into M (3, 3), c, G, pd (3,), with J, Ji (3, 3) as
     scratch (J and J^-1 on return); returns the status."""
@@ -259,7 +259,7 @@ def terms_at(rp, coef, p, q, qd):
 N_WORK = 6
 
 
-@kernel
+@kernel(inline=True)
 def terms_into(rp, coef, q, qd, W):
     """:func:`terms` into the scratch ``W`` (layout at :data:`N_WORK`): M in
     W[2], p, c, G in W[4], pd in W[5, 0]; all NaN where q has no forward
@@ -288,7 +288,7 @@ def solve3(M, b):
     return matvec3(Mi, b)
 
 
-@kernel
+@kernel(inline=True)
 def forward_dyn_into(rp, coef, q, qd, f, qdd, W):
     """qdd = M^-1 (f - c - G) into ``qdd``, with the scratch ``W``
     (:data:`N_WORK`); returns the status. No array is allocated: this runs
@@ -331,7 +331,7 @@ def energy(rp, coef_e, q, qd):
 # plant integration (analytic plant)
 
 
-@kernel
+@kernel(inline=True)
 def plant_accel_into(rp, coef, q, qd, f, visc, coul, v_eps, qdd, W):
     """Slider accelerations with rail friction f_fric = -b qd - Fc tanh(qd / v_eps),
     into ``qdd``, with the scratch ``W`` (:data:`N_WORK`); returns the status."""
@@ -359,12 +359,13 @@ def rk4_steps(rp, coef, q0, qd0, f, dt, n, visc, coul, veps):
 
     The stage states, accelerations and the dynamics' scratch live in two
     arrays allocated once per call (the state is six numbers; temporaries
-    would cost more than the arithmetic)."""
+    would cost more than the arithmetic), and the dynamics are evaluated at
+    one place in the code (compiled once, where four calls would compile
+    four copies)."""
     S = np.empty((14, 3))
     W = np.empty((N_WORK, 3, 3))
     q, qd = S[0], S[1]
-    q2, v2, q3, v3, q4, v4 = S[2], S[3], S[4], S[5], S[6], S[7]
-    a1, a2, a3, a4 = S[8], S[9], S[10], S[11]
+    Q, V, A = S[2:6], S[6:10], S[10:14]  # stage states and accelerations
     for i in range(3):
         q[i] = q0[i]
         qd[i] = qd0[i]
@@ -372,26 +373,24 @@ def rk4_steps(rp, coef, q0, qd0, f, dt, n, visc, coul, veps):
     h = 0.5 * dt
     w = dt / 6.0
     for _ in range(n):
-        s1 = plant_accel_into(rp, coef, q, qd, f, visc, coul, veps, a1, W)
-        for i in range(3):
-            q2[i] = q[i] + h * qd[i]
-            v2[i] = qd[i] + h * a1[i]
-        s2 = plant_accel_into(rp, coef, q2, v2, f, visc, coul, veps, a2, W)
-        for i in range(3):
-            q3[i] = q[i] + h * v2[i]
-            v3[i] = qd[i] + h * a2[i]
-        s3 = plant_accel_into(rp, coef, q3, v3, f, visc, coul, veps, a3, W)
-        for i in range(3):
-            q4[i] = q[i] + dt * v3[i]
-            v4[i] = qd[i] + dt * a3[i]
-        s4 = plant_accel_into(rp, coef, q4, v4, f, visc, coul, veps, a4, W)
+        st = OK
+        for s in range(4):
+            if s == 0:
+                for i in range(3):
+                    Q[0, i] = q[i]
+                    V[0, i] = qd[i]
+            else:
+                c = dt if s == 3 else h
+                for i in range(3):
+                    Q[s, i] = q[i] + c * V[s - 1, i]
+                    V[s, i] = qd[i] + c * A[s - 1, i]
+            st = max(st, plant_accel_into(rp, coef, Q[s], V[s], f, visc, coul, veps, A[s], W))
         finite = True
         for i in range(3):
-            q[i] += w * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-            qd[i] += w * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+            q[i] += w * (V[0, i] + 2.0 * V[1, i] + 2.0 * V[2, i] + V[3, i])
+            qd[i] += w * (A[0, i] + 2.0 * A[1, i] + 2.0 * A[2, i] + A[3, i])
             if not (np.isfinite(q[i]) and np.isfinite(qd[i])):
                 finite = False
-        st = max(max(s1, s2), max(s3, s4))
         if st != OK:
             status = st
             break
@@ -423,7 +422,7 @@ def joint_ref(rp, p, pd, pdd):
 # control laws
 
 
-@kernel
+@kernel(inline=True)
 def ctc_law_into(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr, f, W):
     """Computed torque, eq. (8): f = M (qdd_d + Kv e' + Kp e) + c + G at the
     measured state, into ``f``, with the scratch ``W`` (:data:`N_WORK`);
@@ -484,7 +483,7 @@ def saturate(f, fmax):
     return out
 
 
-@kernel
+@kernel(inline=True)
 def ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, W):
     """:func:`ctc_law` then :func:`saturate` into ``f``, with the scratch
     ``W`` (:data:`N_WORK`); NaN where the measured state has no kinematics
