@@ -35,7 +35,9 @@ def esopd_law(t, q, qd, qr, qdr, qddr, params, state, f):
     st = _eso.eso_tick(t, q, qd, state, params[_WO])
     if st != 0:
         return st
-    M, c, G, p, pd, s2 = K.terms(params[_RP:_CO], params[_CO:_KP], q, qd)
+    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    s2 = K.terms_into(params[_RP:_CO], params[_CO:_KP], q, qd, W)
+    M, c, G = W[2], W[4, 1], W[4, 2]
     if s2 != K.OK:
         for i in range(3):
             f[i] = np.nan

@@ -54,7 +54,9 @@ def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
     qa = qr + h * qdr + 0.5 * h * h * qddr + h * h * h / 6.0 * jerk
     qda = qdr + h * qddr + 0.5 * h * h * jerk
     qdda = qddr + h * jerk
-    M, c, G, p, pd, st = K.terms(params[_RP:_CO], params[_CO:_KP], qa, qda)
+    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    st = K.terms_into(params[_RP:_CO], params[_CO:_KP], qa, qda, W)
+    M, c, G = W[2], W[4, 1], W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
@@ -62,9 +64,7 @@ def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
     out = K.matvec3(M, qdda) + c + G + K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd)
-    fs = K.saturate(out, params[_FM:_AD])
-    for i in range(3):
-        f[i] = fs[i]
+    K.saturate_into(out, params[_FM:_AD], f)
     return 0
 
 

@@ -29,7 +29,9 @@ _RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
 @law
 def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
     zero = np.zeros(3)
-    M, c, G, p, pd, st = K.terms(params[_RP:_CO], params[_CO:_KP], q, zero)
+    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    st = K.terms_into(params[_RP:_CO], params[_CO:_KP], q, zero, W)
+    M, c, G = W[2], W[4, 1], W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
@@ -37,9 +39,7 @@ def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
     out = K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd) + G
-    fs = K.saturate(out, params[_FM:_N])
-    for i in range(3):
-        f[i] = fs[i]
+    K.saturate_into(out, params[_FM:_N], f)
     return 0
 
 

@@ -39,7 +39,9 @@ _RP, _CO, _LA, _BE, _K, _FM, _N = 0, 17, 22, 25, 28, 31, 34
 
 @law
 def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    M, c, G, p, pd, st = K.terms(params[_RP:_CO], params[_CO:_LA], q, qd)
+    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    st = K.terms_into(params[_RP:_CO], params[_CO:_LA], q, qd, W)
+    M, c, G = W[2], W[4, 1], W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
@@ -57,9 +59,7 @@ def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
         elif v < -k:
             v = -k
         a[i] = qddr[i] + lam * ed + v
-    fs = K.saturate(K.matvec3(M, a) + c + G, params[_FM:_N])
-    for i in range(3):
-        f[i] = fs[i]
+    K.saturate_into(K.matvec3(M, a) + c + G, params[_FM:_N], f)
     return 0
 
 

@@ -33,16 +33,16 @@ _RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
 @law
 def tsctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     rp = params[_RP:_CO]
-    p, st1 = K.fk(rp, q)
+    W = np.empty((K.N_WORK, 3, 3))  # p, J, M, c, G, pd at the measured state, in place
+    st = K.terms_into(rp, params[_CO:_KP], q, qd, W)
     pr, st2 = K.fk(rp, qr)
-    if st1 != K.OK or st2 != K.OK:
+    if st == K.NO_SOLUTION or st2 != K.OK:
         for i in range(3):
             f[i] = np.nan
         return 0
-    M, c, G, pd, st = K.terms_at(rp, params[_CO:_KP], p, q, qd)
+    p, J, M, c, G, pd = W[4, 0], W[0], W[2], W[4, 1], W[4, 2], W[5, 0]
     Jr, str_ = K.jac(rp, pr, qr)
     Jri, det = K.inv3(Jr)
-    J, sj = K.jac(rp, p, q)
     if st != K.OK or str_ != K.OK or not np.isfinite(det):
         for i in range(3):
             f[i] = np.nan
@@ -53,9 +53,7 @@ def tsctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     Kv = params[_KV:_FM].reshape((3, 3))
     ap = pddr + K.matvec3(Kv, pdr - pd) + K.matvec3(Kp, pr - p)
     qdd = K.matvec3(J, ap) + K.bias(p, q, pd, qd)
-    fs = K.saturate(K.matvec3(M, qdd) + c + G, params[_FM:_N])
-    for i in range(3):
-        f[i] = fs[i]
+    K.saturate_into(K.matvec3(M, qdd) + c + G, params[_FM:_N], f)
     return 0
 
 
