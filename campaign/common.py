@@ -265,10 +265,13 @@ def verify_complete(out: Path, doc: dict) -> list:
         if np.nanmin(z) < zmin - m or np.nanmax(z) > zmax + m:
             v.append(f"platform z in [{np.nanmin(z):.6g}, {np.nanmax(z):.6g}] m, workspace "
                      f"[{zmin}, {zmax}] m +- {m:.3g}")
-        if rob.get("q_min") is not None and np.nanmin(q) < float(rob["q_min"]):
-            v.append(f"slider below q_min: {np.nanmin(q):.6g} < {rob['q_min']}")
-        if rob.get("q_max") is not None and np.nanmax(q) > float(rob["q_max"]):
-            v.append(f"slider above q_max: {np.nanmax(q):.6g} > {rob['q_max']}")
+        # q_min / q_max: one number or one per rail
+        if rob.get("q_min") is not None and (np.nanmin(q, axis=0)
+                                             < np.asarray(rob["q_min"], float)).any():
+            v.append(f"slider below q_min: {np.nanmin(q, axis=0).tolist()} < {rob['q_min']}")
+        if rob.get("q_max") is not None and (np.nanmax(q, axis=0)
+                                             > np.asarray(rob["q_max"], float)).any():
+            v.append(f"slider above q_max: {np.nanmax(q, axis=0).tolist()} > {rob['q_max']}")
         lim = np.minimum(np.minimum(_limit(sim.get("force_limit")), _limit(ctrl.get("force_limit"))),
                          _limit(plant.get("ctrlrange")))
         over = np.abs(f) > lim * (1 + 1e-9) + 1e-12
@@ -286,10 +289,11 @@ def verify_complete(out: Path, doc: dict) -> list:
                 v.append(f"max_abs_force_n {mf} != largest applied |f| {np.nanmax(np.abs(f))}")
         simd = run.get("simulation", {}).get("plant", {})
         if "slider_range_m" in simd:
-            lo, hi = simd["slider_range_m"]
-            if np.nanmin(q) <= lo or np.nanmax(q) >= hi:
-                v.append(f"slider at MuJoCo's slider range [{lo:.6g}, {hi:.6g}] m: q in "
-                         f"[{np.nanmin(q):.6g}, {np.nanmax(q):.6g}]")
+            # one [lo, hi] for all rails, or one per rail (per-rail strokes)
+            rng = np.broadcast_to(np.asarray(simd["slider_range_m"], float), (3, 2))
+            if ((np.nanmin(q, axis=0) <= rng[:, 0]) | (np.nanmax(q, axis=0) >= rng[:, 1])).any():
+                v.append(f"slider at MuJoCo's slider range {rng.tolist()} m: q in "
+                         f"{np.nanmin(q, axis=0).tolist()} .. {np.nanmax(q, axis=0).tolist()}")
         for c, key in (("constraint_residual_m", "residual_limit"),
                        ("platform_tilt_rad", "tilt_limit")):
             if c in col and plant.get(key) is not None:
