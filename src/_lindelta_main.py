@@ -11,21 +11,25 @@ unblocked afterwards, when a Ctrl-C that came in the meantime is delivered
 here: the CLI's one line "lindelta: interrupted", exit status 130.
 """
 
-import signal
-import sys
+# First, with the C module alone: ``signal`` itself imports enum and
+# functools, time in which a Ctrl-C would still end in a traceback. What
+# remains unguarded is the interpreter's own start-up, before this file runs.
+import _signal
+
+_BLOCKED = hasattr(_signal, "pthread_sigmask")
+_OLD_MASK = _signal.pthread_sigmask(_signal.SIG_BLOCK, {_signal.SIGINT}) if _BLOCKED else None
+
+import sys  # noqa: E402
 
 
 def main() -> int:
-    blocked = hasattr(signal, "pthread_sigmask")
     try:
-        if blocked:
-            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             from lindelta.cli import main as cli_main
             from lindelta.plants import mujoco as _mujoco  # noqa: F401  (imports MuJoCo)
         finally:
-            if blocked:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending Ctrl-C lands here
+            if _BLOCKED:
+                _signal.pthread_sigmask(_signal.SIG_SETMASK, _OLD_MASK)  # a pending Ctrl-C lands here
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
         return 130

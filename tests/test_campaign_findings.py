@@ -224,14 +224,29 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
     cfg = Path(__file__).resolve().parents[1] / "examples" / "paper_ctc.toml"
     import os
 
-    for delay in (0.05, 0.3, 0.8):
+    def sigint_blocked(pid):
+        """True once the entry point has blocked SIGINT (Linux: /proc), None
+        where that cannot be read. Before that the interpreter is still
+        starting, where no Python code of lindelta can act."""
+        try:
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("SigBlk:"):
+                    return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+        except OSError:
+            return None
+        return None
+
+    for delay in (0.0, 0.3, 0.8):
         # to the whole process group, as a terminal sends it: MuJoCo's import
         # starts a Python subprocess (GLFW's probe) that must not print either
         p = subprocess.Popen([str(script), "simulate", str(cfg), "--out", str(tmp_path / "o"),
                               "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-        time.sleep(delay)
+        t0 = time.monotonic()
+        while sigint_blocked(p.pid) is False and time.monotonic() - t0 < 30:
+            time.sleep(0.002)
+        time.sleep(delay if sigint_blocked(p.pid) is not None else delay + 0.3)
         os.killpg(p.pid, signal.SIGINT)
         out, err = p.communicate(timeout=120)
         assert p.returncode == 130, (delay, p.returncode, err)
