@@ -302,15 +302,6 @@ def forward_dyn_into(rp, coef, q, qd, f, qdd, W):
     return status
 
 
-@kernel(inline=True)
-def forward_dyn(rp, coef, q, qd, f):
-    """qdd = M^-1 (f - c - G). Returns (qdd, status)."""
-    qdd = np.empty(3)
-    W = np.empty((N_WORK, 3, 3))
-    status = forward_dyn_into(rp, coef, q, qd, f, qdd, W)
-    return qdd, status
-
-
 @kernel
 def energy(rp, coef_e, q, qd):
     """Kinetic + potential energy of the rigid-rod robot (docs/derivations.md).
@@ -493,14 +484,6 @@ def ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, W):
         f[:] = np.nan
     saturate_into(f, fmax, f)
 
-
-@kernel
-def ctc_command(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr):
-    """:func:`ctc_law` then :func:`saturate`, in one call; NaN where the
-    measured state has no kinematics (so the loop stops visibly)."""
-    f = np.empty(3)
-    ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, np.empty((N_WORK, 3, 3)))
-    return f
 
 
 @kernel
