@@ -191,12 +191,18 @@ def bias(p, q, pd, qd):
     Uses ``L l_i . u = p_z - q_i`` and needs ``qd = J pd`` consistent with pd.
     """
     h = np.empty(3)
+    bias_into(p, q, pd, qd, h)
+    return h
+
+
+@kernel(inline=True)
+def bias_into(p, q, pd, qd, h):
+    """:func:`bias` into ``h`` (3,)."""
     for i in range(3):
         vx = pd[0]
         vy = pd[1]
         vz = pd[2] - qd[i]
         h[i] = (vx * vx + vy * vy + vz * vz) / (p[2] - q[i])
-    return h
 
 
 # --------------------------------------------------------------------------- #
@@ -442,18 +448,36 @@ def ctc_law(rp, coef, Kp, Kv, q, qd, qr, qdr, qddr):
     return f, status
 
 
-@kernel
-def pid_law(Kp, Ki, Kd, fmax, e, ed, integ, dt):
+@kernel(inline=True)
+def _pid_sum(Kp, Ki, Kd, e, integ, ed, f):
+    for i in range(3):
+        f[i] = ((Kp[i, 0] * e[0] + Kp[i, 1] * e[1] + Kp[i, 2] * e[2])
+                + (Ki[i, 0] * integ[0] + Ki[i, 1] * integ[1] + Ki[i, 2] * integ[2])
+                + (Kd[i, 0] * ed[0] + Kd[i, 1] * ed[1] + Kd[i, 2] * ed[2]))
+
+
+@kernel(inline=True)
+def pid_law_into(Kp, Ki, Kd, fmax, e, ed, integ, dt, f, new):
     """Joint PID f = Kp e + Ki int(e) + Kd e' with conditional-integration
-    anti-windup against |f_i| <= fmax_i. Returns (f, new integral)."""
-    new = integ + e * dt
-    f = matvec3(Kp, e) + matvec3(Ki, new) + matvec3(Kd, ed)
+    anti-windup against |f_i| <= fmax_i, into ``f`` and the new integral
+    ``new`` (neither may be ``e``, ``ed`` or ``integ``)."""
+    for i in range(3):
+        new[i] = integ[i] + e[i] * dt
+    _pid_sum(Kp, Ki, Kd, e, new, ed, f)
     for i in range(3):
         if f[i] > fmax[i] or f[i] < -fmax[i]:
             # do not integrate the component that drives further into saturation
             if (f[i] > 0.0) == (e[i] > 0.0):
                 new[i] = integ[i]
-    f = matvec3(Kp, e) + matvec3(Ki, new) + matvec3(Kd, ed)
+    _pid_sum(Kp, Ki, Kd, e, new, ed, f)
+
+
+@kernel
+def pid_law(Kp, Ki, Kd, fmax, e, ed, integ, dt):
+    """:func:`pid_law_into`. Returns (f, new integral)."""
+    f = np.empty(3)
+    new = np.empty(3)
+    pid_law_into(Kp, Ki, Kd, fmax, e, ed, integ, dt, f, new)
     return f, new
 
 
@@ -485,13 +509,17 @@ def ctc_command_into(rp, coef, Kp, Kv, fmax, q, qd, qr, qdr, qddr, f, W):
     saturate_into(f, fmax, f)
 
 
-
-@kernel
-def pid_command(Kp, Ki, Kd, fmax, q, qd, qr, qdr, integ, dt):
-    """:func:`pid_law` on e = qr - q, e' = qdr - qd, then :func:`saturate`.
-    Returns (f, new integral)."""
-    f, new = pid_law(Kp, Ki, Kd, fmax, qr - q, qdr - qd, integ, dt)
-    return saturate(f, fmax), new
+@kernel(inline=True)
+def pid_command_into(Kp, Ki, Kd, fmax, q, qd, qr, qdr, integ, dt, f, S):
+    """:func:`pid_law_into` on e = qr - q, e' = qdr - qd, then
+    :func:`saturate_into`, into ``f``, with the scratch ``S`` (3, 3): e, e'
+    and the new integral in its rows (the integral in ``S[2]``)."""
+    e, ed, new = S[0], S[1], S[2]
+    for i in range(3):
+        e[i] = qr[i] - q[i]
+        ed[i] = qdr[i] - qd[i]
+    pid_law_into(Kp, Ki, Kd, fmax, e, ed, integ, dt, f, new)
+    saturate_into(f, fmax, f)
 
 
 # --------------------------------------------------------------------------- #

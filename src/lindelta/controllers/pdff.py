@@ -37,10 +37,14 @@ _RP, _CO, _KP, _KV, _FM, _AD, _N = 0, 17, 22, 31, 40, 43, 44
 
 @law
 def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    # the reference at the middle of the coming hold, t + T/2 (T: the time
-    # since the previous call; the jerk from the last two qdd_d)
-    h = 0.0
-    jerk = np.zeros(3)
+    # K.terms_into's scratch, then the reference at the middle of the coming
+    # hold (qa, qda, qdda) and the jerk from the last two qdd_d
+    W = np.empty((K.N_WORK + 2, 3, 3))
+    qa, qda, qdda = W[K.N_WORK, 0], W[K.N_WORK, 1], W[K.N_WORK, 2]
+    jerk = W[K.N_WORK + 1, 0]
+    h = 0.0  # half the time since the previous call, T/2
+    for i in range(3):
+        jerk[i] = 0.0
     if state[4] > 0.0 and params[_AD] > 0.0:
         T = t - state[3]
         if T > 0.0:
@@ -51,20 +55,28 @@ def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
         state[i] = qddr[i]
     state[3] = t
     state[4] = 1.0
-    qa = qr + h * qdr + 0.5 * h * h * qddr + h * h * h / 6.0 * jerk
-    qda = qdr + h * qddr + 0.5 * h * h * jerk
-    qdda = qddr + h * jerk
-    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
-    st = K.terms_into(params[_RP:_CO], params[_CO:_KP], qa, qda, W)
-    M, c, G = W[2], W[4, 1], W[4, 2]
+    h2, h3 = 0.5 * h * h, h * h * h / 6.0
+    for i in range(3):
+        qa[i] = qr[i] + h * qdr[i] + h2 * qddr[i] + h3 * jerk[i]
+        qda[i] = qdr[i] + h * qddr[i] + h2 * jerk[i]
+        qdda[i] = qddr[i] + h * jerk[i]
+    st = K.terms_into(params[_RP:_CO], params[_CO:_KP], qa, qda, W)  # M, c, G in place
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
         return 0
+    M, c, G = W[2], W[4, 1], W[4, 2]
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
-    out = K.matvec3(M, qdda) + c + G + K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd)
-    K.saturate_into(out, params[_FM:_AD], f)
+    e, ed = W[K.N_WORK + 1, 1], W[K.N_WORK + 1, 2]
+    for i in range(3):
+        e[i] = qr[i] - q[i]
+        ed[i] = qdr[i] - qd[i]
+    for i in range(3):
+        f[i] = ((M[i, 0] * qdda[0] + M[i, 1] * qdda[1] + M[i, 2] * qdda[2]) + c[i] + G[i]
+                + (Kp[i, 0] * e[0] + Kp[i, 1] * e[1] + Kp[i, 2] * e[2])
+                + (Kv[i, 0] * ed[0] + Kv[i, 1] * ed[1] + Kv[i, 2] * ed[2]))
+    K.saturate_into(f, params[_FM:_AD], f)
     return 0
 
 

@@ -28,10 +28,10 @@ def pid_law(t, q, qd, qr, qdr, qddr, params, state, f):
     Ki = params[9:18].reshape((3, 3))
     Kd = params[18:27].reshape((3, 3))
     dt = t - state[3] if state[4] > 0.0 else 0.0
-    out, new = K.pid_command(Kp, Ki, Kd, params[27:30], q, qd, qr, qdr, state[0:3], dt)
+    S = np.empty((3, 3))  # e, e' and the new integral
+    K.pid_command_into(Kp, Ki, Kd, params[27:30], q, qd, qr, qdr, state[0:3], dt, f, S)
     for i in range(3):
-        f[i] = out[i]
-        state[i] = new[i]
+        state[i] = S[2, i]
     state[3] = t
     state[4] = 1.0
     return 0

@@ -33,27 +33,45 @@ _RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
 @law
 def tsctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     rp = params[_RP:_CO]
-    W = np.empty((K.N_WORK, 3, 3))  # p, J, M, c, G, pd at the measured state, in place
+    # K.terms_into's scratch (p, J, M, c, G, pd at the measured state), then
+    # J and J^-1 at the reference, and rows for the vectors below
+    W = np.empty((K.N_WORK + 4, 3, 3))
+    Jr, Jri = W[K.N_WORK], W[K.N_WORK + 1]
+    pr, pdr, pddr = W[K.N_WORK + 2, 0], W[K.N_WORK + 2, 1], W[K.N_WORK + 2, 2]
+    u, v, w = W[K.N_WORK + 3, 0], W[K.N_WORK + 3, 1], W[K.N_WORK + 3, 2]
     st = K.terms_into(rp, params[_CO:_KP], q, qd, W)
-    pr, st2 = K.fk(rp, qr)
+    st2 = K.fk_into(rp, qr, pr)
     if st == K.NO_SOLUTION or st2 != K.OK:
         for i in range(3):
             f[i] = np.nan
         return 0
     p, J, M, c, G, pd = W[4, 0], W[0], W[2], W[4, 1], W[4, 2], W[5, 0]
-    Jr, str_ = K.jac(rp, pr, qr)
-    Jri, det = K.inv3(Jr)
+    str_ = K.jac_into(rp, pr, qr, Jr)
+    det = K.inv3_into(Jr, Jri)
     if st != K.OK or str_ != K.OK or not np.isfinite(det):
         for i in range(3):
             f[i] = np.nan
         return 0
-    pdr = K.matvec3(Jri, qdr)
-    pddr = K.matvec3(Jri, qddr - K.bias(pr, qr, pdr, qdr))
+    # the task-space reference: pd_d = J_d^-1 qd_d, pdd_d = J_d^-1 (qdd_d - h_d)
+    K.matvec3_into(Jri, qdr, pdr)
+    K.bias_into(pr, qr, pdr, qdr, u)
+    for i in range(3):
+        u[i] = qddr[i] - u[i]
+    K.matvec3_into(Jri, u, pddr)
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
-    ap = pddr + K.matvec3(Kv, pdr - pd) + K.matvec3(Kp, pr - p)
-    qdd = K.matvec3(J, ap) + K.bias(p, q, pd, qd)
-    K.saturate_into(K.matvec3(M, qdd) + c + G, params[_FM:_N], f)
+    for i in range(3):          # u = pd_d - pd, v = p_d - p
+        u[i] = pdr[i] - pd[i]
+        v[i] = pr[i] - p[i]
+    for i in range(3):          # w = a_p
+        w[i] = (pddr[i] + (Kv[i, 0] * u[0] + Kv[i, 1] * u[1] + Kv[i, 2] * u[2])
+                + (Kp[i, 0] * v[0] + Kp[i, 1] * v[1] + Kp[i, 2] * v[2]))
+    K.bias_into(p, q, pd, qd, u)
+    for i in range(3):          # v = qdd_c = J a_p + h
+        v[i] = (J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2]) + u[i]
+    for i in range(3):
+        f[i] = (M[i, 0] * v[0] + M[i, 1] * v[1] + M[i, 2] * v[2]) + c[i] + G[i]
+    K.saturate_into(f, params[_FM:_N], f)
     return 0
 
 
