@@ -1,6 +1,6 @@
 """Side by side: this checkout against an earlier commit, in one run.
 
-    python benchmarks/against_commit.py [--base COMMIT] [--rounds N]
+    python benchmarks/against_commit.py [--base COMMIT] [--rounds N] [--only mujoco,...]
 
 The earlier commit is checked out in a temporary git worktree and imported
 from its ``src/`` with the same virtual environment (the dependencies are
@@ -51,11 +51,18 @@ elif what == "mujoco":
     plant = ld.plants.make_plant("mujoco", robot)
     c = make("ctc")
     ld.simulate(plant, c, traj, 0.2)
-    ts = []
+    import mujoco
+    m = plant.model
+    n = int(round(2.0 / m.opt.timestep))
+    ts, per = [], []
     for _ in range(3):
         t0, c0 = time.perf_counter(), time.process_time(); ld.simulate(plant, c, traj, 2.0)
         ts.append((time.perf_counter() - t0, time.process_time() - c0))
+        # the same number of bare physics steps, MuJoCo's own C loop, same model
+        c1 = time.process_time(); mujoco.mj_step(m, plant.data, n)
+        per.append(ts[-1][1] / (time.process_time() - c1))
     out["s"] = sorted(w for w, _ in ts)[1]; out["cpu"] = sorted(c for _, c in ts)[1]
+    out["per_bare"] = sorted(per)[1]
 elif what == "sweep":
     import tempfile, pathlib
     from lindelta.sweep import run_sweep
@@ -72,6 +79,13 @@ print(json.dumps(out))
 CLOCK = "s"
 
 
+#: per measurement and tree, the closed loop's CPU time over that of as many
+#: bare mj_step calls in the same process (MuJoCo only): the cost of
+#: lindelta's own work per tick, which the machine's load moves much less
+#: than either time
+PER_BARE: dict = {}
+
+
 def run(src: Path, what: str, *extra) -> float:
     env = dict(os.environ, PYTHONPATH=str(src))
     r = subprocess.run([sys.executable, "-c", SNIPPET, what, *extra], env=env,
@@ -79,6 +93,8 @@ def run(src: Path, what: str, *extra) -> float:
     if r.returncode:
         raise SystemExit(f"{what} failed under {src}:\n{r.stderr[-2000:]}")
     got = json.loads(r.stdout.strip().splitlines()[-1])
+    if "per_bare" in got:
+        PER_BARE.setdefault((what, str(src)), []).append(got["per_bare"])
     return got.get(CLOCK, got["s"])
 
 
@@ -94,9 +110,10 @@ NAMES = {"ctc": "10-s paper run, rigid-rod, CTC", "pid": "10-s paper run, rigid-
 BASE = "c69bf19"
 
 
-def measure(base=BASE, rounds=5, sweep=False, sweep_rounds=3):
+def measure(base=BASE, rounds=5, sweep=False, sweep_rounds=3, only=None):
     """{what: (before medians list, after list)}: each measurement in a fresh
-    process, the two trees alternating round by round."""
+    process, the two trees alternating round by round; ``only``: a list of
+    the measurements to make (default: all)."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         wt = tmp / "base"
@@ -107,6 +124,8 @@ def measure(base=BASE, rounds=5, sweep=False, sweep_rounds=3):
             whats = [("ctc", ()), ("pid", ()), ("mujoco", ())]
             if sweep:
                 whats.append(("sweep", (str(sweep_spec(tmp)),)))
+            if only:
+                whats = [(w, x) for w, x in whats if w in only]
             res = {(w, k): [] for w, _ in whats for k in trees}
             for r in range(rounds):
                 for w, extra in whats:
@@ -144,16 +163,34 @@ def main(argv=None):
     ap.add_argument("--sweep", action="store_true", help="also the 1,000-run sweep (slow)")
     ap.add_argument("--cpu", action="store_true",
                     help="compare process CPU time instead of wall time (a loaded machine)")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated measurements to make: " + ", ".join(NAMES)
+                         + " (default: all but sweep, unless --sweep)")
     args = ap.parse_args(argv)
+    only = None
+    if args.only:
+        only = [w.strip() for w in args.only.split(",") if w.strip()]
+        bad = [w for w in only if w not in NAMES]
+        if bad:
+            ap.error(f"unknown measurement {bad[0]!r}; choose from {', '.join(NAMES)}")
+        if "sweep" in only:
+            args.sweep = True
     global CLOCK
     CLOCK = "cpu" if args.cpu else "s"
-    got = measure(args.base, args.rounds, args.sweep)
-    print(f"| measurement | before ({args.base}) | after | after / before | rounds |")
-    print("|---|---:|---:|---:|---:|")
+    got = measure(args.base, args.rounds, args.sweep, only=only)
+    print(f"| measurement | before ({args.base}) | after | after / before | median of the "
+          f"paired ratios | fastest before, after | rounds |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for w, (b, a) in got.items():
         mb, ma = statistics.median(b), statistics.median(a)
-        print(f"| {NAMES[w]} | {mb * 1e3:.0f} ms | {ma * 1e3:.0f} ms | {ma / mb:.2f} | "
-              f"{len(a)} |")
+        paired = statistics.median(x / y for x, y in zip(a, b))
+        print(f"| {NAMES[w]} | {mb * 1e3:.1f} ms | {ma * 1e3:.1f} ms | {ma / mb:.3f} | "
+              f"{paired:.3f} | {min(b) * 1e3:.1f} ms, {min(a) * 1e3:.1f} ms | {len(a)} |")
+    for (w, src), v in sorted(PER_BARE.items()):
+        tree = "after" if Path(src) == ROOT / "src" else "before"
+        print(f"\n{NAMES[w]}, {tree}: the closed loop over as many bare mj_step (C loop, same "
+              f"process, CPU time): median {statistics.median(v):.3f} over {len(v)} rounds "
+              f"({min(v):.3f}-{max(v):.3f})")
 
 
 if __name__ == "__main__":

@@ -73,11 +73,29 @@ def row(target, goal, measured, spread, baseline="", ratio="", met=None, note=""
 
 # --------------------------------------------------------------------------- #
 _CONTROL_NOTES = {
-    "CTC": "the issue expected 20-50x: the low end, because the numpy baseline here is "
-           "vectorised (research notes: 27-150 us) and about 1.9 us of the compiled call is "
-           "Python-side dispatch and argument handling (the law itself takes about 0.9 us)",
-    "PID": "PID is three 3x3 products: numpy is already fast, the call is dispatch-bound",
+    "CTC": "the issue expected 20-50x; the compiled law alone, called with ready arrays, takes "
+           "{law:.2f} us of the {call:.2f} us: the rest is Python-side dispatch and argument "
+           "handling",
+    "PID": "PID is three 3x3 products: numpy is already fast, the call is dispatch-bound (the "
+           "compiled law alone: {law:.2f} us)",
 }
+
+
+def _law_alone_us(ctrl, q, qd, ref, calls, rounds) -> float:
+    """Median (us) of the compiled law of ``ctrl`` called with ready arrays."""
+    law, params, state, f = type(ctrl).law, ctrl.params, ctrl.state, np.empty(3)
+    qr, qdr, qddr = (np.ascontiguousarray(x, dtype=float) for x in ref)
+    pc = time.perf_counter_ns
+    meds = []
+    for _ in range(rounds):
+        ctrl.reset()
+        ts = np.empty(calls)
+        for k in range(calls):
+            t0 = pc()
+            law(k * 1e-3, q, qd, qr, qdr, qddr, params, state, f)
+            ts[k] = pc() - t0
+        meds.append(float(np.median(ts)) / 1e3)
+    return statistics.median(meds)
 
 
 def bench_control(rounds=7, calls=20000):
@@ -122,7 +140,9 @@ def bench_control(rounds=7, calls=20000):
                        f"median {med_f:.2f} us, p99 {p99:.2f} us",
                        f"round medians {min(fast_med):.2f}-{max(fast_med):.2f} us",
                        f"numpy {med_s:.1f} us (p99 {pct(sa, 99):.1f})", f"{med_s / med_f:.1f}x",
-                       med_f <= 5 and p99 <= 20, _CONTROL_NOTES[name]))
+                       med_f <= 5 and p99 <= 20,
+                       _CONTROL_NOTES[name].format(law=_law_alone_us(fast, q, qd, ref, calls // 4,
+                                                                      rounds), call=med_f)))
     return out
 
 
