@@ -252,7 +252,8 @@ def test_export_mjcf_writes_a_loadable_model(tmp_path, capsys):
     assert model.nu == 3
 
 
-@pytest.mark.parametrize("cmd", [["animate", "{d}", "--out", "{t}/a.gif"], ["view", "{d}"]])
+@pytest.mark.parametrize("cmd", [["animate", "{d}", "--out", "{t}/a.gif"], ["view", "{d}"],
+                                 ["plot", "{d}"]])
 def test_result_dir_commands_need_a_result_dir(tmp_path, capsys, cmd):
     missing = tmp_path / "missing"
     argv = [a.format(d=missing, t=tmp_path) for a in cmd]
@@ -263,6 +264,9 @@ def test_result_dir_commands_need_a_result_dir(tmp_path, capsys, cmd):
     argv = [a.format(d=empty, t=tmp_path) for a in cmd]
     code, _, err = run(capsys, argv)
     assert_one_line_error(code, err, "no results.json")
+    (empty / "tune.json").write_text("{}")   # another command's output: said so
+    code, _, err = run(capsys, argv)
+    assert_one_line_error(code, err, "the output of 'lindelta tune' (tune.json)")
 
 
 def test_sweep_bad_input(tmp_path, capsys):

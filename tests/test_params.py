@@ -82,3 +82,13 @@ def test_absurd_magnitudes_are_refused_before_they_overflow():
     with pytest.raises(ParameterError, match="m_load"):
         RobotParams(m_load=1e300)
     RobotParams(gravity=(0.0, 0.0, 9.81 * 50))  # 50 g is allowed
+
+
+@pytest.mark.parametrize("field, value", [("q_max", 400.0), ("q_min", (-0.1, -250.0, -0.1)),
+                                          ("z_max", 450.0)])
+def test_stops_and_heights_in_millimetres_are_named(field, value):
+    with pytest.raises(ParameterError, match=rf"RobotParams\.{field} = .* looks like a robot "
+                                             rf"given in millimetres") as exc:
+        RobotParams(**{field: value})
+    assert exc.value.keys == (field,)
+    RobotParams(q_min=-0.2, q_max=1.5, z_max=1.2)  # a tall robot in metres is fine

@@ -215,6 +215,12 @@ def test_loader_names_a_missing_directory_file_and_run(tmp_path):
         load_run(tmp_path / "nowhere")
     with pytest.raises(OutputError, match="no results.json"):
         load_run(tmp_path)
+    other = tmp_path / "cmp"
+    other.mkdir()
+    (other / "compare.json").write_text("{}")
+    with pytest.raises(OutputError, match=r"output of 'lindelta compare' \(compare.json\), "
+                                          r"which keeps no time series.*overview.png"):
+        load_run(other)
     write_results(tmp_path / "results.json", results_document(
         "simulate", {"ctc": {"complete": True, "timeseries": "gone.csv"}}, "rigid-rod", True))
     rd = load_run(tmp_path)

@@ -64,6 +64,12 @@ def test_belt_and_screw_transmissions():
         Transmission("belt")
     with pytest.raises(ParameterError, match="efficiency"):
         Transmission("screw", lead=0.01, efficiency=1.5)
+    # a pulley or a lead in millimetres is named, not taken for a 6-m pulley
+    with pytest.raises(ParameterError, match="pulley_radius = 6.37 m.*millimetres") as exc:
+        Transmission("belt", pulley_radius=6.37)
+    assert exc.value.keys == ("pulley_radius",)
+    with pytest.raises(ParameterError, match="lead = 8.0 m per revolution.*millimetres"):
+        Transmission("screw", lead=8.0)
 
 
 def test_rated_curve(tmp_path):

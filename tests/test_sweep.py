@@ -153,7 +153,7 @@ def test_sweep_streams_every_run_to_runs_jsonl_and_summarises(tmp_path):
     assert sj["base"]["controller"]["kp"] == 1500.0
 
 
-def test_sweep_records_are_results_run_entries_read_by_the_one_loader(tmp_path):
+def test_sweep_records_are_results_run_entries_read_by_the_one_loader(tmp_path, capsys):
     """Each runs.jsonl line has the fields of a results.json run entry; its
     config reruns to the same metrics; load_run reads the sweep directory."""
     from lindelta.config import Experiment
@@ -179,6 +179,15 @@ def test_sweep_records_are_results_run_entries_read_by_the_one_loader(tmp_path):
     assert run.labels()["plant"] == "rigid-rod"
     with pytest.raises(OutputError, match="kept no time series.*lindelta simulate"):
         run.load()
+    # the commands that draw a run's time series say what a sweep keeps instead
+    from lindelta.cli import main
+    capsys.readouterr()
+    for argv in (["animate", str(out), "--out", str(tmp_path / "a.gif")], ["plot", str(out)],
+                 ["view", str(out)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "is a sweep" in err and "lindelta simulate" in err and "Traceback" not in err
+    assert not (tmp_path / "a.gif").exists()
     # a sweep cut short reads as incomplete, with what is missing
     txt = (out / "runs.jsonl").read_text().splitlines(keepends=True)
     (out / "runs.jsonl").write_text("".join(txt[:4]) + txt[4][:20])

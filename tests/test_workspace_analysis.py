@@ -145,6 +145,10 @@ def test_cycle_command(tmp_path, capsys):
     assert main(["cycle", str(bad), "--out", str(tmp_path / "c2")]) == 2
     err = capsys.readouterr().err
     assert "speed_limit" in err and "[actuators]" in err
+    bad.write_text("[robot]\n[actuators]\nforce_limit = 10.0\nspeed_limit = 3000\n")
+    assert main(["cycle", str(bad), "--out", str(tmp_path / "c4")]) == 2
+    err = capsys.readouterr().err
+    assert "speed_limit: 3000 m/s" in err and "looks like mm/s" in err and not (tmp_path / "c4").exists()
     bad.write_text("[robot]\n[actuators]\nforce_limit = 10.0\nspeed_limit = 1.0\n[cycel]\n")
     assert main(["cycle", str(bad), "--out", str(tmp_path / "c3")]) == 2
     assert "did you mean [cycle]" in capsys.readouterr().err

@@ -257,15 +257,16 @@ def _cmd_export_mjcf(args) -> int:
 
 
 def _result_dir(path: str) -> Path:
-    p = Path(path)
-    if not p.exists():
-        raise OutputError(f"result directory {path!r} does not exist")
-    if not p.is_dir():
-        raise OutputError(f"{path!r} is not a directory (expected a lindelta result directory)")
-    if not (p / "results.json").is_file():
-        raise OutputError(f"{path!r} holds no results.json: it is not a lindelta result "
-                          f"directory (make one with 'lindelta reproduce' or 'lindelta simulate')")
-    return p
+    """The directory of a run with a time series (read and checked by the
+    loader, whose messages name what the directory is instead)."""
+    from .experiments.results import load_run
+
+    rd = load_run(path)
+    if rd.kind == "sweep":
+        raise OutputError(f"{path!r} is a sweep: it keeps metrics, not time series; to see one "
+                          f"of its runs, run that run's 'config' (a line of runs.jsonl) with "
+                          f"'lindelta simulate'")
+    return rd.path
 
 
 def _cmd_animate(args) -> int:

@@ -36,6 +36,8 @@ _CYCLE_KEYS = {"height_up": 0.025, "span": 0.305, "height_down": None, "orientat
                "dwell": 0.0, "payloads": [0.0, 0.1, 0.5, 1.0], "center": None,
                "blend_fraction": 0.9}
 _ACT_KEYS = {"force_limit": None, "speed_limit": None}
+#: carriage speed limits beyond this (m/s) are taken for mm/s
+MAX_SPEED = 50.0
 
 
 class CycleSpec(dict):
@@ -126,6 +128,10 @@ def load_cycle_config(path):
         if len(vals) not in (1, 3):
             raise ConfigError(f"{where} {k}: one value or a list of 3, got {v!r}", key=k)
         spec[k] = [_check_number(where, k, x, positive=True) for x in vals]
+    if max(spec["speed_limit"]) > MAX_SPEED:
+        raise ConfigError(f"{where} speed_limit: {max(spec['speed_limit']):g} m/s is beyond "
+                          f"{MAX_SPEED:g} m/s and looks like mm/s; lindelta reads m/s (a fast "
+                          f"belt drive: 3 m/s)", source=src, table="actuators", key="speed_limit")
     where = f"{src}: [cycle]"
     for k in ("height_up", "span"):
         spec[k] = _check_number(where, k, spec[k], positive=True)

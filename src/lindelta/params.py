@@ -45,6 +45,9 @@ N_DYNAMICS = 17
 
 #: Rods longer than this (m) are taken for a robot given in millimetres.
 MAX_ROD_LENGTH = 5.0
+#: Carriage stops and workspace heights farther than this from the base
+#: (m) are taken for a robot given in millimetres.
+MAX_POSITION = 50.0
 
 
 def _finite(name: str, value) -> float:
@@ -274,6 +277,14 @@ class RobotParams:
     def _check_limits(self) -> None:
         """The physical limits: stroke, joint ranges, rail clearance at the carriage."""
         lo, hi = self.q_min_rails, self.q_max_rails
+        for name, vals in (("q_min", lo), ("q_max", hi), ("z_min", (self.z_min,)),
+                           ("z_max", (self.z_max,))):
+            for v in vals:
+                if math.isfinite(v) and abs(v) > MAX_POSITION:
+                    raise ParameterError(
+                        f"RobotParams.{name} = {v!r} m: a carriage stop or workspace height "
+                        f"beyond {MAX_POSITION:g} m looks like a robot given in millimetres; "
+                        f"lindelta uses SI units (m, kg, s)", keys=name)
         if not isinstance(self.q_min, tuple) and not isinstance(self.q_max, tuple):
             if not lo[0] < hi[0]:
                 raise ParameterError(

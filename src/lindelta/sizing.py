@@ -28,6 +28,12 @@ from .errors import ParameterError
 __all__ = ["Transmission", "sizing", "plot_sizing"]
 
 
+#: Pulley radii (m) and screw leads (m per revolution) beyond these are
+#: taken for values in millimetres.
+MAX_PULLEY_RADIUS = 0.5
+MAX_LEAD = 0.5
+
+
 @dataclass(frozen=True)
 class Transmission:
     """A rotary motor driving each carriage through a belt or a screw.
@@ -67,11 +73,22 @@ class Transmission:
                 raise ParameterError("a belt transmission needs pulley_radius (m)",
                                      keys="pulley_radius")
             k = real_number("pulley_radius", self.pulley_radius, positive=True, key="pulley_radius")
+            if k > MAX_PULLEY_RADIUS:
+                raise ParameterError(
+                    f"pulley_radius = {k!r} m: a pulley larger than {MAX_PULLEY_RADIUS:g} m looks "
+                    f"like a value in millimetres; lindelta reads metres (a 20-tooth GT2 pulley: "
+                    f"0.00637 m)", keys="pulley_radius")
         else:
             if self.lead is None:
                 raise ParameterError("a screw transmission needs lead (m per revolution)",
                                      keys="lead")
-            k = real_number("lead", self.lead, positive=True, key="lead") / (2.0 * math.pi)
+            lead = real_number("lead", self.lead, positive=True, key="lead")
+            if lead > MAX_LEAD:
+                raise ParameterError(
+                    f"lead = {lead!r} m per revolution: a lead beyond {MAX_LEAD:g} m looks like a "
+                    f"value in millimetres; lindelta reads metres (a T8 screw: 0.008 m)",
+                    keys="lead")
+            k = lead / (2.0 * math.pi)
         object.__setattr__(self, "_k", k)
         eta = real_number("efficiency", self.efficiency, positive=True, key="efficiency")
         if eta > 1.0:

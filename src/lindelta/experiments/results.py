@@ -363,6 +363,28 @@ def _upgrade(doc: dict) -> dict:
     return doc
 
 
+#: the summary file of each other command's output directory -> (the
+#: command, where its figures are): what :func:`load_run` says instead of
+#: "not a result directory" when it is given one
+OTHER_OUTPUTS = {
+    "compare.json": ("compare", "its figures are overview.png and traces_<scenario>.png; "
+                                "'lindelta compare CONFIG --out DIR' again redraws them and "
+                                "keeps the runs already done"),
+    "tune.json": ("tune", "its figure is convergence.png; to see a run with the tuned gains, "
+                          "put best.toml's table in a config and run 'lindelta simulate' with "
+                          "--plots"),
+    "cycle.json": ("cycle", "its figures are cycle_vs_payload.png, cycle_forces.png and "
+                            "cycle_sizing.png"),
+    "workspace.json": ("workspace", "its figures are workspace_xy.png, workspace_xz.png and "
+                                    "workspace_3d.png"),
+    "calibration.json": ("calibrate", "its figure is residual_map.png"),
+    "plan.json": ("calibrate --plan", "it is a plan of measurement poses (plan.md)"),
+    "report.json": ("identify", "its figure is forces.png"),
+    "excitation.json": ("excite", "its figure is excitation.png; 'lindelta simulate "
+                                  "experiment.toml --out RUN --plots' in it runs the excitation"),
+}
+
+
 def load_run(result_dir) -> RunDir:
     """Read the results.json of a result directory.
 
@@ -393,6 +415,11 @@ def load_run(result_dir) -> RunDir:
     if not path.is_file() and (d / "sweep.json").is_file():
         return _load_sweep(d)
     if not path.is_file():
+        for name, (command, figures) in OTHER_OUTPUTS.items():
+            if (d / name).is_file():
+                raise OutputError(
+                    f"{str(d)!r} holds no results.json: it is the output of 'lindelta {command}' "
+                    f"({name}), which keeps no time series of a run; {figures}")
         raise OutputError(f"{str(d)!r} holds no results.json: it is not a lindelta result "
                           f"directory (make one with 'lindelta reproduce' or 'lindelta simulate')")
     try:
