@@ -577,16 +577,44 @@ def plot(maps: WorkspaceMaps, out_dir, files=None):
                  f"(white: outside the workspace)")
     paths.append(atomic_savefig(fig, files("workspace_xy.png"), dpi=110))
     plt.close(fig)
-    # XZ slice
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
+    # XZ slice, sized to its aspect (the slice is often much wider than tall),
+    # with the rails projected onto it and "up" against gravity
+    q_range = joint_ranges(robot)[0]
+    rx = robot.a * robot.e[:, 0]
+    x_lo = min(x[0], rx.min() - 0.05 * robot.a)
+    x_hi = max(x[-1], rx.max() + 0.05 * robot.a)
+    aspect = (z[-1] - z[0]) / (x_hi - x_lo)
+    panel_w = 4.4
+    fig, axs = plt.subplots(1, 3, figsize=(3 * panel_w + 2.4,
+                                           max(2.0, 0.85 * panel_w * aspect) + 1.5),
+                            constrained_layout=True)
+    fig.get_layout_engine().set(wspace=0.12)
+    up = _up_axis(robot)
     for ax, (title, arr, cmap, _) in zip(axs, panels):
         im = ax.pcolormesh(x * 1e3, z * 1e3, arr[:, ky, :].T, cmap=cmap, shading="nearest")
-        fig.colorbar(im, ax=ax)
+        # the colour bar as tall as the (equal-aspect) panel, not as its cell
+        fig.colorbar(im, cax=ax.inset_axes([1.03, 0.0, 0.04, 1.0]))
+        for i in range(3):
+            lo, hi = max(q_range[i, 0], z[0]), z[-1]
+            ax.plot([rx[i] * 1e3] * 2, [lo * 1e3, hi * 1e3], color="0.45", ls="--", lw=1.2)
+            ax.annotate(f"rail {i + 1}\ny = {robot.a * robot.e[i, 1] * 1e3:.0f}",
+                        (rx[i] * 1e3, hi * 1e3), textcoords="offset points", xytext=(0, 3),
+                        ha="center", va="bottom", fontsize=7, color="0.3")
+        ax.set_xlim(x_lo * 1e3, x_hi * 1e3)
         ax.set_aspect("equal")
+        if up[2] < -0.9:  # the robot hangs: draw +z downwards, gravity down
+            ax.invert_yaxis()
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("z (mm, along the rails)")
-        ax.set_title(title, fontsize=10)
-    fig.suptitle(f"Workspace, XZ slice at y = {y[ky] * 1e3:.1f} mm (white: outside)")
+        ax.set_title(title, fontsize=10, pad=22)
+    if abs(up[2]) > 0.9:
+        g_text = "gravity along " + ("-z (drawn down)" if up[2] > 0 else "+z (drawn down)")
+    elif np.linalg.norm(robot.g) > 0:
+        g_text = "gravity across the rails (this slice is not vertical)"
+    else:
+        g_text = "no gravity"
+    fig.suptitle(f"Workspace, XZ slice at y = {y[ky] * 1e3:.1f} mm (white: outside; dashed: "
+                 f"the rails, projected onto it, with their y in mm); {g_text}")
     paths.append(atomic_savefig(fig, files("workspace_xz.png"), dpi=110))
     plt.close(fig)
     # 3-D view, gravity down
