@@ -100,8 +100,9 @@ def test_paper_robot_disc():
 def test_workspace_command(tmp_path, capsys):
     out = tmp_path / "ws"
     assert main(["workspace", str(ROOT / "examples" / "printer_delta.toml"), "--out", str(out),
-                 "--points", "20000"]) == 0
+                 "--points", "2e4"]) == 0                 # as the help writes it
     doc = json.loads((out / "workspace.json").read_text())
+    assert 0.8 * 20_000 <= doc["workspace"]["grid"]["points"] <= 1.25 * 20_000
     assert doc["complete"] and doc["workspace"]["volume_m3"] > 0
     assert doc["robot"]["q_max"] == 0.44 and doc["robot"]["rail_radius"] == 0.01
     for name in ("workspace_xy.png", "workspace_xz.png", "workspace_3d.png"):
@@ -115,6 +116,11 @@ def test_workspace_command(tmp_path, capsys):
     assert main(["workspace", str(bad), "--out", str(tmp_path / "w2")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lindelta: error:") and "bad.toml" in err and "SI units" in err
+    with pytest.raises(SystemExit) as exc:          # not a whole number: argparse says so
+        main(["workspace", str(bad), "--out", str(tmp_path / "w3"), "--points", "2.5e3x"])
+    assert exc.value.code == 2
+    assert "--points: must be a whole number such as 200000 or 2e5, got '2.5e3x'" in \
+        capsys.readouterr().err
 
 
 def test_cycle_command(tmp_path, capsys):
