@@ -190,3 +190,21 @@ def test_compiled_matches_plain_python():
     Yp, bad = py(ODD.packed, Q, QD, QDD, 0.0)
     assert bad == -1
     assert np.allclose(Y, Yp, rtol=1e-13, atol=1e-13)
+
+
+def test_null_directions_have_a_sign_convention():
+    """The SVD's signs are arbitrary (they differed between two CPUs here):
+    each null direction is given with its largest entry positive."""
+    from lindelta.regressor import base_parameters
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 60))
+    # (in the scaled units: columns of unit norm, so -2a counts as -a)
+    for cols, text in (([a, b, a], "1 x - 1 z"), ([a, b, -a], "1 x + 1 z"),
+                       ([a, b, -2.0 * a], "1 x + 1 z")):
+        for flip in (1.0, -1.0):                     # the same space, either sign of W
+            bp = base_parameters(flip * np.column_stack(cols), ("x", "y", "z"))
+            assert bp.rank == 2 and bp.null_space.shape == (3, 1)
+            v = bp.null_space[:, 0]
+            assert v[np.argmax(np.abs(v))] > 0
+            assert bp.describe_null_space() == [text]

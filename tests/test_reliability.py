@@ -154,12 +154,16 @@ def test_limit_messages_print_enough_digits():
 
 # --------------------------------------------------------------------------- #
 # 10: Ctrl-C ends a run cleanly on both plants: exit 130, samples saved
-@pytest.mark.parametrize("plant,duration", [("rigid-rod", 600.0), ("mujoco", 120.0)])
-def test_ctrl_c_saves_the_samples_and_exits_130(tmp_path, plant, duration):
+# a short physics step keeps the run busy for many seconds on any machine (a
+# 600-s run at 1 ms ended in under 2 s on a fast one, and the Ctrl-C then
+# fell on the writing of its results), with few samples to keep
+@pytest.mark.parametrize("plant,duration,physics_dt", [("rigid-rod", 60.0, 1e-5),
+                                                       ("mujoco", 60.0, 2e-4)])
+def test_ctrl_c_saves_the_samples_and_exits_130(tmp_path, plant, duration, physics_dt):
     cfg = tmp_path / "hold.toml"
     cfg.write_text('[trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.5]\n'
                    '[controller]\ntype = "ctc"\nkp = 1500.0\nkv = 200.0\n'
-                   f'[plant]\ntype = "{plant}"\n'
+                   f'[plant]\ntype = "{plant}"\nphysics_dt = {physics_dt}\n'
                    f'[simulation]\nduration = {duration}\nstart = [0.0, 0.0, 0.5]\n')
     out = tmp_path / "out"
     # SIGINT at its default in the child, as in a terminal (a suite run in the

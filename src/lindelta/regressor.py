@@ -340,7 +340,8 @@ class BaseParameters:
                                 in pivot order
     singular_values : ndarray   of the scaled regressor, descending
     null_space : ndarray (n, n - rank)  combinations that leave f unchanged
-                                (rows: parameters, in the scaled units)
+                                (rows: parameters, in the scaled units; each
+                                column with its largest entry positive)
     """
 
     names: tuple
@@ -355,7 +356,7 @@ class BaseParameters:
         """Each null direction as text, e.g. ``'sigma'`` or ``'0.71 m_s - 0.71 F1'``."""
         out = []
         for v in self.null_space.T:
-            v = v / np.max(np.abs(v))
+            v = v / v[np.argmax(np.abs(v))]   # the largest entry +1 (SVD signs are arbitrary)
             terms = [(c, n) for c, n in zip(v, self.names) if abs(c) > tol]
             out.append(" ".join(f"{'+' if c > 0 else '-'} {abs(c):.2g} {n}" for c, n in terms)
                        .lstrip("+ "))
@@ -384,6 +385,11 @@ def base_parameters(W: np.ndarray, names, rtol: float = 1e-8) -> BaseParameters:
     rank = int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
     _, _, Vt = np.linalg.svd(A)
     null = Vt[rank:].T
+    # the SVD's signs are arbitrary (they differ between LAPACK builds and
+    # CPUs): each direction is given with its largest entry positive
+    if null.size:
+        big = null[np.argmax(np.abs(null), axis=0), np.arange(null.shape[1])]
+        null = null * np.where(big < 0, -1.0, 1.0)
     base = tuple(names[i] for i in piv[:rank])
     dep = tuple(names[i] for i in piv[rank:])
     return BaseParameters(names, rank, base, dep, rd, s, null)
