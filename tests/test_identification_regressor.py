@@ -194,11 +194,18 @@ def test_compiled_matches_plain_python():
 
 def test_null_directions_have_a_sign_convention():
     """The SVD's signs are arbitrary (they differed between two CPUs here):
-    each null direction is given with its largest entry positive."""
+    each null direction is given with its leading entry positive, the first
+    of its largest (to round-off: x and z tie below, and for many seeds the
+    SVD makes |z| the larger by an ulp)."""
     from lindelta.regressor import base_parameters
 
-    rng = np.random.default_rng(3)
-    a, b = rng.normal(size=(2, 60))
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        a, b = rng.normal(size=(2, 60))
+        _check_signs(base_parameters, a, b)
+
+
+def _check_signs(base_parameters, a, b):
     # (in the scaled units: columns of unit norm, so -2a counts as -a)
     for cols, text in (([a, b, a], "1 x - 1 z"), ([a, b, -a], "1 x + 1 z"),
                        ([a, b, -2.0 * a], "1 x + 1 z")):
@@ -206,5 +213,5 @@ def test_null_directions_have_a_sign_convention():
             bp = base_parameters(flip * np.column_stack(cols), ("x", "y", "z"))
             assert bp.rank == 2 and bp.null_space.shape == (3, 1)
             v = bp.null_space[:, 0]
-            assert v[np.argmax(np.abs(v))] > 0
+            assert v[0] > 0 and abs(abs(v[0]) - abs(v[2])) < 1e-12
             assert bp.describe_null_space() == [text]

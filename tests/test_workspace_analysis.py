@@ -158,3 +158,17 @@ def test_cycle_command(tmp_path, capsys):
     bad.write_text("[robot]\n[actuators]\nforce_limit = 10.0\nspeed_limit = 1.0\n[cycel]\n")
     assert main(["cycle", str(bad), "--out", str(tmp_path / "c3")]) == 2
     assert "did you mean [cycle]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("gravity, text", [
+    ((0.0, 0.0, -9.81), "gravity (0, 0, -9.81) m/s^2, drawn down"),
+    ((0.0, 0.0, 9.81), "gravity (0, 0, 9.81) m/s^2, drawn down"),     # hanging: +z drawn down
+    ((0.0, -9.81, 0.0), "across the slice (a horizontal slice)"),      # the paper's robot
+    ((9.81, 0.0, 0.0), "in the slice's plane"),
+    ((0.0, -6.0, -6.0), "oblique to the slice"),
+    ((0.0, 0.0, 0.0), "no gravity"),
+])
+def test_the_xz_slice_says_how_it_stands_against_gravity(gravity, text):
+    from lindelta.workspace import _gravity_text
+
+    assert text in _gravity_text(ld.RobotParams(gravity=gravity))

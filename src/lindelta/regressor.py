@@ -326,6 +326,13 @@ def condition_number(W: np.ndarray, scaled: bool = True) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
+def _leading(v: np.ndarray) -> int:
+    """Index of the first entry of ``v`` as large as the largest to 1e-9
+    (relative): entries equal but for round-off must not let the CPU pick."""
+    a = np.abs(v)
+    return int(np.flatnonzero(a >= a.max() * (1.0 - 1e-9))[0])
+
+
 @dataclass(frozen=True)
 class BaseParameters:
     """Outcome of :func:`base_parameters`.
@@ -341,7 +348,8 @@ class BaseParameters:
     singular_values : ndarray   of the scaled regressor, descending
     null_space : ndarray (n, n - rank)  combinations that leave f unchanged
                                 (rows: parameters, in the scaled units; each
-                                column with its largest entry positive)
+                                column with its leading entry positive: the
+                                first of its largest, to 1e-9 relative)
     """
 
     names: tuple
@@ -356,7 +364,7 @@ class BaseParameters:
         """Each null direction as text, e.g. ``'sigma'`` or ``'0.71 m_s - 0.71 F1'``."""
         out = []
         for v in self.null_space.T:
-            v = v / v[np.argmax(np.abs(v))]   # the largest entry +1 (SVD signs are arbitrary)
+            v = v / v[_leading(v)]   # the leading entry +1 (SVD signs are arbitrary)
             terms = [(c, n) for c, n in zip(v, self.names) if abs(c) > tol]
             out.append(" ".join(f"{'+' if c > 0 else '-'} {abs(c):.2g} {n}" for c, n in terms)
                        .lstrip("+ "))
@@ -388,7 +396,7 @@ def base_parameters(W: np.ndarray, names, rtol: float = 1e-8) -> BaseParameters:
     # the SVD's signs are arbitrary (they differ between LAPACK builds and
     # CPUs): each direction is given with its largest entry positive
     if null.size:
-        big = null[np.argmax(np.abs(null), axis=0), np.arange(null.shape[1])]
+        big = np.array([v[_leading(v)] for v in null.T])
         null = null * np.where(big < 0, -1.0, 1.0)
     base = tuple(names[i] for i in piv[:rank])
     dep = tuple(names[i] for i in piv[rank:])

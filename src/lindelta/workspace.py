@@ -522,6 +522,23 @@ def _up_axis(robot: RobotParams) -> np.ndarray:
     return -g / n if n > 0 else np.array([0.0, 0.0, 1.0])
 
 
+def _gravity_text(robot) -> str:
+    """How the XZ slice stands against gravity, for its title."""
+    g = np.asarray(robot.gravity, dtype=float)
+    n = np.linalg.norm(g)
+    if n == 0:
+        return "no gravity"
+    u = g / n
+    where = f"gravity ({', '.join(f'{v:g}' for v in g)}) m/s^2"
+    if abs(u[2]) > 0.999:
+        return where + ", drawn down"
+    if abs(u[1]) > 0.999:
+        return where + ", across the slice (a horizontal slice)"
+    if abs(u[1]) < 1e-3:
+        return where + ", in the slice's plane"
+    return where + ", oblique to the slice"
+
+
 def plot(maps: WorkspaceMaps, out_dir, files=None):
     """Figures of a workspace: XY and XZ slices of the maps, a 3-D view.
 
@@ -589,7 +606,7 @@ def plot(maps: WorkspaceMaps, out_dir, files=None):
                                            max(2.0, 0.85 * panel_w * aspect) + 1.5),
                             constrained_layout=True)
     fig.get_layout_engine().set(wspace=0.12)
-    up = _up_axis(robot)
+    up = _up_axis(robot) if np.linalg.norm(robot.g) > 0 else np.array([0.0, 0.0, 1.0])
     for ax, (title, arr, cmap, _) in zip(axs, panels):
         im = ax.pcolormesh(x * 1e3, z * 1e3, arr[:, ky, :].T, cmap=cmap, shading="nearest")
         # the colour bar as tall as the (equal-aspect) panel, not as its cell
@@ -607,12 +624,7 @@ def plot(maps: WorkspaceMaps, out_dir, files=None):
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("z (mm, along the rails)")
         ax.set_title(title, fontsize=10, pad=22)
-    if abs(up[2]) > 0.9:
-        g_text = "gravity along " + ("-z (drawn down)" if up[2] > 0 else "+z (drawn down)")
-    elif np.linalg.norm(robot.g) > 0:
-        g_text = "gravity across the rails (this slice is not vertical)"
-    else:
-        g_text = "no gravity"
+    g_text = _gravity_text(robot)
     fig.suptitle(f"Workspace, XZ slice at y = {y[ky] * 1e3:.1f} mm (white: outside; dashed: "
                  f"the rails, projected onto it, with their y in mm); {g_text}")
     paths.append(atomic_savefig(fig, files("workspace_xz.png"), dpi=110))
