@@ -161,7 +161,9 @@ def test_simulate_makes_the_cycle_for_its_plants_robot():
         res = ld.simulate(plant, ctrl, cyc, 1.0, start="reference")
     assert res.complete
     ran = res.meta["trajectory"]
-    assert ran["type"] == "pick_place" and ran["span"] == pytest.approx(cyc.for_robot(PRINTER).span)
+    with pytest.warns(UserWarning, match="scaled by 0.64"):
+        fitted = cyc.for_robot(PRINTER)
+    assert ran["type"] == "pick_place" and ran["span"] == pytest.approx(fitted.span)
     assert np.abs(res.p_ref[:, 0]).max() < 0.5 * 0.305   # not the 305 mm span
 
 
