@@ -336,3 +336,75 @@ def test_compiled_and_python_engines_agree(name):
 
     b = run(PAPER, Py(ctrl), Helix.paper(), 0.2, engine="python")
     assert np.allclose(a.f, b.f, rtol=1e-9, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- #
+# The laws by hand: each output against the formula of docs/controllers.md,
+# assembled here from the model's own M, c, G and, for the task-space law,
+# from J and h taken by finite differences of the inverse kinematics alone.
+KP33 = np.array([[1500.0, 80.0, -20.0], [80.0, 1400.0, 35.0], [-20.0, 35.0, 1600.0]])
+KV33 = np.array([[200.0, -5.0, 3.0], [-5.0, 180.0, 7.0], [3.0, 7.0, 220.0]])  # symmetric, as required
+
+
+def _ik_derivatives(robot, p, pd, step=1e-5):
+    """J = dIK/dp by central differences and h = d^2/ds^2 IK(p + s pd) at
+    s = 0 (so qd = J pd and qdd = J pdd + h), without lindelta's Jacobian."""
+    J = np.empty((3, 3))
+    for j in range(3):
+        dp = np.zeros(3)
+        dp[j] = step
+        J[:, j] = (kin.inverse(robot, p + dp) - kin.inverse(robot, p - dp)) / (2 * step)
+    s = 1e-3 / max(np.linalg.norm(pd), 1e-12)
+    h = (kin.inverse(robot, p + s * pd) - 2 * kin.inverse(robot, p)
+         + kin.inverse(robot, p - s * pd)) / s ** 2
+    return J, h
+
+
+def _state(robot, rng):
+    zc = 0.5 * (robot.z_min + robot.z_max)
+    p = np.array([rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02),
+                  zc + rng.uniform(-0.02, 0.02)])
+    p_d = p + rng.normal(0.0, 0.003, 3)
+    pd, pd_d, pdd_d = rng.normal(0.0, 0.1, 3), rng.normal(0.0, 0.1, 3), rng.normal(0.0, 1.0, 3)
+    q, q_d = kin.inverse(robot, p), kin.inverse(robot, p_d)
+    J, h = _ik_derivatives(robot, p, pd)
+    J_d, h_d = _ik_derivatives(robot, p_d, pd_d)
+    ref = ld.JointReference(q_d, J_d @ pd_d, J_d @ pdd_d + h_d)
+    return (p, pd, J, h), (p_d, pd_d, pdd_d), q, J @ pd, ref
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_pd_feedforward_law_by_hand(name, rng):
+    """f = M(q_d) qdd_d + c(q_d, qd_d) + G(q_d) + Kp e + Kv e' with full 3x3
+    gains; a wrong index in the scratch array or a term at q instead of q_d
+    moves f by newtons."""
+    robot, _ = ROBOTS[name]
+    model = RigidRodModel(robot)
+    ctrl = PDFeedforward(model, KP33, KV33)
+    for _ in range(5):
+        _, _, q, qd, ref = _state(robot, rng)
+        expected = model.inverse(ref.q, ref.qd, ref.qdd) + KP33 @ (ref.q - q) + KV33 @ (ref.qd - qd)
+        f = ctrl(0.0, q, qd, ref)
+        assert np.allclose(f, expected, rtol=1e-12, atol=1e-10)
+        at_q = model.inverse(q, qd, ref.qdd) + KP33 @ (ref.q - q) + KV33 @ (ref.qd - qd)
+        assert np.abs(at_q - f).max() > 1e-4     # the reference's terms, not the state's
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_task_space_ctc_law_by_hand(name, rng):
+    """f = M (J a_p + h) + c + G with a_p = pdd_d + Kv (pd_d - pd) + Kp (p_d - p),
+    full 3x3 task-space gains, J and h from differences of the inverse
+    kinematics. The law recovers (p_d, pd_d, pdd_d) from the joint reference;
+    the hand computation uses the task-space values the reference was made of."""
+    robot, _ = ROBOTS[name]
+    model = MassSplitModel(robot)
+    ctrl = TaskSpaceCTC(model, KP33, KV33)
+    for _ in range(5):
+        (p, pd, J, h), (p_d, pd_d, pdd_d), q, qd, ref = _state(robot, rng)
+        a_p = pdd_d + KV33 @ (pd_d - pd) + KP33 @ (p_d - p)
+        expected = model.inverse(q, qd, J @ a_p + h)
+        f = ctrl(0.0, q, qd, ref)
+        assert np.allclose(f, expected, rtol=1e-6, atol=1e-6 * np.abs(expected).max())
+        # the same gains applied in joint space give another force
+        joint = model.inverse(q, qd, ref.qdd + KV33 @ (ref.qd - qd) + KP33 @ (ref.q - q))
+        assert np.abs(joint - f).max() > 1e-3 * np.abs(expected).max()
