@@ -252,3 +252,54 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
         assert p.returncode == 130, (delay, p.returncode, err)
         assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
         assert "interrupted" in err
+
+
+# --------------------------------------------------------------------------- #
+# A Ctrl-C while simulate wrote the results of a finished run (a 600-s run
+# ends in 2 s on a fast machine, and its 124 MB CSV takes 8 s to write) said
+# only "lindelta: interrupted": it did not say that nothing of the run was
+# saved, nor that the directory was left marked incomplete
+def test_ctrl_c_while_the_results_are_written_names_the_directory_left_incomplete(
+        tmp_path, capsys, monkeypatch):
+    import lindelta.experiments.outputs as outputs
+
+    cfg = tmp_path / "printer.toml"
+    cfg.write_text(PRINTER + '[trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.35]\n'
+                   '[controller]\ntype = "pd-gravity"\nkp = 2000.0\nkv = 100.0\n'
+                   '[plant]\ntype = "rigid-rod"\n[simulation]\nduration = 0.2\n')
+    out = tmp_path / "o"
+    assert main(["simulate", str(cfg), "--out", str(out)]) == 0
+    capsys.readouterr()
+    (out / "notes.txt").write_text("mine\n")
+    before = (out / "results.json").read_bytes()
+    written = outputs.write_timeseries_csv
+
+    def ctrl_c_half_way(path, *args, **kwargs):
+        written(path, *args, **kwargs)     # the CSV is this run's; results.json is not yet
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs, "write_timeseries_csv", ctrl_c_half_way)
+    assert main(["simulate", str(cfg), "--out", str(out), "--force",
+                 "--set", "simulation.duration=0.3"]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("lindelta: interrupted before its results were all written: "
+                          f"{out} is left marked incomplete (the file RUNNING)"), err
+    assert "with --force, to redo it" in err and err.count("\n") == 1, err
+    assert (out / "RUNNING").exists() and (out / "results.json").read_bytes() == before
+    assert (out / "notes.txt").read_text() == "mine\n"
+    # a later call's Ctrl-C, before it starts anything, names no directory
+    # (this one is an earlier call's)
+    import lindelta.cli as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(cli, "build_parser", interrupted)
+        assert main(["simulate", str(cfg), "--out", str(out)]) == 130
+    assert capsys.readouterr().err == "lindelta: interrupted\n"
+    # the next run redoes it: complete, RUNNING gone, the user's file kept
+    monkeypatch.setattr(outputs, "write_timeseries_csv", written)
+    assert main(["simulate", str(cfg), "--out", str(out), "--force"]) == 0
+    assert not (out / "RUNNING").exists() and (out / "notes.txt").read_text() == "mine\n"
+    assert json.loads((out / "results.json").read_text())["complete"] is True

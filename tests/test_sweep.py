@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from lindelta.config import run_experiment
-from lindelta.errors import ConfigError, OutputError
+from lindelta.errors import ConfigError, LindeltaError, OutputError
 from lindelta.io import OutputDir
 from lindelta.experiments.metrics import run_metrics
 from lindelta.sweep import load_sweep, read_runs, run_id, run_sweep
@@ -1031,7 +1031,10 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
-    assert "interrupted; 2 of 3 runs are saved in" in err and "lindelta: interrupted" in err
+    # one line, the sweep's own account (it printed its line and then the CLI
+    # its "lindelta: interrupted" below it)
+    assert err.startswith("lindelta: interrupted; 2 of 3 runs are saved in"), err
+    assert err.count("\n") == 1 and "run the same command again to resume" in err, err
     assert (out / "RUNNING").exists() and not (out / ".lindelta-lock").exists()
     inv = json.loads((out / "sweep.json").read_text())["invocations"]
     assert inv[-1]["outcome"] == "interrupted"

@@ -441,15 +441,38 @@ def _plant_names():
     return sorted(PLANTS)
 
 
+def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
+    """What a Ctrl-C left: the command's own account (errors.Interrupted), or
+    the output directories it left marked incomplete (a Ctrl-C while a
+    command wrote its results: a finished simulation's CSV, its figures),
+    of the runs started after the ``after``-th (this call's)."""
+    from .errors import Interrupted
+    from .io import unfinished_outputs
+
+    if isinstance(exc, Interrupted) and str(exc):
+        return str(exc)
+    left = [str(p) for p in unfinished_outputs(after)]
+    if not left:
+        return "interrupted"
+    where = " and ".join(left)
+    return (f"interrupted before its results were all written: {where} "
+            f"{'is' if len(left) == 1 else 'are'} left marked incomplete (the file RUNNING), "
+            f"and what is there may mix this run's files with an earlier run's; run the "
+            f"command again, with --force, to redo it")
+
+
 def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
     argparse usage errors exit with status 2 (SystemExit)."""
+    from .io import starts
+
+    first = starts()
     try:  # building the parser imports the plug-ins (MuJoCo): Ctrl-C may come then too
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except KeyboardInterrupt:
-        print("lindelta: interrupted", file=sys.stderr, flush=True)
+    except KeyboardInterrupt as exc:
+        print(f"lindelta: {_interrupted_text(exc, first)}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     except SimulationInterrupted as exc:
         _err(exc)

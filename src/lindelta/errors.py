@@ -73,3 +73,10 @@ class SimulationError(LindeltaError, RuntimeError):
 
 class OutputError(LindeltaError, OSError):
     """An output directory cannot be written or would overwrite results."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A Ctrl-C that says what it left: ``str()`` is the message for the user
+    (what is saved where, and how to go on). It is a KeyboardInterrupt, so
+    code that catches that catches this too; the CLI prints the message and
+    exits with status 130."""

@@ -68,6 +68,11 @@ _MODE = 0o666 & ~_umask()
 #: realpath of a directory -> the OutputDir of this process that holds its lock
 _TRACKED: dict = {}
 _TRACKED_LOCK = threading.Lock()
+# output directories this process has started a run in (OutputDir.start) and
+# not finished, each with the number of its start: what a Ctrl-C that reaches
+# the CLI has left incomplete
+_STARTED: dict = {}
+_STARTS = [0]
 
 
 def _tracker(directory: Path):
@@ -319,6 +324,22 @@ class DirLock:
                 del _HELD[self._key]
 
 
+def starts() -> int:
+    """How many runs this process has started in output directories so far:
+    pass it to :func:`unfinished_outputs` to ask about the later ones."""
+    with _TRACKED_LOCK:
+        return _STARTS[0]
+
+
+def unfinished_outputs(after: int = 0) -> list[Path]:
+    """The output directories this process started a run in (after the
+    ``after``-th start, see :func:`starts`) and did not finish, that are
+    still marked ``RUNNING``: after a Ctrl-C, the ones it left incomplete."""
+    with _TRACKED_LOCK:
+        paths = [p for n, p in _STARTED.values() if n > after]
+    return [p for p in paths if (p / RUNNING).exists()]
+
+
 class OutputDir:
     """An output directory that lindelta owns.
 
@@ -482,12 +503,17 @@ class OutputDir:
     def start(self) -> None:
         """Mark the directory as holding an incomplete run."""
         atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
+        with _TRACKED_LOCK:
+            _STARTS[0] += 1
+            _STARTED[os.path.realpath(self.path)] = (_STARTS[0], self.path)
 
     def finish(self) -> None:
         """Mark the run complete, remove lindelta's outputs of an earlier run
         in this directory that this run did not write again, and release the
         directory (:meth:`close`)."""
         (self.path / RUNNING).unlink(missing_ok=True)
+        with _TRACKED_LOCK:
+            _STARTED.pop(os.path.realpath(self.path), None)
         stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
         for name in stale:
             if name != RUNNING:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .._util import jsonable
-from ..errors import LindeltaError, OutputError, ParameterError, SimulationError
+from ..errors import Interrupted, LindeltaError, OutputError, ParameterError, SimulationError
 from ..io import MARKER, DirLock, OutputDir, atomic_write_json
 from .executors import (DEFAULT_WORKER_TIMEOUT, ExecutionError, LocalPool, make_executor,
                         run_journaled)
@@ -282,8 +281,9 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
     ExecutionError
         A worker died or the cluster went away; finished runs are saved and
         the sweep resumes when run again.
-    KeyboardInterrupt
-        Finished runs are saved; the sweep resumes when run again.
+    Interrupted
+        (a KeyboardInterrupt) Finished runs are saved, and its message says
+        how many and where; the sweep resumes when run again.
     """
     t_start = time.perf_counter()
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)
@@ -361,11 +361,11 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
             write_sweep_json()
         except OSError:  # pragma: no cover - the disk went away as well
             pass
-        if interrupted and progress:
+        if interrupted:
             saved = n_resumed + stats["computed"]
-            print(f"lindelta sweep: interrupted; {saved} of {n} runs are saved in {out.path} "
-                  f"({stats['computed']} computed now): run the same command again to resume",
-                  file=sys.stderr, flush=True)
+            raise Interrupted(f"interrupted; {saved} of {n} runs are saved in {out.path} "
+                              f"({stats['computed']} computed now): run the same command "
+                              f"again to resume") from None
         raise
     files = write_summaries(spec, out, runs_path)
     this["outcome"] = "complete"
