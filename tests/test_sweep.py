@@ -987,6 +987,39 @@ def test_dask_failure_paths_give_clear_messages_and_resume(tmp_path):
     assert {r["id"]: r["y"] for r in lines(j)} == {f"j{i}": float(i) ** 2 for i in range(8)}
 
 
+def test_the_clients_reconnect_traceback_is_not_printed_after_a_lost_scheduler(caplog):
+    """Campaign finding (dask, killed scheduler): besides lindelta's one-line
+    "lost the Dask scheduler", distributed.client logged the traceback of its
+    reconnect task, cancelled when the executor closed the client (an ERROR
+    record whose exc_info is CancelledError). The executor drops that record
+    and only that one."""
+    import asyncio
+    import logging
+
+    pytest.importorskip("dask.distributed")
+    from lindelta.sweep.executors import DaskExecutor
+
+    ex = DaskExecutor("tcp://127.0.0.1:1", connect_timeout=0.2)
+    with pytest.raises(LindeltaError, match="cannot connect to the Dask scheduler"):
+        ex.__enter__()          # the filter is in place from the first connection on
+    log = logging.getLogger("distributed.client")
+    caplog.clear()
+    with caplog.at_level(logging.ERROR, logger="distributed.client"):
+        try:
+            raise asyncio.CancelledError
+        except asyncio.CancelledError:
+            log.exception("")                                 # the reconnect's record
+        log.error("Failed to reconnect to scheduler after 2.00 seconds, closing client")
+        try:
+            raise OSError("a real failure")
+        except OSError:
+            log.exception("something else")
+    shown = [(r.getMessage(), r.exc_info[0] if r.exc_info else None) for r in caplog.records
+             if r.name == "distributed.client"]
+    assert shown == [("Failed to reconnect to scheduler after 2.00 seconds, closing client", None),
+                     ("something else", OSError)]
+
+
 def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     """Issue 13.15: Ctrl-C (SIGINT to the whole process group, as a terminal
     sends it) while one worker is busy and the other idle: exit 130, no

@@ -84,6 +84,7 @@ import concurrent.futures as cf
 import contextlib
 import itertools
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -273,6 +274,22 @@ class LocalPool:
                 pending[self._submit(fn, b)] = b
 
 
+class _ReconnectNoise(logging.Filter):
+    """Drops the traceback that ``distributed.client`` logs when the client,
+    having lost its scheduler, is closed while it still tries to reconnect
+    (its reconnect task ends in CancelledError): lindelta reports the lost
+    scheduler itself, in one line (:meth:`DaskExecutor._lost`)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        import asyncio  # loaded already wherever distributed logs
+
+        exc = record.exc_info[0] if record.exc_info else None
+        return not (exc is not None and issubclass(exc, asyncio.CancelledError))
+
+
+_RECONNECT_NOISE = _ReconnectNoise()
+
+
 class DaskExecutor:
     """Batches on a Dask distributed cluster, gathered as they complete.
 
@@ -321,6 +338,9 @@ class DaskExecutor:
         except ImportError:
             raise LindeltaError(f"--scheduler needs Dask, which is not installed: "
                                 f"{_CLUSTER_HINT}") from None
+        log = logging.getLogger("distributed.client")
+        if _RECONNECT_NOISE not in log.filters:
+            log.addFilter(_RECONNECT_NOISE)
         try:
             self.client = Client(self.address, timeout=f"{self.connect_timeout:g}s")
         except Exception as exc:  # OSError, TimeoutError, ValueError, TypeError ...
