@@ -220,11 +220,17 @@ def run_interrupt(spec, case_dir: Path, ctx):
 
 # --------------------------------------------------------------------------- #
 # Ctrl-C on a long run, both plants
+# a short physics step keeps the run busy for many seconds on any machine, with
+# few samples to write: a 600-s run at 1 ms ends in about 2 s on a fast one,
+# and its 124 MB CSV then takes 8 s, where the Ctrl-C fell
+PHYSICS_DT = {"rigid-rod": 1e-5, "mujoco": 2e-4}
+
+
 def _hold_config(case_dir: Path, plant: str, duration: float) -> Path:
     cfg = case_dir / "hold.toml"
     cfg.write_text('[trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.5]\n'
                    '[controller]\ntype = "ctc"\nkp = 1500.0\nkv = 200.0\n'
-                   f'[plant]\ntype = "{plant}"\n'
+                   f'[plant]\ntype = "{plant}"\nphysics_dt = {PHYSICS_DT[plant]}\n'
                    f'[simulation]\nduration = {duration}\nstart = [0.0, 0.0, 0.5]\n')
     return cfg
 
@@ -236,7 +242,7 @@ def gen_ctrlc(rng, n):
 
 def run_ctrlc(spec, case_dir: Path, ctx):
     rng = random.Random(f"ctrlc-{spec['i']}")
-    duration = 600.0 if spec["plant"] == "rigid-rod" else 120.0
+    duration = 60.0
     cfg = _hold_config(case_dir, spec["plant"], duration)
     out = case_dir / "out"
     sums = plant_user_files(out, rng)
@@ -257,6 +263,14 @@ def run_ctrlc(spec, case_dir: Path, ctx):
     probs = []
     if rc != 130:
         probs.append(f"exit {rc}, not 130")
+    if rc == 130 and "interrupted before its results were all written: " in se:
+        # the run had ended and the Ctrl-C fell on the writing: the directory
+        # must say so (RUNNING), and the CLI must have said where
+        if not (out / "RUNNING").exists() or str(out) not in se:
+            return outcome("wrong-outcome", "interrupted while writing, but RUNNING is not "
+                           "left or the message does not name the directory", stderr=se[-1000:])
+        return outcome("clean", f"{spec['plant']}: SIGINT after {spec['after_s']} s, while "
+                                f"the results were written; {se.strip()[:160]}")
     if "interrupted at t = " not in se:
         probs.append("no 'interrupted at t = ' on stderr")
     if (out / "RUNNING").exists():
@@ -287,13 +301,17 @@ def gen_concurrent(rng, n):
              round(rng.uniform(0.0, 0.3), 3)} for i in range(n)]
 
 
+CONCURRENT_DT = {"rigid-rod": 5e-5, "mujoco": 2e-4}
+
+
 def _conc_config(case_dir: Path, plant: str, tag: str, duration: float, kp: float) -> Path:
     cfg = case_dir / f"{tag}.toml"
+    step = f'physics_dt = {CONCURRENT_DT[plant]}\n'
     cfg.write_text(f'description = "run {tag}"\n'
                    '[trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.5]\n'
                    '[controller]\ntype = "ctc"\n'
                    f'kp = {kp}\nkv = 200.0\n'
-                   f'[plant]\ntype = "{plant}"\n'
+                   f'[plant]\ntype = "{plant}"\n{step}'
                    f'[simulation]\nduration = {duration}\nstart = [0.0, 0.0, 0.5]\n')
     return cfg
 
@@ -304,8 +322,10 @@ def run_concurrent(spec, case_dir: Path, ctx):
     if ctx.get("reference") is not None and rng.random() < 0.5:
         shutil.copytree(ctx["reference"], out, dirs_exist_ok=True)
     sums = plant_user_files(out, rng)
-    # runs long enough that the two overlap: MuJoCo 3 s or rigid-rod 60 s
-    dur = (3.0, 2.5) if spec["plant"] == "mujoco" else (60.0, 50.0)
+    # runs long enough that the two overlap, on a fast machine too (where a
+    # 3-s MuJoCo run at 1 ms took 0.12 s, a 60-s rigid-rod run 0.2 s, and the
+    # two ran one after the other three times in a row): a few seconds each
+    dur = (10.0, 8.0) if spec["plant"] == "mujoco" else (60.0, 50.0)
     a = _conc_config(case_dir, spec["plant"], "A", dur[0], 1500.0)
     b = _conc_config(case_dir, spec["plant"], "B", dur[1], 2000.0)
     sequential = 0
