@@ -172,3 +172,33 @@ def test_the_xz_slice_says_how_it_stands_against_gravity(gravity, text):
     from lindelta.workspace import _gravity_text
 
     assert text in _gravity_text(ld.RobotParams(gravity=gravity))
+
+
+@pytest.mark.parametrize("gravity, z_down", [((0.0, 0.0, -9.81), False),   # a printer
+                                             ((0.0, 0.0, 9.81), True),     # a hanging robot
+                                             ((0.0, 0.0, 0.0), False)])
+def test_the_xz_slice_draws_gravity_down(tmp_path, monkeypatch, gravity, z_down):
+    """The XZ panels put +z up when gravity is along -z and down when the
+    robot hangs (gravity along +z); the figure says which in its title."""
+    import lindelta.io as io
+
+    figs = {}
+    saved = io.atomic_savefig
+
+    def keep(fig, path, **kw):
+        figs[Path(path).name] = [(ax.yaxis_inverted(), ax.get_ylabel(), ax.get_title())
+                                 for ax in fig.axes if ax.get_ylabel()]
+        figs[Path(path).name + " title"] = fig.get_suptitle()
+        return saved(fig, path, **kw)
+
+    monkeypatch.setattr(io, "atomic_savefig", keep)
+    from lindelta.workspace import plot
+
+    plot(analyse(PRINTER.replace(gravity=gravity), 4_000), tmp_path)
+    panels = figs["workspace_xz.png"]
+    assert len(panels) == 3 and all(label.startswith("z (mm") for _, label, _ in panels)
+    assert [inv for inv, _, _ in panels] == [z_down] * 3
+    title = figs["workspace_xz.png title"]
+    assert ("drawn down" in title) == (np.linalg.norm(gravity) > 0), title
+    # the XY slice is a plan view: never inverted
+    assert not any(inv for inv, _, _ in figs["workspace_xy.png"])
