@@ -8,7 +8,8 @@ terminal's Ctrl-C, sent to the whole process group, would make print one of
 its own. So SIGINT is blocked while lindelta and its plug-ins import (a
 blocked signal stays blocked in the children started meanwhile) and
 unblocked afterwards, when a Ctrl-C that came in the meantime is delivered
-here: the CLI's one line "lindelta: interrupted", exit status 130.
+here: the CLI's one line "lindelta: interrupted", exit status 130. Once
+the command has returned, SIGINT is ignored: its exit status stands.
 """
 
 # First, with the C module alone: ``signal`` itself imports enum and
@@ -33,4 +34,13 @@ def main() -> int:
     except KeyboardInterrupt:
         print("lindelta: interrupted", file=sys.stderr, flush=True)
         return 130
-    return cli_main()
+    try:
+        return cli_main()
+    finally:
+        # The command is done and its exit status stands. A Ctrl-C in the
+        # interpreter's shutdown that follows (threads joined, atexit, and
+        # then Python's own SIGINT handler reset to the default) would print
+        # "Exception ignored ... KeyboardInterrupt" or end the process by
+        # SIGINT (exit -2) after a complete run: the campaign saw one such
+        # sweep. Ignored, not blocked, so that no other thread can take it.
+        _signal.signal(_signal.SIGINT, _signal.SIG_IGN)

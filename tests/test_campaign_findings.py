@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 
@@ -252,6 +253,26 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
         assert p.returncode == 130, (delay, p.returncode, err)
         assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
         assert "interrupted" in err
+
+
+def test_ctrl_c_after_the_command_returned_leaves_its_exit_status(tmp_path):
+    """Campaign finding (interrupted sweeps, case 36): a Ctrl-C that came
+    after a sweep had finished, in the interpreter's shutdown, ended the
+    process by SIGINT (exit -2) without a word; in an atexit callback it
+    printed "Exception ignored ... KeyboardInterrupt" with a traceback. Once
+    the command has returned, the entry point ignores SIGINT."""
+    script = tmp_path / "finish.py"
+    script.write_text(
+        "import atexit, os, signal, sys\n"
+        "import lindelta.cli\n"
+        "import _lindelta_main\n"
+        "lindelta.cli.main = lambda argv=None: 3                          # a finished command\n"
+        "atexit.register(lambda: os.kill(os.getpid(), signal.SIGINT))    # Ctrl-C at exit\n"
+        "sys.exit(_lindelta_main.main())\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=120, preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                     signal.SIG_DFL))
+    assert (p.returncode, p.stderr) == (3, ""), p.stderr
 
 
 # --------------------------------------------------------------------------- #
