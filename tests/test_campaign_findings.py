@@ -324,3 +324,18 @@ def test_ctrl_c_while_the_results_are_written_names_the_directory_left_incomplet
     assert main(["simulate", str(cfg), "--out", str(out), "--force"]) == 0
     assert not (out / "RUNNING").exists() and (out / "notes.txt").read_text() == "mine\n"
     assert json.loads((out / "results.json").read_text())["complete"] is True
+    # a Ctrl-C after the directory was finished (for a sweep: while its worker
+    # pool shuts down) says that the results are complete
+    from lindelta.io import OutputDir
+
+    finish = OutputDir.finish
+
+    def finish_then_ctrl_c(self):
+        finish(self)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(OutputDir, "finish", finish_then_ctrl_c)
+    assert main(["simulate", str(cfg), "--out", str(out), "--force"]) == 130
+    assert capsys.readouterr().err == (f"lindelta: interrupted after its results were written: "
+                                       f"{out} is complete\n")
+    assert not (out / "RUNNING").exists()

@@ -1039,7 +1039,10 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     [sweep.grid]
     "simulation.duration" = [150.0, 0.1, 0.2]
     """
-    base = BASE + '[base.trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.6]\n'
+    # a short physics step keeps run 0 busy on any machine (at 1 ms its 150 s
+    # took under 2 s on a fast one, and the sweep was over before the Ctrl-C)
+    base = (BASE.replace('type = "rigid-rod"\n', 'type = "rigid-rod"\nphysics_dt = 1e-5\n')
+            + '[base.trajectory]\ntype = "hold"\npoint = [0.0, 0.0, 0.6]\n')
     path = write(tmp_path, body, base=base)
     out = tmp_path / "o"
     # SIGINT at its default in the child, as in a terminal (a suite run in the
@@ -1064,10 +1067,12 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
-    # one line, the sweep's own account (it printed its line and then the CLI
-    # its "lindelta: interrupted" below it)
-    assert err.startswith("lindelta: interrupted; 2 of 3 runs are saved in"), err
-    assert err.count("\n") == 1 and "run the same command again to resume" in err, err
+    # one line after the progress bar, the sweep's own account (it printed its
+    # line and then the CLI its "lindelta: interrupted" below it)
+    said = [ln for ln in err.splitlines() if ln.startswith("lindelta")]
+    assert len(said) == 1 and said[0].startswith("lindelta: interrupted; 2 of 3 runs are "
+                                                 "saved in"), err
+    assert "run the same command again to resume" in said[0], err
     assert (out / "RUNNING").exists() and not (out / ".lindelta-lock").exists()
     inv = json.loads((out / "sweep.json").read_text())["invocations"]
     assert inv[-1]["outcome"] == "interrupted"

@@ -445,14 +445,19 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     """What a Ctrl-C left: the command's own account (errors.Interrupted), or
     the output directories it left marked incomplete (a Ctrl-C while a
     command wrote its results: a finished simulation's CSV, its figures),
-    of the runs started after the ``after``-th (this call's)."""
+    of the runs started after the ``after``-th (this call's); or, when it
+    came after every directory was finished, that they are complete."""
     from .errors import Interrupted
-    from .io import unfinished_outputs
+    from .io import finished_outputs, unfinished_outputs
 
     if isinstance(exc, Interrupted) and str(exc):
         return str(exc)
     left = [str(p) for p in unfinished_outputs(after)]
     if not left:
+        done = [str(p) for p in finished_outputs(after)]
+        if done:  # e.g. while a sweep's worker pool shut down
+            return (f"interrupted after its results were written: "
+                    f"{' and '.join(done)} {'is' if len(done) == 1 else 'are'} complete")
         return "interrupted"
     where = " and ".join(left)
     return (f"interrupted before its results were all written: {where} "

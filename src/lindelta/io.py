@@ -72,6 +72,7 @@ _TRACKED_LOCK = threading.Lock()
 # not finished, each with the number of its start: what a Ctrl-C that reaches
 # the CLI has left incomplete
 _STARTED: dict = {}
+_FINISHED: dict = {}
 _STARTS = [0]
 
 
@@ -340,6 +341,13 @@ def unfinished_outputs(after: int = 0) -> list[Path]:
     return [p for p in paths if (p / RUNNING).exists()]
 
 
+def finished_outputs(after: int = 0) -> list[Path]:
+    """The output directories this process started a run in (after the
+    ``after``-th start) and finished: complete, whatever came after."""
+    with _TRACKED_LOCK:
+        return [p for n, p in _FINISHED.values() if n > after]
+
+
 class OutputDir:
     """An output directory that lindelta owns.
 
@@ -506,6 +514,7 @@ class OutputDir:
         with _TRACKED_LOCK:
             _STARTS[0] += 1
             _STARTED[os.path.realpath(self.path)] = (_STARTS[0], self.path)
+            _FINISHED.pop(os.path.realpath(self.path), None)
 
     def finish(self) -> None:
         """Mark the run complete, remove lindelta's outputs of an earlier run
@@ -513,7 +522,9 @@ class OutputDir:
         directory (:meth:`close`)."""
         (self.path / RUNNING).unlink(missing_ok=True)
         with _TRACKED_LOCK:
-            _STARTED.pop(os.path.realpath(self.path), None)
+            started = _STARTED.pop(os.path.realpath(self.path), None)
+            if started is not None:
+                _FINISHED[os.path.realpath(self.path)] = started
         stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
         for name in stale:
             if name != RUNNING:
