@@ -198,3 +198,37 @@ def test_tune_refuses_bounds_on_unknown_or_conflicting_keys(tmp_path):
     with pytest.raises(ConfigError, match="not both"):
         run_tune(cfg, tmp_path / "o", workers=0, progress=False)
     assert not (tmp_path / "o").exists()
+
+
+def test_ctrl_c_during_a_comparison_says_how_many_runs_are_saved_and_resumes(
+        tmp_path, capsys, monkeypatch):
+    """A comparison's Ctrl-C says, in one line, how many runs are saved and to
+    resume with the same command (without --force: with it, it would start
+    over); the same command then runs only the rest. Before, the CLI's
+    fallback named the directory and advised --force."""
+    import lindelta.sweep.executors as executors
+
+    cfg = tmp_path / "bench.toml"
+    cfg.write_text(SMALL)
+    out = tmp_path / "out"
+    journaled = executors.run_journaled
+
+    def two_then_ctrl_c(*args, **kwargs):
+        for k, item in enumerate(journaled(*args, **kwargs)):
+            yield item
+            if k == 1:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(executors, "run_journaled", two_then_ctrl_c)
+    assert main(["compare", str(cfg), "--out", str(out), "--workers", "0"]) == 130
+    err = capsys.readouterr().err
+    said = [ln for ln in err.splitlines() if ln.startswith("lindelta")]
+    assert len(said) == 1, err
+    # what is on disk: the two yielded runs and the rest of their batch
+    saved = len((out / "runs.jsonl").read_text().splitlines())
+    assert 2 <= saved < 9
+    assert said[0] == (f"lindelta: interrupted; {saved} of 9 runs are saved in {out}: run the "
+                       f"same command again to resume"), err
+    monkeypatch.setattr(executors, "run_journaled", journaled)
+    res = run_compare(cfg, out, workers=0, progress=False)
+    assert res["n_resumed"] == saved and len(res["records"]) == 9

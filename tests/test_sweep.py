@@ -991,8 +991,8 @@ def test_the_clients_reconnect_traceback_is_not_printed_after_a_lost_scheduler(c
     """Campaign finding (dask, killed scheduler): besides lindelta's one-line
     "lost the Dask scheduler", distributed.client logged the traceback of its
     reconnect task, cancelled when the executor closed the client (an ERROR
-    record whose exc_info is CancelledError). The executor drops that record
-    and only that one."""
+    record whose exc_info is CancelledError), and a "Failed to reconnect"
+    line. The executor drops those two records and only those."""
     import asyncio
     import logging
 
@@ -1016,8 +1016,7 @@ def test_the_clients_reconnect_traceback_is_not_printed_after_a_lost_scheduler(c
             log.exception("something else")
     shown = [(r.getMessage(), r.exc_info[0] if r.exc_info else None) for r in caplog.records
              if r.name == "distributed.client"]
-    assert shown == [("Failed to reconnect to scheduler after 2.00 seconds, closing client", None),
-                     ("something else", OSError)]
+    assert shown == [("something else", OSError)]
 
 
 def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
@@ -1080,3 +1079,30 @@ def test_ctrl_c_on_a_sweep_exits_130_without_tracebacks_and_resumes(tmp_path):
     spec = load_sweep(path)
     offsets, torn = read_runs(out / "runs.jsonl", spec)
     assert torn == 0 and sorted(np.flatnonzero(offsets >= 0).tolist()) == [1, 2]
+
+
+def test_ctrl_c_after_a_sweeps_runs_says_to_resume_without_force(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C after every run is saved, while the summaries are written:
+    the directory is left marked incomplete, and the advice is to resume with
+    the same command, not to redo it with --force (which starts over)."""
+    import lindelta.sweep.run as sweep_run
+    from lindelta.cli import main
+
+    sf = write(tmp_path, GRID)
+    out = tmp_path / "o"
+    summaries = sweep_run.write_summaries
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_run, "write_summaries", ctrl_c)
+    assert main(["sweep", str(sf), "--out", str(out), "--workers", "1"]) == 130
+    said = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("lindelta")]
+    assert said == [f"lindelta: interrupted before its results were all written: {out} is "
+                    f"left marked incomplete (the file RUNNING) with its finished runs saved: "
+                    f"run the same command again, without --force, to resume"], said
+    assert (out / "RUNNING").exists() and len((out / "runs.jsonl").read_text().splitlines()) == 6
+    monkeypatch.setattr(sweep_run, "write_summaries", summaries)
+    assert main(["sweep", str(sf), "--out", str(out), "--workers", "1"]) == 0
+    assert "6 already done, 0 computed now" in capsys.readouterr().out
+    assert not (out / "RUNNING").exists()

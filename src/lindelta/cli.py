@@ -450,20 +450,34 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     from .errors import Interrupted
     from .io import finished_outputs, unfinished_outputs
 
-    if isinstance(exc, Interrupted) and str(exc):
-        return str(exc)
-    left = [str(p) for p in unfinished_outputs(after)]
+    seen, e = set(), exc
+    while e is not None and id(e) not in seen:  # a second Ctrl-C hides the first
+        if isinstance(e, Interrupted) and str(e):
+            return str(e)
+        seen.add(id(e))
+        e = e.__context__
+    left = unfinished_outputs(after)
     if not left:
         done = [str(p) for p in finished_outputs(after)]
         if done:  # e.g. while a sweep's worker pool shut down
             return (f"interrupted after its results were written: "
                     f"{' and '.join(done)} {'is' if len(done) == 1 else 'are'} complete")
         return "interrupted"
-    where = " and ".join(left)
-    return (f"interrupted before its results were all written: {where} "
-            f"{'is' if len(left) == 1 else 'are'} left marked incomplete (the file RUNNING), "
-            f"and what is there may mix this run's files with an earlier run's; run the "
-            f"command again, with --force, to redo it")
+    # a sweep or comparison keeps its finished runs in runs.jsonl and resumes
+    # without --force (with it, it starts over); any other run is redone
+    resumable = [str(p) for p in left if (p / "runs.jsonl").is_file()]
+    redo = [str(p) for p in left if str(p) not in resumable]
+    parts = []
+    if resumable:
+        parts.append(f"{' and '.join(resumable)} {'is' if len(resumable) == 1 else 'are'} "
+                     f"left marked incomplete (the file RUNNING) with its finished runs "
+                     f"saved: run the same command again, without --force, to resume")
+    if redo:
+        parts.append(f"{' and '.join(redo)} {'is' if len(redo) == 1 else 'are'} left marked "
+                     f"incomplete (the file RUNNING), and what is there may mix this run's "
+                     f"files with an earlier run's: run the command again, with --force, "
+                     f"to redo it")
+    return "interrupted before its results were all written: " + "; ".join(parts)
 
 
 def main(argv=None) -> int:

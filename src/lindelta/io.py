@@ -69,8 +69,9 @@ _MODE = 0o666 & ~_umask()
 _TRACKED: dict = {}
 _TRACKED_LOCK = threading.Lock()
 # output directories this process has started a run in (OutputDir.start) and
-# not finished, each with the number of its start: what a Ctrl-C that reaches
-# the CLI has left incomplete
+# not finished, and those it has finished, each with the number of its start
+# and its thread: what a Ctrl-C that reaches the CLI has left incomplete (one
+# entry a directory: they grow with the directories, not with the runs)
 _STARTED: dict = {}
 _FINISHED: dict = {}
 _STARTS = [0]
@@ -333,19 +334,22 @@ def starts() -> int:
 
 
 def unfinished_outputs(after: int = 0) -> list[Path]:
-    """The output directories this process started a run in (after the
-    ``after``-th start, see :func:`starts`) and did not finish, that are
-    still marked ``RUNNING``: after a Ctrl-C, the ones it left incomplete."""
+    """The output directories this thread started a run in (after the
+    ``after``-th start of the process, see :func:`starts`) and did not
+    finish, that are still marked ``RUNNING``: after a Ctrl-C, the ones it
+    left incomplete."""
+    me = threading.get_ident()
     with _TRACKED_LOCK:
-        paths = [p for n, p in _STARTED.values() if n > after]
+        paths = [p for n, tid, p in _STARTED.values() if n > after and tid == me]
     return [p for p in paths if (p / RUNNING).exists()]
 
 
 def finished_outputs(after: int = 0) -> list[Path]:
-    """The output directories this process started a run in (after the
+    """The output directories this thread started a run in (after the
     ``after``-th start) and finished: complete, whatever came after."""
+    me = threading.get_ident()
     with _TRACKED_LOCK:
-        return [p for n, p in _FINISHED.values() if n > after]
+        return [p for n, tid, p in _FINISHED.values() if n > after and tid == me]
 
 
 class OutputDir:
@@ -513,7 +517,8 @@ class OutputDir:
         atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
         with _TRACKED_LOCK:
             _STARTS[0] += 1
-            _STARTED[os.path.realpath(self.path)] = (_STARTS[0], self.path)
+            _STARTED[os.path.realpath(self.path)] = (_STARTS[0], threading.get_ident(),
+                                                     self.path)
             _FINISHED.pop(os.path.realpath(self.path), None)
 
     def finish(self) -> None:
@@ -521,16 +526,16 @@ class OutputDir:
         in this directory that this run did not write again, and release the
         directory (:meth:`close`)."""
         (self.path / RUNNING).unlink(missing_ok=True)
-        with _TRACKED_LOCK:
-            started = _STARTED.pop(os.path.realpath(self.path), None)
-            if started is not None:
-                _FINISHED[os.path.realpath(self.path)] = started
         stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
         for name in stale:
             if name != RUNNING:
                 (self.path / name).unlink(missing_ok=True)
             self.written.remove(name)
         atomic_write_text(self.path / MARKER, "\n".join(self.written) + ("\n" if self.written else ""))
+        with _TRACKED_LOCK:  # complete only now that the earlier run's leftovers are gone
+            started = _STARTED.pop(os.path.realpath(self.path), None)
+            if started is not None:
+                _FINISHED[os.path.realpath(self.path)] = started
         self.close()
 
     def close(self) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
+from ..errors import Interrupted, OutputError
 from ..io import MARKER, OutputDir, atomic_write_json
 from .metrics import compare_metrics
 from .spec import CompareSpec, load_compare
@@ -129,9 +129,14 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
         o = spec.options
         jobs = [(r.id, r.experiment, r.f_ext, o["window"], o["settle_tol"], o["trace_every"])
                 for r in spec.runs]
-        for _ in run_journaled(evaluate, jobs, journal, ex, key=_job_id, desc="compare",
-                               progress=progress, total=len(jobs), initial=n_done):
-            pass
+        try:
+            for _ in run_journaled(evaluate, jobs, journal, ex, key=_job_id, desc="compare",
+                                   progress=progress, total=len(jobs), initial=n_done):
+                pass
+        except KeyboardInterrupt:
+            saved = len(read_journal(journal))
+            raise Interrupted(f"interrupted; {saved} of {len(jobs)} runs are saved in "
+                              f"{out.path}: run the same command again to resume") from None
     recs = read_journal(journal)
     records = [recs[r.id] for r in spec.runs]
     write_reports(spec, records, out)

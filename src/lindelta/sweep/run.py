@@ -263,7 +263,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
         in ``out_dir`` (of this or another sweep) instead of resuming; write
         beside files lindelta did not write (never deleting them).
     progress : bool
-        tqdm progress bar on stderr (and a line on stderr when interrupted).
+        tqdm progress bar on stderr.
     batch_size : int, optional
         Runs per task (default: ``[sweep] batch_size``, else automatic, at
         most 32, about four tasks per worker).
