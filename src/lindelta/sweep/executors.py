@@ -275,16 +275,19 @@ class LocalPool:
 
 
 class _ReconnectNoise(logging.Filter):
-    """Drops the traceback that ``distributed.client`` logs when the client,
-    having lost its scheduler, is closed while it still tries to reconnect
-    (its reconnect task ends in CancelledError): lindelta reports the lost
-    scheduler itself, in one line (:meth:`DaskExecutor._lost`)."""
+    """Drops what ``distributed.client`` logs after it lost its scheduler:
+    the traceback of its reconnect task, cancelled when the client is closed
+    (a record whose exc_info is CancelledError), and its "Failed to reconnect
+    to scheduler" line. lindelta reports the lost scheduler itself, in one
+    line (:meth:`DaskExecutor._lost`); every other record passes."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         import asyncio  # loaded already wherever distributed logs
 
         exc = record.exc_info[0] if record.exc_info else None
-        return not (exc is not None and issubclass(exc, asyncio.CancelledError))
+        if exc is not None and issubclass(exc, asyncio.CancelledError):
+            return False
+        return not str(record.msg).startswith("Failed to reconnect to scheduler")
 
 
 _RECONNECT_NOISE = _ReconnectNoise()
