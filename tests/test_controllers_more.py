@@ -375,19 +375,51 @@ def _state(robot, rng):
 
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_pd_feedforward_law_by_hand(name, rng):
-    """f = M(q_d) qdd_d + c(q_d, qd_d) + G(q_d) + Kp e + Kv e' with full 3x3
-    gains; a wrong index in the scratch array or a term at q instead of q_d
-    moves f by newtons."""
+    """f = M(q_a) qdd_a + c(q_a, qd_a) + G(q_a) + Kp e + Kv e' with full 3x3
+    gains, M, c, G from the independent Lagrangian reference
+    (tests/reference_lagrange.py) and (q_a, qd_a, qdd_a) the reference: at
+    the first call the reference itself; at a later call T after it, with
+    the hold compensation, the reference carried to the middle of the hold,
+    t + T/2, with qd_d, qdd_d and the jerk (qdd_d - qdd_d,prev) / T. A wrong
+    index in the scratch array, a term at q instead of the reference, or a
+    missing or doubled half period moves f by far more than the tolerance."""
+    from reference_lagrange import Reference
+
     robot, _ = ROBOTS[name]
-    model = RigidRodModel(robot)
-    ctrl = PDFeedforward(model, KP33, KV33)
-    for _ in range(5):
+    ref_dyn = Reference(robot)
+
+    def inverse(q, qd, qdd):
+        return ref_dyn.mass_matrix(q) @ qdd + ref_dyn.coriolis(q, qd) + ref_dyn.gravity(q)
+
+    def pd(q, qd, ref):
+        return KP33 @ (ref.q - q) + KV33 @ (ref.qd - qd)
+
+    T = 1e-3
+    for _ in range(3):
+        ctrl = PDFeedforward(RigidRodModel(robot), KP33, KV33)
+        plain = PDFeedforward(RigidRodModel(robot), KP33, KV33, hold_compensation=False)
         _, _, q, qd, ref = _state(robot, rng)
-        expected = model.inverse(ref.q, ref.qd, ref.qdd) + KP33 @ (ref.q - q) + KV33 @ (ref.qd - qd)
-        f = ctrl(0.0, q, qd, ref)
-        assert np.allclose(f, expected, rtol=1e-12, atol=1e-10)
-        at_q = model.inverse(q, qd, ref.qdd) + KP33 @ (ref.q - q) + KV33 @ (ref.qd - qd)
-        assert np.abs(at_q - f).max() > 1e-4     # the reference's terms, not the state's
+        f0 = ctrl(0.0, q, qd, ref)
+        scale = np.abs(f0).max()
+        assert np.allclose(f0, inverse(ref.q, ref.qd, ref.qdd) + pd(q, qd, ref),
+                           rtol=0, atol=1e-9 * scale)
+        at_q = inverse(q, qd, ref.qdd) + pd(q, qd, ref)
+        assert np.abs(at_q - f0).max() > 1e-4     # the reference's terms, not the state's
+        plain(0.0, q, qd, ref)
+        # a call T later, on a reference that moved on
+        _, _, q1, qd1, ref1 = _state(robot, rng)
+        h = 0.5 * T
+        jerk = (ref1.qdd - ref.qdd) / T
+        qa = ref1.q + h * ref1.qd + h * h / 2 * ref1.qdd + h ** 3 / 6 * jerk
+        qda = ref1.qd + h * ref1.qdd + h * h / 2 * jerk
+        qdda = ref1.qdd + h * jerk
+        f1 = ctrl(T, q1, qd1, ref1)
+        want = inverse(qa, qda, qdda) + pd(q1, qd1, ref1)
+        assert np.allclose(f1, want, rtol=0, atol=1e-9 * np.abs(want).max())
+        unshifted = inverse(ref1.q, ref1.qd, ref1.qdd) + pd(q1, qd1, ref1)
+        assert np.abs(unshifted - f1).max() > 1e-3 * np.abs(want).max()
+        assert np.allclose(plain(T, q1, qd1, ref1), unshifted, rtol=0,
+                           atol=1e-9 * np.abs(want).max())
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
