@@ -456,27 +456,28 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
             return str(e)
         seen.add(id(e))
         e = e.__context__
+    def are(paths):  # "DIR is" / "DIR1 and DIR2 are"
+        return f"{' and '.join(map(str, paths))} {'is' if len(paths) == 1 else 'are'}"
+
     left = unfinished_outputs(after)
     if not left:
-        done = [str(p) for p in finished_outputs(after)]
+        done = finished_outputs(after)
         if done:  # e.g. while a sweep's worker pool shut down
-            return (f"interrupted after its results were written: "
-                    f"{' and '.join(done)} {'is' if len(done) == 1 else 'are'} complete")
+            return f"interrupted after its results were written: {are(done)} complete"
         return "interrupted"
     # a sweep or comparison keeps its finished runs in runs.jsonl and resumes
     # without --force (with it, it starts over); any other run is redone
-    resumable = [str(p) for p in left if (p / "runs.jsonl").is_file()]
-    redo = [str(p) for p in left if str(p) not in resumable]
+    resumable = [p for p in left if (p / "runs.jsonl").is_file()]
+    redo = [p for p in left if p not in resumable]
     parts = []
     if resumable:
-        parts.append(f"{' and '.join(resumable)} {'is' if len(resumable) == 1 else 'are'} "
-                     f"left marked incomplete (the file RUNNING) with its finished runs "
-                     f"saved: run the same command again, without --force, to resume")
+        parts.append(f"{are(resumable)} left marked incomplete (the file RUNNING) with its "
+                     f"finished runs saved: run the same command again, without --force, "
+                     f"to resume")
     if redo:
-        parts.append(f"{' and '.join(redo)} {'is' if len(redo) == 1 else 'are'} left marked "
-                     f"incomplete (the file RUNNING), and what is there may mix this run's "
-                     f"files with an earlier run's: run the command again, with --force, "
-                     f"to redo it")
+        parts.append(f"{are(redo)} left marked incomplete (the file RUNNING), and what is "
+                     f"there may mix this run's files with an earlier run's: run the command "
+                     f"again, with --force, to redo it")
     return "interrupted before its results were all written: " + "; ".join(parts)
 
 

@@ -80,3 +80,10 @@ class Interrupted(KeyboardInterrupt):
     (what is saved where, and how to go on). It is a KeyboardInterrupt, so
     code that catches that catches this too; the CLI prints the message and
     exits with status 130."""
+
+    @classmethod
+    def runs_saved(cls, saved: int, total: int, where, note: str = "") -> "Interrupted":
+        """A sweep's or comparison's Ctrl-C: how many of its runs are in its
+        journal, and that the same command resumes."""
+        return cls(f"interrupted; {saved} of {total} runs are saved in {where}{note}: run the "
+                   f"same command again to resume")

@@ -68,12 +68,11 @@ _MODE = 0o666 & ~_umask()
 #: realpath of a directory -> the OutputDir of this process that holds its lock
 _TRACKED: dict = {}
 _TRACKED_LOCK = threading.Lock()
-# output directories this process has started a run in (OutputDir.start) and
-# not finished, and those it has finished, each with the number of its start
-# and its thread: what a Ctrl-C that reaches the CLI has left incomplete (one
-# entry a directory: they grow with the directories, not with the runs)
-_STARTED: dict = {}
-_FINISHED: dict = {}
+# realpath -> [number of the start, thread, path, finished] for each output
+# directory this process has started a run in (OutputDir.start): what a
+# Ctrl-C that reaches the CLI has left incomplete or complete (one entry a
+# directory: it grows with the directories, not with the runs)
+_RUNS: dict = {}
 _STARTS = [0]
 
 
@@ -338,18 +337,20 @@ def unfinished_outputs(after: int = 0) -> list[Path]:
     ``after``-th start of the process, see :func:`starts`) and did not
     finish, that are still marked ``RUNNING``: after a Ctrl-C, the ones it
     left incomplete."""
-    me = threading.get_ident()
-    with _TRACKED_LOCK:
-        paths = [p for n, tid, p in _STARTED.values() if n > after and tid == me]
-    return [p for p in paths if (p / RUNNING).exists()]
+    return [p for p in _runs(after, finished=False) if (p / RUNNING).exists()]
 
 
 def finished_outputs(after: int = 0) -> list[Path]:
     """The output directories this thread started a run in (after the
     ``after``-th start) and finished: complete, whatever came after."""
+    return _runs(after, finished=True)
+
+
+def _runs(after: int, finished: bool) -> list[Path]:
     me = threading.get_ident()
     with _TRACKED_LOCK:
-        return [p for n, tid, p in _FINISHED.values() if n > after and tid == me]
+        return [p for n, tid, p, done in _RUNS.values()
+                if n > after and tid == me and done == finished]
 
 
 class OutputDir:
@@ -517,9 +518,8 @@ class OutputDir:
         atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
         with _TRACKED_LOCK:
             _STARTS[0] += 1
-            _STARTED[os.path.realpath(self.path)] = (_STARTS[0], threading.get_ident(),
-                                                     self.path)
-            _FINISHED.pop(os.path.realpath(self.path), None)
+            _RUNS[os.path.realpath(self.path)] = [_STARTS[0], threading.get_ident(), self.path,
+                                                  False]
 
     def finish(self) -> None:
         """Mark the run complete, remove lindelta's outputs of an earlier run
@@ -533,9 +533,9 @@ class OutputDir:
             self.written.remove(name)
         atomic_write_text(self.path / MARKER, "\n".join(self.written) + ("\n" if self.written else ""))
         with _TRACKED_LOCK:  # complete only now that the earlier run's leftovers are gone
-            started = _STARTED.pop(os.path.realpath(self.path), None)
-            if started is not None:
-                _FINISHED[os.path.realpath(self.path)] = started
+            run = _RUNS.get(os.path.realpath(self.path))
+            if run is not None:
+                run[3] = True
         self.close()
 
     def close(self) -> None:

@@ -134,9 +134,8 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
                                    progress=progress, total=len(jobs), initial=n_done):
                 pass
         except KeyboardInterrupt:
-            saved = len(read_journal(journal))
-            raise Interrupted(f"interrupted; {saved} of {len(jobs)} runs are saved in "
-                              f"{out.path}: run the same command again to resume") from None
+            raise Interrupted.runs_saved(len(read_journal(journal)), len(jobs),
+                                         out.path) from None
     recs = read_journal(journal)
     records = [recs[r.id] for r in spec.runs]
     write_reports(spec, records, out)

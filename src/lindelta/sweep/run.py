@@ -363,9 +363,8 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
             pass
         if interrupted:
             saved = n_resumed + stats["computed"]
-            raise Interrupted(f"interrupted; {saved} of {n} runs are saved in {out.path} "
-                              f"({stats['computed']} computed now): run the same command "
-                              f"again to resume") from None
+            raise Interrupted.runs_saved(saved, n, out.path,
+                                         f" ({stats['computed']} computed now)") from None
         raise
     files = write_summaries(spec, out, runs_path)
     this["outcome"] = "complete"
