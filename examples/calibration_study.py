@@ -19,7 +19,7 @@ import argparse
 import statistics
 
 import lindelta as ld
-from lindelta.calibration.model import GeometryErrors
+from lindelta.geometry import GeometryErrors
 from lindelta.calibration.study import study
 
 PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,

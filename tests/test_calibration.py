@@ -226,10 +226,10 @@ def test_klipper_model_of_nominal_robot_is_lindelta_kinematics(robot):
 def test_best_klipper_exact_for_what_it_expresses_not_for_tilts():
     grid = workspace_grid(PRINTER, 7, 3)
     g = Geometry(PRINTER, GeometryErrors(dq0=(3e-4, -2e-4, 1e-4), dL=(4e-4, 0, -3e-4)))
-    _, err = best_klipper(g, grid, PRINTER.z_max)
+    err = best_klipper(g, grid, PRINTER.z_max).shape_error
     assert err.max() < 1e-9
     g = Geometry(PRINTER, GeometryErrors(tilt_r=(0.004, -0.003, 0.0)))
-    _, err = best_klipper(g, grid, PRINTER.z_max)
+    err = best_klipper(g, grid, PRINTER.z_max).shape_error
     assert math.sqrt(np.mean(err ** 2)) > 1e-5
 
 
@@ -293,7 +293,7 @@ def test_cli_plan_then_fit_full(tmp_path, capsys):
     assert plan_json["modes"]["probe"]["held_at_nominal"]
     # "measure" the plan on a robot with errors
     data = np.loadtxt(tmp_path / "plan" / "plan_full.csv", delimiter=",", comments="#",
-                      skiprows=2)
+                      skiprows=3)
     q = data[:, :3]
     err = GeometryErrors.random(np.random.default_rng(7))
     p = simulate_full(Geometry(PRINTER, err), q, 1e-5, np.random.default_rng(8))
@@ -340,11 +340,20 @@ def test_cli_probe_fit_and_bad_input(tmp_path, capsys):
     md = (out / "calibration.md").read_text()
     assert "Not identifiable" in md
     tomllib.loads((out / "robot_calibrated.toml").read_text())
-    # too few probe points for 18 parameters
+    # 5 probe points: the parameters they can identify with a residual left
+    # (at most 4: the three zero offsets), not a refusal (issue 18, item 5)
     few = tmp_path / "few.csv"
     write_csv(few, ("x_m", "y_m", "z_m"), np.column_stack([pts[:5, :2], zt[:5]]))
     assert main(["calibrate", str(few), "--config", str(cfg), "--out",
-                 str(tmp_path / "x")]) == 2
+                 str(tmp_path / "x")]) == 0
+    rep = json.loads((tmp_path / "x" / "calibration.json").read_text())
+    assert [n for n, v in rep["parameters"].items() if v["status"] == "fitted"] == \
+        ["dq0_1", "dq0_2", "dq0_3"]
+    # one probe point: too few
+    write_csv(few, ("x_m", "y_m", "z_m"), np.column_stack([pts[:1, :2], zt[:1]]))
+    capsys.readouterr()
+    assert main(["calibrate", str(few), "--config", str(cfg), "--out",
+                 str(tmp_path / "x1")]) == 2
     assert "too few measurements" in capsys.readouterr().err
     # probe trigger far from the bed
     far = tmp_path / "far.csv"

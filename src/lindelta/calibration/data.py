@@ -17,15 +17,22 @@ Probe mode (bed probing, as printers do), one row per probed point::
 platform z at which the probe triggered, all as the nominal (uncalibrated)
 firmware commanded them; the bed is the plane z = z_bed.
 
-Units are metres. Other columns are ignored; a header such as ``x_mm`` is
-refused.
+Units are metres. Other columns are ignored; a header such as ``x_mm``, or
+one that looks like a known column but is not (``q1``, ``x``), is refused. A
+UTF-8 byte-order mark before the header is skipped.
+
+Frame: lindelta's base frame, unless the file says ``# frame: klipper`` (or
+``--frame klipper``): then x_m, y_m, z_m are Klipper's coordinates (m), mapped
+by ``x = -x_K, y = y_K, z = z_bed - z_K``; the slider columns stay lindelta's
+commanded q of towers 1, 2, 3.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +49,17 @@ WORKSPACE_TOL = 0.005
 #: a measured position this far (m) from the nominal FK of its sliders does
 #: not belong to the robot
 MISMATCH_TOL = 0.02
+#: the frames a measurement file may be written in: lindelta's base frame, or
+#: Klipper's (x_K = -x, y_K = y, z_K = z_bed - z; docs/calibration.md)
+FRAMES = ("lindelta", "klipper")
+_FRAME_LINE = re.compile(r"^#\s*frame\s*[:=]\s*([A-Za-z_]+)\s*$", re.IGNORECASE)
+#: a header that looks like one lindelta reads but is not (q1, x, z_in, q2_deg)
+_LOOKALIKE = re.compile(r"^(q[123]|x|y|z)(_[A-Za-z]*)?$", re.IGNORECASE)
+#: bounds of a measurement file: rows, and bytes read (checked before the work)
+MAX_MEASUREMENTS = 20_000
+MAX_FILE_BYTES = 4_000_000
+#: measured cost of a fit per measurement row (s), for the bound's message
+FIT_SECONDS_PER_ROW = 2e-3
 
 
 @dataclass
@@ -60,45 +78,106 @@ class Measurements:
     q: np.ndarray
     p: np.ndarray
     source: str = "<array>"
+    #: the frame the file was written in, and whether it said so (--frame or
+    #: a '# frame:' line); p is in lindelta's frame either way
+    frame: str = "lindelta"
+    frame_declared: bool = False
+    #: what the user should know about the file (printed, and in the report)
+    warnings: list = field(default_factory=list)
 
     @property
     def n(self) -> int:
         return self.q.shape[0]
 
 
+def _read_text(path: Path, src: str) -> str:
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{src}: cannot read the measurements: {exc.strerror}",
+                          source=src) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(f"{src}: more than {MAX_FILE_BYTES // 1_000_000} MB; a measurement "
+                          f"file holds at most {MAX_MEASUREMENTS} rows (a few hundred are "
+                          f"plenty, docs/calibration.md)", source=src)
+    try:
+        return raw.decode("utf-8-sig")      # a BOM before the header is not part of it
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{src}: not UTF-8 text (byte {exc.start}): a measurement file is a "
+                          f"CSV text file", source=src) from None
+
+
+def _declared_frame(comments, src):
+    """The frame a ``# frame: NAME`` comment line declares, or None."""
+    found = None
+    for line in comments:
+        m = _FRAME_LINE.match(line)
+        if not m:
+            continue
+        name = m.group(1).lower()
+        if name not in FRAMES:
+            raise ConfigError(f"{src}: '# frame: {m.group(1)}': the frame must be one of "
+                              f"{', '.join(FRAMES)}", source=src, key="frame")
+        if found is not None and name != found:
+            raise ConfigError(f"{src}: the file declares two frames ({found}, {name})",
+                              source=src, key="frame")
+        found = name
+    return found
+
+
 def read_measurements(path, robot: RobotParams, mode: str | None = None,
-                      z_bed: float | None = None) -> Measurements:
+                      z_bed: float | None = None, frame: str | None = None) -> Measurements:
     """Read and check a measurement CSV (module docstring for the formats).
 
     ``mode`` None: full if the slider columns are present, else probe.
+    ``frame`` None: what the file declares (a ``# frame: klipper`` line),
+    else lindelta's frame; given and different from the file's declaration:
+    refused.
 
     Raises
     ------
     ConfigError
-        unreadable file, missing columns, non-numbers, millimetre values.
+        unreadable file, missing or unknown look-alike columns, non-numbers,
+        millimetre values, a frame given twice differently.
     WorkspaceError
         points outside the workspace, or positions that do not match their
         sliders.
     """
     path = Path(path)
     src = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read the measurements: {exc.strerror}",
-                          source=src) from None
-    rows = list(csv.reader(line for line in text.splitlines() if line.strip()
-                           and not line.lstrip().startswith("#")))
+    text = _read_text(path, src)
+    lines = [line for line in text.splitlines() if line.strip()]
+    comments = [line.strip() for line in lines if line.lstrip().startswith("#")]
+    rows = list(csv.reader(line for line in lines if not line.lstrip().startswith("#")))
     if not rows:
         raise ConfigError(f"{src}: empty measurement file; expected a header row "
                           f"{','.join(FULL_COLUMNS)} (full) or {','.join(PROBE_COLUMNS)} (probe)",
                           source=src)
+    declared = _declared_frame(comments, src)
+    if frame is not None and frame not in FRAMES:
+        raise ConfigError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}",
+                          source=src, key="frame")
+    if frame is not None and declared is not None and frame != declared:
+        raise ConfigError(f"{src}: the file declares '# frame: {declared}' but --frame {frame} "
+                          f"was given; remove one", source=src, key="frame")
+    use_frame = frame or declared or "lindelta"
     header = [h.strip() for h in rows[0]]
     mm = [h for h in header if h.endswith("_mm")]
     if mm:
         raise ConfigError(f"{src}: column {mm[0]!r} is in millimetres; lindelta reads metres "
                           f"(rename it {mm[0][:-3]}_m and divide the values by 1000)",
                           source=src, key=mm[0])
+    odd = [h for h in header if _LOOKALIKE.match(h) and h not in FULL_COLUMNS]
+    if odd:
+        raise ConfigError(f"{src}: column {odd[0]!r} is not one lindelta reads; the headers are "
+                          f"{','.join(FULL_COLUMNS)} (full mode) or {','.join(PROBE_COLUMNS)} "
+                          f"(probe mode), in metres", source=src, key=odd[0])
+    if len(rows) - 1 > MAX_MEASUREMENTS:
+        raise ConfigError(f"{src}: {len(rows) - 1} measurement rows; at most "
+                          f"{MAX_MEASUREMENTS} are read (a fit costs about "
+                          f"{FIT_SECONDS_PER_ROW * (len(rows) - 1):.0f} s at that size; a few "
+                          f"hundred planned poses are plenty)", source=src)
     if mode is None:
         mode = "full" if all(c in header for c in FULL_COLUMNS[:3]) else "probe"
     if mode not in ("full", "probe"):
@@ -127,9 +206,59 @@ def read_measurements(path, robot: RobotParams, mode: str | None = None,
             data[k, j] = v
     if data.shape[0] == 0:
         raise ConfigError(f"{src}: no measurement rows after the header", source=src)
+    pos = data[:, 3:] if mode == "full" else data
+    if use_frame == "klipper":
+        _looks_like_mm(robot, pos, need[-3:], src)
+        pos = from_klipper_frame(pos, robot.z_max if z_bed is None else z_bed)
+    declared_any = frame is not None or declared is not None
     if mode == "full":
-        return check_full(robot, data[:, :3], data[:, 3:], src)
-    return check_probe(robot, data, z_bed, src)
+        try:
+            m = check_full(robot, data[:, :3], pos, src)
+        except WorkspaceError as exc:
+            if declared_any:
+                raise
+            raise WorkspaceError(str(exc) + _frame_hint(robot, data[:, :3], pos, z_bed)) \
+                from None
+    else:
+        m = check_probe(robot, pos, z_bed, src)
+        if not declared_any:
+            m.warnings.append(
+                f"{src} does not declare its frame, and probe heights cannot tell lindelta's "
+                f"frame from its mirror image (Klipper's frame has x_K = -x): read in "
+                f"lindelta's frame. If x_m, y_m, z_m are Klipper coordinates, pass --frame "
+                f"klipper (a mirrored reading fits as well and exports a configuration that "
+                f"makes the bed worse); add '# frame: lindelta' to silence this")
+    m.frame = use_frame
+    m.frame_declared = declared_any
+    return m
+
+
+def _frame_hint(robot, q, pos, z_bed) -> str:
+    """A hint when the rows fit the robot in another frame, else ''."""
+    zb = robot.z_max if z_bed is None else z_bed
+    for what, alt in (("Klipper-frame coordinates (pass --frame klipper)",
+                       from_klipper_frame(pos, zb)),
+                      ("mirrored in x, as Klipper's x_K = -x is (pass --frame klipper with "
+                       "Klipper's z, or negate x_m)", pos * np.array([-1.0, 1.0, 1.0]))):
+        try:
+            check_full(robot, q, alt)
+        except (WorkspaceError, ConfigError):
+            continue
+        return f"; the rows fit this robot if they are {what}"
+    return ""
+
+
+def from_klipper_frame(pk, z_bed: float) -> np.ndarray:
+    """lindelta base-frame points (N, 3) m of Klipper-frame points pk (N, 3) m:
+    ``x = -x_K, y = y_K, z = z_bed - z_K`` (docs/calibration.md, section 6)."""
+    pk = np.asarray(pk, dtype=float)
+    return np.column_stack([-pk[:, 0], pk[:, 1], z_bed - pk[:, 2]])
+
+
+def to_klipper_frame(p, z_bed: float) -> np.ndarray:
+    """Klipper-frame points of lindelta points p (N, 3) m (the same map: it is
+    its own inverse)."""
+    return from_klipper_frame(p, z_bed)
 
 
 def _looks_like_mm(robot: RobotParams, arr, names, src):

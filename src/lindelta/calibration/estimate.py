@@ -128,6 +128,10 @@ class Identifiability:
     noise: float
     null_vectors: np.ndarray = None
     recognised: list = None
+    #: number of directions above the threshold (may exceed len(free): a
+    #: kind is freed whole, and at most ``max_free`` are freed)
+    identifiable_directions: int = None
+    max_free: int = None
 
     def describe_null(self, k: int) -> str:
         sig, comp = self.null_directions[k]
@@ -143,6 +147,8 @@ class Identifiability:
                 "unidentifiable_directions": [
                     {"singular_value": s, "combination": c} for s, c in self.null_directions],
                 "recognised_in_the_unidentifiable_space": list(self.recognised or []),
+                "identifiable_directions": self.identifiable_directions,
+                "max_free": self.max_free,
                 "predicted_standard_error": self.predicted_se,
                 "assumed_noise_m": self.noise}
 
@@ -208,7 +214,8 @@ def _name_null(N, names, sc, robot):
     return out
 
 
-def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiability:
+def identifiability(J, names, noise: float = 1e-5, robot=None,
+                    max_free: int | None = None) -> Identifiability:
     """Rank, condition number and unidentifiable directions of Jacobian J
     (rows: residuals, columns: all 18 parameters) restricted to ``names``.
 
@@ -217,7 +224,11 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
     ``SE_FRACTION`` prior units (the data would fit it to noise). Which
     parameters to hold: going through :data:`PRIORITY`, a parameter is kept
     free when the free set's smallest singular value stays above the same
-    threshold; the rest are held at nominal.
+    threshold; the rest are held at nominal. The parameters of one kind (e.g.
+    dL_1, dL_2, dL_3) are kept or held together: a tower's numbering must not
+    decide which of them the fit frees. ``max_free`` caps the number kept free
+    (:func:`fit` passes the number of distinct residual rows minus one, so
+    that the fit leaves a residual to judge it by).
     """
     names = tuple(names)
     idx = [NAMES.index(n) for n in names]
@@ -231,7 +242,7 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
     _, svals, Vt = np.linalg.svd(R, full_matrices=True)
     svals = np.concatenate([svals, np.zeros(len(names) - svals.size)])
     thr = max(REL_TOL * svals[0], noise / SE_FRACTION)
-    rank = int((svals > thr).sum())
+    rank = n_ident = int((svals > thr).sum())
     null = []
     for k in range(rank, len(names)):
         v = Vt[k]
@@ -240,13 +251,17 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
         if not comp:
             comp = {names[order[0]]: float(v[order[0]])}
         null.append((float(svals[k]), comp))
-    # which parameters to keep free: in PRIORITY order, each one that keeps
-    # the free set's smallest singular value above the threshold
+    # which parameters to keep free: in PRIORITY order, each group (the asked
+    # parameters of one kind, all towers together) that keeps the free set's
+    # smallest singular value above the threshold. A group is kept or held
+    # whole, so that the choice does not depend on how the towers are numbered.
+    cap = rank if max_free is None else min(rank, int(max_free))
     free_idx: list = []
-    for j in sorted(range(len(names)), key=lambda j: PRIORITY.index(names[j].rsplit("_", 1)[0])):
-        if len(free_idx) == rank:
-            break
-        trial = free_idx + [j]
+    for kind in PRIORITY:
+        group = [j for j in range(len(names)) if names[j].rsplit("_", 1)[0] == kind]
+        if not group or len(free_idx) + len(group) > cap:
+            continue
+        trial = free_idx + group
         if np.linalg.svd(R[:, trial], compute_uv=False)[-1] > thr:
             free_idx = trial
     free_idx = sorted(free_idx)
@@ -259,11 +274,14 @@ def identifiability(J, names, noise: float = 1e-5, robot=None) -> Identifiabilit
         cov = np.linalg.pinv(Jf.T @ Jf) * noise ** 2
         for j, n in zip(range(len(free)), free):
             pse[n] = float(math.sqrt(max(cov[j, j], 0.0)) * sc[names.index(n)])
-    cond = float(svals[0] / svals[rank - 1]) if rank else float("inf")
-    cond_all = float(svals[0] / svals[-1]) if svals[-1] > 0 else float("inf")
+    # condition numbers: of the free set (the fit's), and of all asked (None
+    # when some direction is exactly invisible: strict JSON has no infinity)
+    cond = float(np.linalg.cond(R[:, free_idx])) if rank else None
+    cond_all = float(svals[0] / svals[-1]) if svals[-1] > REL_TOL * svals[0] else None
     Nv = Vt[len(svals) - len(null):] if null else np.zeros((0, len(names)))
     return Identifiability(names, svals, rank, cond, cond_all, free, held, null, pse, noise,
-                           Nv, _name_null(Nv, names, sc, robot))
+                           Nv, _name_null(Nv, names, sc, robot), n_ident,
+                           None if max_free is None else int(max_free))
 
 
 # --------------------------------------------------------------------------- #
@@ -298,6 +316,39 @@ class FitResult:
     at_bound: tuple
     nfev: int
     message: str
+
+
+def distinct_poses(q, tol: float = 1e-7) -> int:
+    """Number of distinct commanded slider triples among q (N, 3) m (equal to
+    ``tol``)."""
+    q = np.asarray(q, dtype=float)
+    if q.size == 0:
+        return 0
+    return int(np.unique(np.round(q / tol).astype(np.int64), axis=0).shape[0])
+
+
+def _compact(names) -> str:
+    """``names`` with whole groups written as the group (dq0 for dq0_1..3)."""
+    names = list(names)
+    out = []
+    for g in GROUPS:
+        members = [f"{g}_{i}" for i in (1, 2, 3)]
+        if all(m in names for m in members):
+            out.append(g)
+        else:
+            out += [m for m in members if m in names]
+    return ",".join(out)
+
+
+def _why_held(ident: Identifiability, what: str, distinct_rows: int) -> str:
+    """Why the parameters ``ident.held`` are held, for a message."""
+    if ident.max_free is not None and ident.identifiable_directions > ident.max_free:
+        return (f"{what} give {distinct_rows} distinct residual rows, which can determine at "
+                f"most {ident.max_free} parameters with a residual left to check the fit")
+    weak = ident.names and len(ident.names) - ident.identifiable_directions
+    return (f"{weak} of the {len(ident.names)} parameter combinations asked are invisible to "
+            f"these measurements or determined to worse than {SE_FRACTION:g} of their prior "
+            f"size (1 mm, 0.5 deg) at the assumed noise {ident.noise:g} m")
 
 
 def _least_squares(least_squares, fun, x0, jac, lim, sc, max_nfev):
@@ -341,18 +392,39 @@ def _fit(robot, mode, q, p, z_bed, names, noise, start, max_nfev) -> FitResult:
     x_start = (start or GeometryErrors()).to_vector()
     g0 = Geometry(robot, GeometryErrors.from_vector(x_start))
     r0, J0 = residual_jacobian(g0, mode, q, p, z_bed)
-    ident = identifiability(J0, names, noise, robot)
-    n_rows = r0.size
-    if n_rows <= len(names):
-        per = 3 if mode == "full" else 1
-        need = len(names) // per + 1
-        raise FitError(
-            f"too few measurements: {q.shape[0]} {mode}-mode measurements give {n_rows} "
-            f"residual rows for {len(names)} parameters; at least {need} measurements are "
-            f"needed (and about 3x that for useful standard errors)")
+    per = 3 if mode == "full" else 1
+    n_poses = distinct_poses(q)
+    distinct_rows = n_poses * per
+    what = f"{q.shape[0]} {mode}-mode measurement{'s' if q.shape[0] != 1 else ''}"
+    if n_poses < q.shape[0]:
+        what += f" at {n_poses} distinct pose{'s' if n_poses != 1 else ''}"
+    if distinct_rows < 2:
+        raise FitError(f"too few measurements: {what} give {distinct_rows} distinct residual "
+                       f"row; a fit needs at least 2 (one parameter and a residual to judge it)")
+    # a pose measured again averages its noise but says nothing new about the
+    # geometry: at most (distinct rows - 1) parameters, so that a residual is
+    # left that can show a wrong model
+    ident = identifiability(J0, names, noise, robot, max_free=distinct_rows - 1)
     if ident.rank == 0:
         raise FitError(f"the measurements identify none of the parameters asked for "
-                       f"({', '.join(names)})")
+                       f"({_compact(names)}): {what}; "
+                       + _why_held(ident, what, distinct_rows))
+    if mode == "full" and ident.held:
+        # 3-D positions in the base frame determine all 18 parameters when the
+        # poses spread over the workspace: a parameter they leave undetermined
+        # is a property of these poses, and holding it would bias the others
+        capped = distinct_rows <= len(names)
+        head = (f"too few measurements: {what} give {distinct_rows} distinct residual rows "
+                f"for {len(names)} parameters; at least {len(names) // per + 1} distinct poses "
+                f"are needed (and about 3x that for useful standard errors). "
+                if capped else "")
+        raise FitError(
+            head + f"these measurements do not determine {_compact(ident.held)}: "
+            + _why_held(ident, what, distinct_rows)
+            + f"; holding them at nominal would bias the {len(ident.free)} fitted ones "
+              f"({_compact(ident.free)}) by whatever their true errors are. Measure poses "
+              f"spread over the workspace at several heights (lindelta calibrate --plan), or "
+              f"ask only for what these data determine (--params {_compact(ident.free)})")
     free_idx = np.array([NAMES.index(n) for n in ident.free])
     sc = scales(ident.free)
     lim = BOUND_PRIOR_UNITS * sc
@@ -380,6 +452,7 @@ def _fit(robot, mode, q, p, z_bed, names, noise, start, max_nfev) -> FitResult:
     errors = GeometryErrors.from_vector(x)
     geom = Geometry(robot, errors)
     r1, J1 = residual_jacobian(geom, mode, q, p, z_bed)
+    n_rows = r0.size
     dof = n_rows - len(free_idx)
     sigma = float(math.sqrt(float(r1 @ r1) / dof))
     Jf = J1[:, free_idx] * sc[None, :]

@@ -152,44 +152,97 @@ class KlipperDelta:
 
 
 # --------------------------------------------------------------------------- #
-def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz"):
+def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz",
+                offset: bool = False):
     """Least-squares fit of Klipper parameters ``names``.
 
     Residual: ``forward(q) - target`` (rows "xyz"), or only its z (rows "z"):
     the firmware's own calibration makes the probed points' z equal the bed.
+    With ``offset`` the residual is ``forward(q) + (ox, oy, 0) - target`` with
+    the XY offset (ox, oy) of the tower circle fitted too (lindelta frame, m):
+    Klipper's circle is centred on its origin, so the offset cannot be
+    exported; it only shifts the print.
 
-    Returns (KlipperDelta, scipy OptimizeResult).
+    Returns (KlipperDelta, scipy OptimizeResult); with ``offset``
+    (KlipperDelta, (ox, oy), OptimizeResult).
     """
     from scipy.optimize import least_squares
 
     names = tuple(names)
     sel = slice(None) if rows == "xyz" else slice(2, 3)
-    x0 = start.vector(names)
-    scale = np.array([math.radians(0.5) if n.startswith("angle") else 1e-3 for n in names])
+    n = len(names)
+    x0 = np.concatenate([start.vector(names), np.zeros(2 if offset else 0)])
+    scale = np.array([math.radians(0.5) if n_.startswith("angle") else 1e-3 for n_ in names]
+                     + [1e-3] * (2 if offset else 0))
 
     def fun(x):
-        k = start.with_vector(names, x)
-        r = k.forward(q) - target
-        r = r[:, sel].ravel()
+        k = start.with_vector(names, x[:n])
+        p = k.forward(q)
+        if offset:
+            p = p + np.array([x[n], x[n + 1], 0.0])
+        r = (p - target)[:, sel].ravel()
         return np.where(np.isfinite(r), r, 1.0)
 
     res = least_squares(fun, x0, x_scale=scale, method="lm", xtol=1e-14, ftol=1e-14,
                         gtol=1e-14, max_nfev=2000)
-    return start.with_vector(names, res.x), res
+    k = start.with_vector(names, res.x[:n])
+    if offset:
+        return k, (float(res.x[n]), float(res.x[n + 1])), res
+    return k, res
 
 
-def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0):
+@dataclass
+class KlipperExport:
+    """The Klipper configuration of a fitted robot and what it leaves.
+
+    Attributes
+    ----------
+    config : KlipperDelta
+    offset : (2,) m, XY offset of the tower circle the configuration leaves
+        (lindelta frame): the print lands shifted by it, undistorted
+    shape_error : (N,) m, position error over the grid after removing the
+        offset, ``|FK(IK_K(p)) - p - offset|``
+    position_error : (N,) m, the same with the offset
+    bed_z_error : (M,) m, z error on the bed grid
+    """
+
+    config: KlipperDelta
+    offset: tuple
+    shape_error: np.ndarray
+    position_error: np.ndarray
+    bed_z_error: np.ndarray
+
+
+def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0, bed=None) -> KlipperExport:
     """The Klipper configuration (all 10 parameters) that best reproduces the
     robot with errors ``geometry`` over the platform positions ``grid``
     (N, 3) m: fitted to that model's forward kinematics of the nominal
-    commanded sliders. Returns (KlipperDelta, remaining position error per
-    grid point (N,) m)."""
+    commanded sliders, with the XY offset of the tower circle (which Klipper
+    cannot express: its circle is centred on its origin) fitted as well and
+    left out of the configuration. Forcing the offset to zero would make the
+    10 values distort the print to shift it (issue 18: 43 um shape error and
+    arm lengths 0.8 mm off, against 4 um with the offset free).
+
+    ``bed`` (M, 3) m: points of the bed plane for :attr:`KlipperExport.bed_z_error`
+    (default: the grid's points, moved to ``z_bed``)."""
     start = KlipperDelta.nominal(geometry.robot, z_bed, q_home)
     q = start.inverse(grid)
     p_true = geometry.forward(q)
-    k, _ = fit_klipper(start, ALL10, q, p_true)
-    err = np.linalg.norm(geometry.forward(k.inverse(grid)) - grid, axis=1)
-    return k, err
+    k, off, _ = fit_klipper(start, ALL10, q, p_true, offset=True)
+    o3 = np.array([off[0], off[1], 0.0])
+    reached = geometry.forward(k.inverse(grid))
+    if bed is None:
+        bed = np.column_stack([grid[:, :2], np.full(grid.shape[0], z_bed)])
+    bz = geometry.forward(k.inverse(bed))[:, 2] - z_bed
+    return KlipperExport(k, off, np.linalg.norm(reached - grid - o3, axis=1),
+                         np.linalg.norm(reached - grid, axis=1), bz)
+
+
+def bed_through(k: KlipperDelta, q, z_bed: float) -> np.ndarray:
+    """z (m, lindelta frame) minus the bed at which the firmware configuration
+    ``k`` believes the commanded sliders q (N, 3) put the platform: at probe
+    triggers, the bed as that configuration sees it (0 on a flat bed)."""
+    return k.forward(q)[:, 2] - z_bed
 
 
 def printer_cfg(k: KlipperDelta, comments=()) -> str:

@@ -16,14 +16,18 @@ import math
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from .. import _kernels as K
 from .. import kinematics as kin
-from ..errors import ParameterError
+from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
 from .estimate import identifiability, residual_jacobian, scales
 from ..geometry import NAMES, Geometry
 
 #: cond(J) bound of the calibration workspace (the MuJoCo plant's default).
 COND_MAX = 10.0
+#: distance (m) every grid point keeps from the workspace's boundary in XY:
+#: the robot with its errors (prior 1 mm, 0.5 deg) must reach it too
+GRID_MARGIN = 0.002
 
 
 def xy_radius(robot: RobotParams, cond_max: float = COND_MAX, z=None) -> float:
@@ -43,18 +47,73 @@ def xy_radius(robot: RobotParams, cond_max: float = COND_MAX, z=None) -> float:
     return lo
 
 
+def reachable(robot: RobotParams, P, cond_max: float = COND_MAX, margin: float = 0.0):
+    """(N,) bool: platform positions P (N, 3) m that pass lindelta's workspace
+    check (:func:`lindelta.kinematics.check_point`: z limits, reach, rail
+    strokes, cond(J) <= ``cond_max``, joint ranges, rail clearance), and so do
+    the four points ``margin`` m away along +-x and +-y."""
+    P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+    ok = np.ones(P.shape[0], dtype=bool)
+    shifts = [(0.0, 0.0)] + ([(margin, 0.0), (-margin, 0.0), (0.0, margin), (0.0, -margin)]
+                             if margin > 0 else [])
+    for dx, dy in shifts:
+        codes, _ = K.classify_points(robot.packed_workspace,
+                                     np.ascontiguousarray(P + [dx, dy, 0.0]), float(cond_max))
+        ok &= codes == K.PATH_OK
+    return ok
+
+
+def reachable_extent(robot: RobotParams, zs, cond_max: float = COND_MAX, n_ang: int = 36,
+                     n_rad: int = 80) -> float:
+    """Largest distance (m) from the axis of a reachable point (:func:`reachable`)
+    at the heights ``zs``, from a polar scan (``n_ang`` directions, ``n_rad``
+    radii up to L + R)."""
+    ang = np.linspace(0.0, 2 * np.pi, n_ang, endpoint=False)
+    rad = np.linspace(0.0, robot.L + robot.R, n_rad)
+    A, Rr = np.meshgrid(ang, rad)
+    xy = np.column_stack([(Rr * np.cos(A)).ravel(), (Rr * np.sin(A)).ravel()])
+    best = 0.0
+    for z in np.atleast_1d(zs):
+        P = np.column_stack([xy, np.full(xy.shape[0], float(z))])
+        ok = reachable(robot, P, cond_max)
+        if ok.any():
+            best = max(best, float(np.hypot(P[ok, 0], P[ok, 1]).max()))
+    # one scan step beyond the last reachable radius may still be inside
+    return best + rad[1]
+
+
 def workspace_grid(robot: RobotParams, n_xy: int = 9, n_z: int = 5, radius=None,
-                   z_levels=None, fraction: float = 0.9) -> np.ndarray:
-    """Platform positions (N, 3) m on a square XY grid clipped to the disc of
-    ``fraction`` times :func:`xy_radius`, at ``n_z`` heights in [z_min, z_max]
-    (or at ``z_levels``)."""
-    rad = fraction * (xy_radius(robot) if radius is None else radius)
+                   z_levels=None, fraction: float = 0.9, cond_max: float = COND_MAX,
+                   margin: float = GRID_MARGIN) -> np.ndarray:
+    """Platform positions (N, 3) m of the workspace: at ``n_z`` heights in
+    [z_min, z_max] (or at ``z_levels``), a square ``n_xy`` x ``n_xy`` XY grid
+    clipped to the disc of ``fraction`` times the workspace's largest distance
+    from the axis (:func:`reachable_extent`, or ``radius``), keeping the points
+    that pass lindelta's workspace check with ``margin`` m to spare
+    (:func:`reachable`). The reachable region changes with height (a carriage
+    reaches its stop near the axis at one end, far from it at the other), so
+    each height keeps its own points; a height with none is left out.
+
+    Raises
+    ------
+    WorkspaceError
+        no point of the grid passes.
+    """
+    zs = np.linspace(robot.z_min, robot.z_max, n_z) if z_levels is None else np.atleast_1d(z_levels)
+    rad = fraction * (reachable_extent(robot, zs, cond_max) if radius is None else radius)
     g = np.linspace(-rad, rad, n_xy)
     X, Y = np.meshgrid(g, g)
     xy = np.column_stack([X.ravel(), Y.ravel()])
     xy = xy[np.hypot(xy[:, 0], xy[:, 1]) <= rad * (1 + 1e-9)]
-    zs = np.linspace(robot.z_min, robot.z_max, n_z) if z_levels is None else np.atleast_1d(z_levels)
-    return np.array([[x, y, z] for z in zs for x, y in xy])
+    P = np.array([[x, y, z] for z in zs for x, y in xy]).reshape(-1, 3)
+    P = P[reachable(robot, P, cond_max, margin)] if P.size else P
+    if P.shape[0] == 0:
+        raise WorkspaceError(
+            f"no point of a {n_xy} x {n_xy} grid at z = "
+            f"{', '.join(f'{z:.4g}' for z in zs)} m passes the workspace check with "
+            f"cond(J) <= {cond_max:g} and {margin * 1e3:g} mm to spare: check the robot's "
+            f"z limits and rail strokes")
+    return P
 
 
 def greedy_d_optimal(blocks: np.ndarray, n: int, delta: float = 1e-9) -> list:
@@ -102,14 +161,21 @@ def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float 
         return _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z)
 
 
-def _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z):
+def candidates(robot: RobotParams, mode: str, z_bed: float | None = None, n_xy: int = 11,
+               n_z: int = 6) -> np.ndarray:
+    """Candidate poses (C, 3) m of the plan: full, :func:`workspace_grid` of
+    ``n_xy`` x ``n_xy`` at ``n_z`` heights; probe, ``2 n_xy - 1`` squared on the
+    bed ``z_bed`` (default z_max)."""
     if mode == "full":
-        cand = workspace_grid(robot, n_xy, n_z)
-    elif mode == "probe":
+        return workspace_grid(robot, n_xy, n_z)
+    if mode == "probe":
         zb = robot.z_max if z_bed is None else z_bed
-        cand = workspace_grid(robot, 2 * n_xy - 1, z_levels=[zb])
-    else:
-        raise ParameterError(f"mode must be 'full' or 'probe', got {mode!r}", keys=("mode",))
+        return workspace_grid(robot, 2 * n_xy - 1, z_levels=[zb])
+    raise ParameterError(f"mode must be 'full' or 'probe', got {mode!r}", keys=("mode",))
+
+
+def _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z):
+    cand = candidates(robot, mode, z_bed, n_xy, n_z)
     geom = Geometry(robot)
     q = kin.inverse(robot, cand)
     _, J = residual_jacobian(geom, mode, q, cand, cand[0, 2])

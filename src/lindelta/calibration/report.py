@@ -8,11 +8,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .._util import read_toml
+from .._util import jsonable, read_toml
 from ..errors import ConfigError, ParameterError
 from ..io import atomic_savefig, atomic_write_text
 from ..params import RobotParams
 from ..geometry import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
+
+
+def write_json(path, obj) -> Path:
+    """``obj`` as strict JSON (RFC 8259: no NaN or Infinity; a non-finite
+    number becomes null, and the report says what it stands for)."""
+    return atomic_write_text(Path(path), json.dumps(jsonable(obj, nonfinite="none"), indent=2,
+                                                    allow_nan=False) + "\n")
 
 
 def _toml_value(v) -> str:
@@ -113,6 +120,10 @@ def report_markdown(result, extra_lines=()) -> str:
              f" -> {np.abs(result.residual_after).max() * 1e6:.1f} um)",
              f"- identifiable: {id_.rank} of {len(id_.names)} asked; condition number "
              f"{id_.condition:.3g} (scaled by 1 mm / 0.5 deg)", ""]
+    if id_.max_free is not None and id_.identifiable_directions > id_.max_free:
+        lines[-1:-1] = [f"- at most {id_.max_free} parameters freed: the measurements give "
+                        f"{id_.max_free + 1} distinct residual rows, and a fit must leave a "
+                        f"residual to judge it by"]
     if id_.null_directions:
         lines += ["## Not identifiable from these measurements (held at nominal)", "",
                   "Held: " + ", ".join(id_.held), "", "Directions the data cannot see "
@@ -194,5 +205,5 @@ def residual_map(path, meas, result, title: str = "") -> Path:
     return out
 
 
-__all__ = ["equivalent_robot", "write_robot_toml", "write_geometry_toml", "load_geometry",
+__all__ = ["write_json", "equivalent_robot", "write_robot_toml", "write_geometry_toml", "load_geometry",
            "report_dict", "report_markdown", "residual_map", "GROUPS"]
