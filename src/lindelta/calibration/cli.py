@@ -227,7 +227,9 @@ def _klipper_names(names) -> str:
         words.append("the 3 position_endstop")
     if "delta_radius" in names:
         words.append("delta_radius and the angles of stepper_a and stepper_b")
-    return " and ".join(words) or "nothing (too few measurements)"
+    if "arm_1" in names:
+        words.append("the 3 arm_length")
+    return ", ".join(words) or "nothing (too few measurements)"
 
 
 def _klipper_export(robot, meas, res, zb, q_home) -> dict:
@@ -265,21 +267,28 @@ def _klipper_export(robot, meas, res, zb, q_home) -> dict:
            "position_endstop_m": list(kfw.endstops)}
     tilts = [n for n in res.ident.free if n.startswith("tilt")]
     if meas.mode == "probe":
-        bed = bed_through(kfw, meas.q, zb)
+        # the export: the firmware's own fit of what lindelta's fit found the
+        # probe heights determine; the arm lengths too when it freed dL
+        ex_names = fw_names
+        if "dL" in kinds and len(fw_names) + 3 < meas.n:
+            ex_names = fw_names + ("arm_1", "arm_2", "arm_3")
+        kex = fit_klipper(k0, ex_names, meas.q, np.column_stack(
+            [meas.p[:, :2], np.full(meas.n, zb)]), "z")[0] if ex_names != fw_names else kfw
+        bed = bed_through(kex, meas.q, zb)
         comments = [
-            f"probe mode: the values are Klipper's own fit to the probe heights of "
-            f"{_klipper_names(fw_names)}, the rest nominal (stepper_c's angle: a rotation "
-            f"about Z is invisible to a bed; the arm lengths: bed probing hardly "
-            f"determines them), what the probe data determine",
+            f"probe mode: the values are Klipper's model fitted to the probe heights: "
+            f"{_klipper_names(ex_names)}, the rest nominal (stepper_c's angle: a rotation "
+            f"about Z is invisible to a bed), what the probe data determine",
             f"bed through these values: {rms(bed) * 1e6:.1f} um RMS, "
             f"{np.abs(bed).max() * 1e6:.1f} um max over the {meas.n} probed points "
             f"(lindelta's {len(res.ident.free)}-parameter model: {res.rms_after * 1e6:.1f} um "
-            f"RMS); XY scale and height-dependent errors are not seen by a probe"]
-        js = {"source": "the firmware's own fit to the probe heights",
-              "parameters": list(fw_names),
+            f"RMS; the difference is what Klipper's model cannot express, e.g. rail tilts); "
+            f"XY scale and height-dependent errors are not seen by a probe"]
+        js = {"source": "Klipper's model fitted to the probe heights",
+              "parameters": list(ex_names),
               "bed_rms_m": rms(bed), "bed_max_m": float(np.abs(bed).max()),
               "model_bed_rms_m": res.rms_after}
-        return {"cfg": lambda c: printer_cfg(kfw, c), "comments": comments, "fw6": fw6,
+        return {"cfg": lambda c: printer_cfg(kex, c), "comments": comments, "fw6": fw6,
                 "json": js}
     grid = workspace_grid(robot, 9, 5)
     bed_pts = workspace_grid(robot, 9, z_levels=[zb])
