@@ -58,8 +58,10 @@ _LOOKALIKE = re.compile(r"^(q[123]|x|y|z)(_[A-Za-z]*)?$", re.IGNORECASE)
 #: bounds of a measurement file: rows, and bytes read (checked before the work)
 MAX_MEASUREMENTS = 20_000
 MAX_FILE_BYTES = 4_000_000
-#: measured cost of a fit per measurement row (s), for the bound's message
-FIT_SECONDS_PER_ROW = 2e-3
+#: cost of a fit per measurement row (s), for the bound's message: measured
+#: 0.1-0.2 ms per row at 2,000-8,000 rows (full and probe, 18 parameters,
+#: the shared 2-core machine)
+FIT_SECONDS_PER_ROW = 2e-4
 
 
 @dataclass
