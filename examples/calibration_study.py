@@ -9,14 +9,19 @@ full 18-parameter fit and the firmware's 6-parameter model (Klipper's basic
 DELTA_CALIBRATE parameters) fitted to the same data; the position error over
 a held-out grid (7 x 7 XY, 4 heights, not the planner's grid) and the z error
 on the bed. Then the same with unequal rods as the only error, to show the
-bias they leave in the firmware model. Prints a Markdown table (um) and, with
---out, writes it to DIR/calibration_study.md.
+bias they leave in the firmware model, and random errors on vertical rails (no
+tilts: what Klipper's model can express but for the tower circle's offset).
+The Klipper fragments are the ones ``lindelta calibrate`` writes, driven on the
+true robot. Prints a Markdown table (um) and, with --out, writes it to
+DIR/calibration_study.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+
+import numpy as np
 
 import lindelta as ld
 from lindelta.geometry import GeometryErrors
@@ -30,7 +35,17 @@ COLS = (("nominal_grid_rms", "uncalibrated, 3-D"), ("full_grid_rms", "full fit, 
         ("firmware_full_grid_rms", "firmware-6 on 3-D data, 3-D"),
         ("probe_grid_rms", "probe fit, 3-D"), ("nominal_bed_z_rms", "uncalibrated, bed z"),
         ("full_bed_z_rms", "full fit, bed z"), ("probe_bed_z_rms", "probe fit, bed z"),
-        ("firmware_probe_bed_z_rms", "firmware-6 on probe data, bed z"))
+        ("firmware_probe_bed_z_rms", "firmware-6 on probe data, bed z"),
+        ("export_full_shape_rms", "Klipper fragment from 3-D data, 3-D shape"),
+        ("export_full_bed_z_rms", "Klipper fragment from 3-D data, bed z"),
+        ("export_probe_bed_z_rms", "Klipper fragment from probe data, bed z"))
+
+
+def vertical_rails(seed: int) -> GeometryErrors:
+    """Random errors (1 mm, 0.5 deg) on everything but the rail tilts: what
+    Klipper's model can express, up to the tower circle's XY offset."""
+    e = GeometryErrors.random(np.random.default_rng(1000 + seed))
+    return GeometryErrors(dtheta=e.dtheta, da=e.da, dq0=e.dq0, dL=e.dL)
 
 
 def run(seeds: int):
@@ -43,6 +58,12 @@ def run(seeds: int):
         rows.append((f"{name}, random errors ({seeds} seeds, median)", med,
                      f"max abs(fit - true) / se over 18 x {seeds}: {zmax:.2f}; probe rank "
                      f"{'/'.join(map(str, ranks))} of 18"))
+        vert = [study(robot, seed=s, errors=vertical_rails(s)) for s in range(seeds)]
+        rows.append((f"{name}, random errors, vertical rails ({seeds} seeds, median)",
+                     {k: statistics.median(o[k] for o in vert) for k, _ in COLS},
+                     "tower circle offset left by the 3-D fragment: "
+                     + ", ".join(f"{1e3 * float(np.hypot(*o['export_full_offset'])):.2f}"
+                                 for o in vert) + " mm"))
         rods = study(robot, seed=0, errors=GeometryErrors(dL=(0.5e-3, -0.3e-3, 0.0)))
         rows.append((f"{name}, unequal rods only (+0.5, -0.3, 0 mm)",
                      {k: rods[k] for k, _ in COLS}, ""))

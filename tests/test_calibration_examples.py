@@ -20,5 +20,5 @@ def test_calibration_study_example_runs(tmp_path):
     table = (tmp_path / "study" / "calibration_study.md").read_text()
     rows = [line for line in table.splitlines() if line.startswith("| printer")
             or line.startswith("| paper")]
-    assert len(rows) == 4
+    assert len(rows) == 6
     assert "probe rank" in table and "Traceback" not in proc.stderr

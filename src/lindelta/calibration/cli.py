@@ -164,7 +164,7 @@ def _run_fit(args) -> int:
     from ..io import OutputDir, atomic_write_text
     from .data import read_measurements, write_csv
     from .estimate import expand_groups, fit
-    from .firmware import check_q_home
+    from .firmware import check_q_home, klipper_export
     from .report import (report_dict, report_markdown, residual_map, write_geometry_toml,
                          write_json, write_robot_toml)
 
@@ -178,7 +178,7 @@ def _run_fit(args) -> int:
     names = expand_groups(args.params)
     res = fit(robot, meas.mode, meas.q, meas.p if meas.mode == "full" else None, zb, names,
               args.noise)
-    export = _klipper_export(robot, meas, res, zb, q_home)
+    export = klipper_export(robot, meas, res, zb, q_home)
     warnings = list(meas.warnings)
     for w in warnings:
         print(f"lindelta: warning: {w}", file=sys.stderr, flush=True)
@@ -219,96 +219,3 @@ def _run_fit(args) -> int:
     out.finish()
     print(md)
     return 0
-
-
-def _klipper_names(names) -> str:
-    words = []
-    if any(n.startswith("endstop") for n in names):
-        words.append("the 3 position_endstop")
-    if "delta_radius" in names:
-        words.append("delta_radius and the angles of stepper_a and stepper_b")
-    if "arm_1" in names:
-        words.append("the 3 arm_length")
-    return ", ".join(words) or "nothing (too few measurements)"
-
-
-def _klipper_export(robot, meas, res, zb, q_home) -> dict:
-    """The Klipper fragment of a fit and what it leaves (docs/calibration.md,
-    section 6). Probe mode: the firmware's own 6 parameters fitted to the
-    probe heights (what the data determine; Klipper's DELTA_CALIBRATE);
-    full mode: the 10 values that best reproduce the fitted robot over the
-    workspace grid, with the tower circle's XY offset left free and reported."""
-    from .firmware import FIRMWARE6, KlipperDelta, bed_through, best_klipper, fit_klipper, \
-        printer_cfg
-    from .plan import workspace_grid
-
-    rms = lambda x: float(math.sqrt(np.mean(np.square(x))))  # noqa: E731
-    k0 = KlipperDelta.nominal(robot, zb, q_home)
-    # Klipper's DELTA_CALIBRATE set, reduced as lindelta's fit was: the
-    # endstops stand for dq0, the radius and two angles for the tower triangle
-    kinds = {n.rsplit("_", 1)[0] for n in res.ident.free}
-    fw_names = tuple(n for n in FIRMWARE6 if (n.startswith("endstop") and "dq0" in kinds)
-                     or (not n.startswith("endstop") and kinds & {"da", "dtheta"}))
-    if len(fw_names) >= meas.n * (3 if meas.mode == "full" else 1) or not fw_names:
-        fw_names = ()
-    if meas.mode == "full":
-        kfw, rfw = fit_klipper(k0, fw_names, meas.q, meas.p, "xyz") if fw_names else (k0, None)
-    else:
-        kfw, rfw = fit_klipper(k0, fw_names, meas.q, np.column_stack(
-            [meas.p[:, :2], np.full(meas.n, zb)]), "z") if fw_names else (k0, None)
-    if rfw is None:
-        r_fw = (bed_through(k0, meas.q, zb) if meas.mode == "probe"
-                else (k0.forward(meas.q) - meas.p).ravel())
-    else:
-        r_fw = rfw.fun
-    fw6 = {"parameters": list(fw_names), "residual_rms_after_m": rms(r_fw),
-           "delta_radius_m": kfw.delta_radius,
-           "angles_deg": [math.degrees(a) % 360 for a in kfw.angles],
-           "position_endstop_m": list(kfw.endstops)}
-    tilts = [n for n in res.ident.free if n.startswith("tilt")]
-    if meas.mode == "probe":
-        # the export: the firmware's own fit of what lindelta's fit found the
-        # probe heights determine; the arm lengths too when it freed dL
-        ex_names = fw_names
-        if "dL" in kinds and len(fw_names) + 3 < meas.n:
-            ex_names = fw_names + ("arm_1", "arm_2", "arm_3")
-        kex = fit_klipper(k0, ex_names, meas.q, np.column_stack(
-            [meas.p[:, :2], np.full(meas.n, zb)]), "z")[0] if ex_names != fw_names else kfw
-        bed = bed_through(kex, meas.q, zb)
-        comments = [
-            f"probe mode: the values are Klipper's model fitted to the probe heights: "
-            f"{_klipper_names(ex_names)}, the rest nominal (stepper_c's angle: a rotation "
-            f"about Z is invisible to a bed), what the probe data determine",
-            f"bed through these values: {rms(bed) * 1e6:.1f} um RMS, "
-            f"{np.abs(bed).max() * 1e6:.1f} um max over the {meas.n} probed points "
-            f"(lindelta's {len(res.ident.free)}-parameter model: {res.rms_after * 1e6:.1f} um "
-            f"RMS; the difference is what Klipper's model cannot express, e.g. rail tilts); "
-            f"XY scale and height-dependent errors are not seen by a probe"]
-        js = {"source": "Klipper's model fitted to the probe heights",
-              "parameters": list(ex_names),
-              "bed_rms_m": rms(bed), "bed_max_m": float(np.abs(bed).max()),
-              "model_bed_rms_m": res.rms_after}
-        return {"cfg": lambda c: printer_cfg(kex, c), "comments": comments, "fw6": fw6,
-                "json": js}
-    grid = workspace_grid(robot, 9, 5)
-    bed_pts = workspace_grid(robot, 9, z_levels=[zb])
-    ex = best_klipper(res.geometry, grid, zb, q_home, bed_pts)
-    ox, oy = ex.offset
-    comments = [
-        f"full mode: the 10 values that best reproduce the fitted robot over the workspace "
-        f"grid ({grid.shape[0]} points); they leave a shape error of "
-        f"{rms(ex.shape_error) * 1e6:.1f} um RMS ({ex.shape_error.max() * 1e6:.1f} um max) "
-        f"and a bed of {rms(ex.bed_z_error) * 1e6:.1f} um RMS (as the fitted model predicts)",
-        f"not expressible in Klipper: the XY offset of the tower circle, left free: the print "
-        f"lands shifted by x_K {-ox * 1e3:+.3f} mm, y_K {oy * 1e3:+.3f} mm (lindelta x "
-        f"{ox * 1e3:+.3f}, y {oy * 1e3:+.3f} mm), undistorted; rail tilts "
-        f"({', '.join(tilts) or 'none fitted'})"]
-    js = {"source": "10 values fitted to the fitted model over the workspace grid, tower "
-                    "circle offset free",
-          "shape_error_rms_m": rms(ex.shape_error), "shape_error_max_m": float(ex.shape_error.max()),
-          "position_error_rms_m": rms(ex.position_error),
-          "bed_rms_m": rms(ex.bed_z_error),
-          "tower_circle_offset_m": [ox, oy], "tower_circle_offset_klipper_m": [-ox, oy],
-          "not_expressible": tilts + ["xy offset of the tower circle"]}
-    return {"cfg": lambda c: printer_cfg(ex.config, c), "comments": comments, "fw6": fw6,
-            "json": js}

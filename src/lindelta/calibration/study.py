@@ -10,7 +10,7 @@ import numpy as np
 from .. import kinematics as kin
 from ..params import RobotParams
 from .data import check_full, check_probe
-from .firmware import FIRMWARE6, KlipperDelta, fit_klipper
+from .firmware import FIRMWARE6, KlipperDelta, fit_klipper, klipper_export
 from .estimate import fit
 from ..geometry import NAMES, Geometry, GeometryErrors
 from .plan import plan, workspace_grid
@@ -89,6 +89,15 @@ def study(robot: RobotParams, seed: int = 0, noise: float = 1e-5, n_full: int = 
     kf, _ = fit_klipper(k0, FIRMWARE6, m.q, m.p, "xyz")
     out["firmware_full_grid_rms"] = rms(err3(kf.inverse))
     out["firmware_full_bed_z_rms"] = rms(errz(kf.inverse))
+    # the Klipper fragment lindelta writes from the full fit: the true robot
+    # driven by it, the tower circle's offset (which Klipper cannot express,
+    # reported) taken off
+    ex = klipper_export(robot, m, res, zb)
+    off = np.array([ex["offset"][0], ex["offset"][1], 0.0])
+    out["export_full_offset"] = off[:2]
+    out["export_full_shape_rms"] = rms(np.linalg.norm(
+        true.forward(ex["config"].inverse(grid)) - grid - off, axis=1))
+    out["export_full_bed_z_rms"] = rms(errz(ex["config"].inverse))
 
     # probe mode
     pp, _, _ = plan(robot, "probe", n_probe, noise=noise, z_bed=zb)
@@ -102,4 +111,7 @@ def study(robot: RobotParams, seed: int = 0, noise: float = 1e-5, n_full: int = 
                         "z")
     out["firmware_probe_grid_rms"] = rms(err3(kp.inverse))
     out["firmware_probe_bed_z_rms"] = rms(errz(kp.inverse))
+    # the Klipper fragment lindelta writes from the probe fit, on the true robot
+    out["export_probe_bed_z_rms"] = rms(errz(klipper_export(robot, mp, resp, zb)["config"]
+                                             .inverse))
     return out
