@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 
 import lindelta as ld
-from lindelta.calibration.data import read_measurements, to_klipper_frame, write_csv
-from lindelta.calibration.plan import plan
+from lindelta import kinematics as kin
+from lindelta.calibration.data import check_probe, read_measurements, to_klipper_frame, write_csv
+from lindelta.calibration.estimate import fit
+from lindelta.calibration.firmware import klipper_export
+from lindelta.calibration.plan import plan, workspace_grid
 from lindelta.calibration.study import simulate_full, simulate_probe
 from lindelta.cli import main
 from lindelta.errors import ConfigError
@@ -86,6 +89,24 @@ def test_undeclared_probe_heights_warn_that_a_mirror_cannot_be_told(tmp_path, ca
     rep = json.loads((tmp_path / "o" / "calibration.json").read_text())
     assert rep["frame"]["declared"] is False and rep["warnings"]
     assert "mirror" in (tmp_path / "o" / "calibration.md").read_text()
+    # why it matters: the mirrored reading fits as well as the right one, and
+    # its fragment leaves the true robot's bed worse than uncalibrated
+    right = check_probe(PRINTER, pl, ZB)
+    wrong = check_probe(PRINTER, mirrored, ZB)
+    fr, fw = fit(PRINTER, "probe", right.q, z_bed=ZB), fit(PRINTER, "probe", wrong.q, z_bed=ZB)
+    assert fw.rms_after == pytest.approx(fr.rms_after, rel=0.05)
+    true = Geometry(PRINTER, ERR)
+    bed = workspace_grid(PRINTER, 9, z_levels=[ZB], fraction=0.85)
+
+    def bed_rms(ik):
+        return float(np.sqrt(np.mean((true.forward(ik(bed))[:, 2] - ZB) ** 2)))
+    uncal = bed_rms(lambda p: kin.inverse(PRINTER, p))
+    b_right = bed_rms(klipper_export(PRINTER, right, fr, ZB)["config"].inverse)
+    b_wrong = bed_rms(klipper_export(PRINTER, wrong, fw, ZB)["config"].inverse)
+    print(f"residual {fr.rms_after * 1e6:.1f} / {fw.rms_after * 1e6:.1f} um; bed: uncalibrated "
+          f"{uncal * 1e6:.0f} um, right reading {b_right * 1e6:.1f} um, mirrored "
+          f"{b_wrong * 1e6:.0f} um")
+    assert b_right < 0.05 * uncal and b_wrong > uncal
 
 
 def test_full_mode_klipper_coordinates_without_the_flag_refused_with_the_hint(tmp_path, capsys):
