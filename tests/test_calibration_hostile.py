@@ -146,3 +146,18 @@ def test_measurement_file_size_bounded_before_reading(tmp_path, capsys):
                  str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "25000 measurement rows" in err and "at most 20000" in err and " s at that" in err
+
+
+def test_options_that_do_not_apply_are_refused(tmp_path, capsys):
+    """A result that is not what was asked is never reported as complete:
+    --frame on a plan and --poses on a fit were ignored silently."""
+    cfg = _robot_file(tmp_path)
+    assert main(["calibrate", "--plan", str(cfg), "--out", str(tmp_path / "p"),
+                 "--frame", "klipper"]) == 2
+    assert "--frame is for a fit" in capsys.readouterr().err
+    meas = tmp_path / "m.csv"
+    write_csv(meas, ("x_m", "y_m", "z_m"), [[0.0, 0.0, 0.45], [0.01, 0.0, 0.45]])
+    assert main(["calibrate", str(meas), "--config", str(cfg), "--out", str(tmp_path / "o"),
+                 "--poses", "10"]) == 2
+    assert "--poses is for --plan" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists() and not (tmp_path / "o").exists()

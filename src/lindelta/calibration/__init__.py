@@ -1,9 +1,10 @@
 """Geometric calibration of the linear delta (``docs/calibration.md``).
 
-* :mod:`.model` - the 18-parameter error model, IK/FK with errors, Jacobians;
+* :mod:`lindelta.geometry` - the 18-parameter error model, IK/FK with errors,
+  Jacobians;
 * :mod:`.estimate` - identifiability (SVD) and the bounded least-squares fit;
 * :mod:`.plan` - D-optimal measurement poses;
-* :mod:`.firmware` - Klipper's delta model, its 6-parameter fit, printer.cfg;
+* :mod:`.firmware` - Klipper's delta model, its fits, the printer.cfg fragment;
 * :mod:`.data` - measurement CSV formats; :mod:`.report` - outputs;
 * :mod:`.study` - simulated study; :mod:`.cli` - ``lindelta calibrate``.
 """

@@ -2,7 +2,8 @@
 
     lindelta calibrate --plan CONFIG.toml --out DIR [--poses N] [--mode full|probe|both]
     lindelta calibrate MEASUREMENTS.csv --config CONFIG.toml --out DIR
-                       [--mode full|probe] [--params all|firmware|GROUP,...] [--force]
+                       [--mode full|probe] [--params all|firmware|GROUP,...]
+                       [--frame lindelta|klipper] [--force]
 
 CONFIG is a robot file (its ``[robot]`` table, :func:`lindelta.config.load_robot`).
 """
@@ -79,6 +80,10 @@ def run(args) -> int:
         raise ConfigError("calibrate: give either --plan CONFIG or MEASUREMENTS.csv --config "
                           "CONFIG, not both")
     if args.plan:
+        if args.frame is not None:
+            raise ParameterError("calibrate --plan: --frame is for a fit; the plan is written "
+                                 "in lindelta's frame (its files declare '# frame: lindelta')",
+                                 keys=("frame",))
         return _run_plan(args)
     if not args.measurements:
         raise ConfigError("calibrate: give MEASUREMENTS.csv --config CONFIG (fit) or --plan "
@@ -86,6 +91,9 @@ def run(args) -> int:
     if not args.config:
         raise ConfigError("calibrate: a fit needs --config CONFIG.toml (the nominal robot the "
                           "measurements were taken on)")
+    if args.poses is not None:
+        raise ParameterError("calibrate: --poses is for --plan; a fit uses every row of "
+                             "MEASUREMENTS.csv", keys=("poses",))
     return _run_fit(args)
 
 

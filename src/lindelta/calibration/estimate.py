@@ -373,7 +373,10 @@ def fit(robot, mode: str, q, p=None, z_bed=None, names=NAMES, noise: float = 1e-
     Raises
     ------
     FitError
-        too few residual rows, nothing identifiable, or no convergence.
+        fewer than 2 distinct residual rows, nothing identifiable, in full
+        mode an asked parameter the poses leave undetermined (holding it
+        would bias the others), or no convergence. At most (distinct
+        residual rows - 1) parameters are freed.
     """
     # the matrices are small (a few hundred rows, 18 columns): a multi-threaded
     # BLAS only adds contention (measured 0.15 s against 0.004 s per SVD of a

@@ -177,7 +177,8 @@ def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz",
 
     def fun(x):
         k = start.with_vector(names, x[:n])
-        p = k.forward(q)
+        with np.errstate(invalid="ignore"):     # a trial beyond reach: non-finite, replaced
+            p = k.forward(q)
         if offset:
             p = p + np.array([x[n], x[n + 1], 0.0])
         r = (p - target)[:, sel].ravel()
