@@ -161,3 +161,16 @@ def test_options_that_do_not_apply_are_refused(tmp_path, capsys):
                  "--poses", "10"]) == 2
     assert "--poses is for --plan" in capsys.readouterr().err
     assert not (tmp_path / "p").exists() and not (tmp_path / "o").exists()
+
+
+def test_a_fit_that_does_not_explain_the_data_says_so(tmp_path, capsys):
+    """One zero offset asked of one pose measured 40 times: it fits (what was
+    asked) but leaves 1.3 mm, 129 times the noise: the user is told."""
+    p = np.tile([[0.02, 0.01, 0.35]], (40, 1))
+    q = kin.inverse(PRINTER, p)
+    pm = Geometry(PRINTER, ERR).forward(q)
+    assert _calibrate(tmp_path, np.column_stack([q, pm]), extra=("--params", "dq0_1")) == 0
+    err = capsys.readouterr().err
+    assert "times the assumed noise" in err
+    rep = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    assert any("times the assumed noise" in w for w in rep["warnings"])

@@ -98,6 +98,9 @@ def run(args) -> int:
 
 
 # --------------------------------------------------------------------------- #
+#: a fit whose residual standard deviation exceeds this many times --noise is
+#: reported with a warning
+SIGMA_WARN = 5.0
 #: default number of planned poses per mode
 DEFAULT_POSES = {"full": 40, "probe": 30}
 
@@ -188,6 +191,12 @@ def _run_fit(args) -> int:
               args.noise)
     export = klipper_export(robot, meas, res, zb, q_home)
     warnings = list(meas.warnings)
+    if res.sigma > SIGMA_WARN * args.noise:
+        warnings.append(
+            f"the residual after the fit ({res.sigma * 1e6:.3g} um standard deviation) is "
+            f"{res.sigma / args.noise:.3g} times the assumed noise (--noise "
+            f"{args.noise * 1e6:g} um): the fitted parameters do not explain the measurements "
+            f"(parameters held or not asked, rows of another robot, or a wrong --noise)")
     for w in warnings:
         print(f"lindelta: warning: {w}", file=sys.stderr, flush=True)
     out = OutputDir(args.out, force=args.force)

@@ -346,9 +346,9 @@ def _why_held(ident: Identifiability, what: str, distinct_rows: int) -> str:
         return (f"{what} give {distinct_rows} distinct residual rows, which can determine at "
                 f"most {ident.max_free} parameters with a residual left to check the fit")
     weak = ident.names and len(ident.names) - ident.identifiable_directions
-    return (f"{weak} of the {len(ident.names)} parameter combinations asked are invisible to "
-            f"these measurements or determined to worse than {SE_FRACTION:g} of their prior "
-            f"size (1 mm, 0.5 deg) at the assumed noise {ident.noise:g} m")
+    return (f"of the {len(ident.names)} parameter combinations asked, {weak} are invisible "
+            f"to {what} or determined to worse than {SE_FRACTION:g} of their prior size "
+            f"(1 mm, 0.5 deg) at the assumed noise {ident.noise:g} m")
 
 
 def _least_squares(least_squares, fun, x0, jac, lim, sc, max_nfev):
@@ -410,8 +410,7 @@ def _fit(robot, mode, q, p, z_bed, names, noise, start, max_nfev) -> FitResult:
     ident = identifiability(J0, names, noise, robot, max_free=distinct_rows - 1)
     if ident.rank == 0:
         raise FitError(f"the measurements identify none of the parameters asked for "
-                       f"({_compact(names)}): {what}; "
-                       + _why_held(ident, what, distinct_rows))
+                       f"({_compact(names)}): " + _why_held(ident, what, distinct_rows))
     if mode == "full" and ident.held:
         # 3-D positions in the base frame determine all 18 parameters when the
         # poses spread over the workspace: a parameter they leave undetermined
