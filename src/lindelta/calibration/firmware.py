@@ -323,7 +323,9 @@ def klipper_export(robot, meas, res, zb, q_home: float = 0.0) -> dict:
         comments = [
             f"probe mode: the values are Klipper's model fitted to the probe heights: "
             f"{_klipper_names(ex_names)}, the rest nominal (stepper_c's angle: a rotation "
-            f"about Z is invisible to a bed), what the probe data determine",
+            f"about Z is invisible to a bed), what the probe data determine"
+            + ("; the arm lengths come from the bed's curvature alone, may absorb rail tilts "
+               "and set the XY scale: check a printed part" if "arm_1" in ex_names else ""),
             f"bed through these values: {rms(bed) * 1e6:.1f} um RMS, "
             f"{np.abs(bed).max() * 1e6:.1f} um max over the {meas.n} probed points "
             f"(lindelta's {len(res.ident.free)}-parameter model: {res.rms_after * 1e6:.1f} um "
