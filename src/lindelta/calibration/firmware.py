@@ -152,44 +152,98 @@ class KlipperDelta:
 
 
 # --------------------------------------------------------------------------- #
-def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz"):
+def fit_klipper(start: KlipperDelta, names, q, target, rows: str = "xyz",
+                offset: bool = False):
     """Least-squares fit of Klipper parameters ``names``.
 
     Residual: ``forward(q) - target`` (rows "xyz"), or only its z (rows "z"):
     the firmware's own calibration makes the probed points' z equal the bed.
+    With ``offset`` the residual is ``forward(q) + (ox, oy, 0) - target`` with
+    the XY offset (ox, oy) of the tower circle fitted too (lindelta frame, m):
+    Klipper's circle is centred on its origin, so the offset cannot be
+    exported; it only shifts the print.
 
-    Returns (KlipperDelta, scipy OptimizeResult).
+    Returns (KlipperDelta, scipy OptimizeResult); with ``offset``
+    (KlipperDelta, (ox, oy), OptimizeResult).
     """
     from scipy.optimize import least_squares
 
     names = tuple(names)
     sel = slice(None) if rows == "xyz" else slice(2, 3)
-    x0 = start.vector(names)
-    scale = np.array([math.radians(0.5) if n.startswith("angle") else 1e-3 for n in names])
+    n = len(names)
+    x0 = np.concatenate([start.vector(names), np.zeros(2 if offset else 0)])
+    scale = np.array([math.radians(0.5) if n_.startswith("angle") else 1e-3 for n_ in names]
+                     + [1e-3] * (2 if offset else 0))
 
     def fun(x):
-        k = start.with_vector(names, x)
-        r = k.forward(q) - target
-        r = r[:, sel].ravel()
+        k = start.with_vector(names, x[:n])
+        with np.errstate(invalid="ignore"):     # a trial beyond reach: non-finite, replaced
+            p = k.forward(q)
+        if offset:
+            p = p + np.array([x[n], x[n + 1], 0.0])
+        r = (p - target)[:, sel].ravel()
         return np.where(np.isfinite(r), r, 1.0)
 
     res = least_squares(fun, x0, x_scale=scale, method="lm", xtol=1e-14, ftol=1e-14,
                         gtol=1e-14, max_nfev=2000)
-    return start.with_vector(names, res.x), res
+    k = start.with_vector(names, res.x[:n])
+    if offset:
+        return k, (float(res.x[n]), float(res.x[n + 1])), res
+    return k, res
 
 
-def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0):
+@dataclass
+class KlipperExport:
+    """The Klipper configuration of a fitted robot and what it leaves.
+
+    Attributes
+    ----------
+    config : KlipperDelta
+    offset : (2,) m, XY offset of the tower circle the configuration leaves
+        (lindelta frame): the print lands shifted by it, undistorted
+    shape_error : (N,) m, position error over the grid after removing the
+        offset, ``|FK(IK_K(p)) - p - offset|``
+    position_error : (N,) m, the same with the offset
+    bed_z_error : (M,) m, z error on the bed grid
+    """
+
+    config: KlipperDelta
+    offset: tuple
+    shape_error: np.ndarray
+    position_error: np.ndarray
+    bed_z_error: np.ndarray
+
+
+def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0, bed=None) -> KlipperExport:
     """The Klipper configuration (all 10 parameters) that best reproduces the
     robot with errors ``geometry`` over the platform positions ``grid``
     (N, 3) m: fitted to that model's forward kinematics of the nominal
-    commanded sliders. Returns (KlipperDelta, remaining position error per
-    grid point (N,) m)."""
+    commanded sliders, with the XY offset of the tower circle (which Klipper
+    cannot express: its circle is centred on its origin) fitted as well and
+    left out of the configuration. Forcing the offset to zero would make the
+    10 values distort the print to shift it (issue 18: 43 um shape error and
+    arm lengths 0.8 mm off, against 4 um with the offset free).
+
+    ``bed`` (M, 3) m: points of the bed plane for :attr:`KlipperExport.bed_z_error`
+    (default: the grid's points, moved to ``z_bed``)."""
     start = KlipperDelta.nominal(geometry.robot, z_bed, q_home)
     q = start.inverse(grid)
     p_true = geometry.forward(q)
-    k, _ = fit_klipper(start, ALL10, q, p_true)
-    err = np.linalg.norm(geometry.forward(k.inverse(grid)) - grid, axis=1)
-    return k, err
+    k, off, _ = fit_klipper(start, ALL10, q, p_true, offset=True)
+    o3 = np.array([off[0], off[1], 0.0])
+    reached = geometry.forward(k.inverse(grid))
+    if bed is None:
+        bed = np.column_stack([grid[:, :2], np.full(grid.shape[0], z_bed)])
+    bz = geometry.forward(k.inverse(bed))[:, 2] - z_bed
+    return KlipperExport(k, off, np.linalg.norm(reached - grid - o3, axis=1),
+                         np.linalg.norm(reached - grid, axis=1), bz)
+
+
+def bed_through(k: KlipperDelta, q, z_bed: float) -> np.ndarray:
+    """z (m, lindelta frame) minus the bed at which the firmware configuration
+    ``k`` believes the commanded sliders q (N, 3) put the platform: at probe
+    triggers, the bed as that configuration sees it (0 on a flat bed)."""
+    return k.forward(q)[:, 2] - z_bed
 
 
 def printer_cfg(k: KlipperDelta, comments=()) -> str:
@@ -208,6 +262,103 @@ def printer_cfg(k: KlipperDelta, comments=()) -> str:
         lines += [f"[{sec}]", f"position_endstop: {1e3 * k.endstops[i]:.4f}",
                   f"arm_length: {1e3 * k.arms[i]:.4f}", f"angle: {ang:.5f}", ""]
     return "\n".join(lines)
+
+
+def _klipper_names(names) -> str:
+    words = []
+    if any(n.startswith("endstop") for n in names):
+        words.append("the 3 position_endstop")
+    if "delta_radius" in names:
+        words.append("delta_radius and the angles of stepper_a and stepper_b")
+    if "arm_1" in names:
+        words.append("the 3 arm_length")
+    return ", ".join(words) or "nothing (too few measurements)"
+
+
+def klipper_export(robot, meas, res, zb, q_home: float = 0.0) -> dict:
+    """The Klipper fragment of a fit and what it leaves (docs/calibration.md,
+    section 6): ``meas`` the Measurements, ``res`` the FitResult of them. Probe mode: the firmware's own 6 parameters fitted to the
+    probe heights (what the data determine; Klipper's DELTA_CALIBRATE);
+    full mode: the 10 values that best reproduce the fitted robot over the
+    workspace grid, with the tower circle's XY offset left free and reported.
+
+    Returns a dict: ``config`` (KlipperDelta), ``cfg`` (comments -> the
+    printer.cfg text), ``comments``, ``fw6`` and ``json`` (report entries),
+    and in full mode ``offset`` ((2,) m, lindelta frame)."""
+    from .plan import workspace_grid
+
+    rms = lambda x: float(math.sqrt(np.mean(np.square(x))))  # noqa: E731
+    k0 = KlipperDelta.nominal(robot, zb, q_home)
+    # Klipper's DELTA_CALIBRATE set, reduced as lindelta's fit was: the
+    # endstops stand for dq0, the radius and two angles for the tower triangle
+    kinds = {n.rsplit("_", 1)[0] for n in res.ident.free}
+    fw_names = tuple(n for n in FIRMWARE6 if (n.startswith("endstop") and "dq0" in kinds)
+                     or (not n.startswith("endstop") and kinds & {"da", "dtheta"}))
+    if len(fw_names) >= meas.n * (3 if meas.mode == "full" else 1) or not fw_names:
+        fw_names = ()
+    if meas.mode == "full":
+        kfw, rfw = fit_klipper(k0, fw_names, meas.q, meas.p, "xyz") if fw_names else (k0, None)
+    else:
+        kfw, rfw = fit_klipper(k0, fw_names, meas.q, np.column_stack(
+            [meas.p[:, :2], np.full(meas.n, zb)]), "z") if fw_names else (k0, None)
+    if rfw is None:
+        r_fw = (bed_through(k0, meas.q, zb) if meas.mode == "probe"
+                else (k0.forward(meas.q) - meas.p).ravel())
+    else:
+        r_fw = rfw.fun
+    fw6 = {"parameters": list(fw_names), "residual_rms_after_m": rms(r_fw),
+           "delta_radius_m": kfw.delta_radius,
+           "angles_deg": [math.degrees(a) % 360 for a in kfw.angles],
+           "position_endstop_m": list(kfw.endstops)}
+    tilts = [n for n in res.ident.free if n.startswith("tilt")]
+    if meas.mode == "probe":
+        # the export: the firmware's own fit of what lindelta's fit found the
+        # probe heights determine; the arm lengths too when it freed dL
+        ex_names = fw_names
+        if "dL" in kinds and len(fw_names) + 3 < meas.n:
+            ex_names = fw_names + ("arm_1", "arm_2", "arm_3")
+        kex = fit_klipper(k0, ex_names, meas.q, np.column_stack(
+            [meas.p[:, :2], np.full(meas.n, zb)]), "z")[0] if ex_names != fw_names else kfw
+        bed = bed_through(kex, meas.q, zb)
+        comments = [
+            f"probe mode: the values are Klipper's model fitted to the probe heights: "
+            f"{_klipper_names(ex_names)}, the rest nominal (stepper_c's angle: a rotation "
+            f"about Z is invisible to a bed), what the probe data determine"
+            + ("; the arm lengths come from the bed's curvature alone, may absorb rail tilts "
+               "and set the XY scale: check a printed part" if "arm_1" in ex_names else ""),
+            f"bed through these values: {rms(bed) * 1e6:.1f} um RMS, "
+            f"{np.abs(bed).max() * 1e6:.1f} um max over the {meas.n} probed points "
+            f"(lindelta's {len(res.ident.free)}-parameter model: {res.rms_after * 1e6:.1f} um "
+            f"RMS; the difference is what Klipper's model cannot express, e.g. rail tilts); "
+            f"XY scale and height-dependent errors are not seen by a probe"]
+        js = {"source": "Klipper's model fitted to the probe heights",
+              "parameters": list(ex_names),
+              "bed_rms_m": rms(bed), "bed_max_m": float(np.abs(bed).max()),
+              "model_bed_rms_m": res.rms_after}
+        return {"config": kex, "cfg": lambda c: printer_cfg(kex, c), "comments": comments,
+                "fw6": fw6, "json": js}
+    grid = workspace_grid(robot, 9, 5)
+    bed_pts = workspace_grid(robot, 9, z_levels=[zb])
+    ex = best_klipper(res.geometry, grid, zb, q_home, bed_pts)
+    ox, oy = ex.offset
+    comments = [
+        f"full mode: the 10 values that best reproduce the fitted robot over the workspace "
+        f"grid ({grid.shape[0]} points); they leave a shape error of "
+        f"{rms(ex.shape_error) * 1e6:.1f} um RMS ({ex.shape_error.max() * 1e6:.1f} um max) "
+        f"and a bed of {rms(ex.bed_z_error) * 1e6:.1f} um RMS (as the fitted model predicts)",
+        f"not expressible in Klipper: the XY offset of the tower circle, left free: the print "
+        f"lands shifted by x_K {-ox * 1e3:+.3f} mm, y_K {oy * 1e3:+.3f} mm (lindelta x "
+        f"{ox * 1e3:+.3f}, y {oy * 1e3:+.3f} mm), undistorted; rail tilts "
+        f"({', '.join(tilts) or 'none fitted'})"]
+    js = {"source": "10 values fitted to the fitted model over the workspace grid, tower "
+                    "circle offset free",
+          "shape_error_rms_m": rms(ex.shape_error), "shape_error_max_m": float(ex.shape_error.max()),
+          "position_error_rms_m": rms(ex.position_error),
+          "bed_rms_m": rms(ex.bed_z_error),
+          "tower_circle_offset_m": [ox, oy], "tower_circle_offset_klipper_m": [-ox, oy],
+          "not_expressible": tilts + ["xy offset of the tower circle"]}
+    return {"config": ex.config, "offset": ex.offset, "cfg": lambda c: printer_cfg(ex.config, c),
+            "comments": comments, "fw6": fw6, "json": js}
 
 
 def check_q_home(robot: RobotParams, q_home: float) -> float:
