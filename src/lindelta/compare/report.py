@@ -21,33 +21,62 @@ def _value(rec, metric):
     return math.nan if v is None or not rec.get("complete") else float(v)
 
 
+def _fmt(v) -> str:
+    """A value as its cell; NaN (a run that stopped early) as 'stopped'."""
+    return "stopped" if not np.isfinite(v) else f"{v:.3g}"
+
+
+def _label(rec, metric) -> str:
+    """The cell of a run without a value: 'stopped' only for a run that
+    stopped early; a complete run whose metric is undefined says why."""
+    if not rec.get("complete"):
+        return "stopped"
+    return "not settled" if metric == "settling_time" else "n/a"
+
+
 def grid(spec, records, metric) -> np.ndarray:
-    """(n_controllers, n_scenarios) values; NaN for runs that stopped early."""
+    """(n_controllers, n_scenarios) values; NaN where a run has none (it
+    stopped early, or its metric is undefined: see :func:`labels`)."""
     by = {r["id"]: r for r in records}
     C, S = list(spec.controllers), list(spec.scenarios)
     return np.array([[_value(by[f"{c}|{s}"], metric) for s in S] for c in C])
 
 
+def labels(spec, records, metric) -> list:
+    """(n_controllers, n_scenarios) text of each cell, the value formatted or
+    why there is none."""
+    by = {r["id"]: r for r in records}
+    out = []
+    for c in spec.controllers:
+        row = []
+        for s in spec.scenarios:
+            rec = by[f"{c}|{s}"]
+            v = _value(rec, metric)
+            row.append(_fmt(v) if np.isfinite(v) else _label(rec, metric))
+        out.append(row)
+    return out
+
+
 def ranking(spec, records, metric):
-    """Rows (controller, values per scenario, mean rank) sorted best first.
+    """Rows (controller, values per scenario, mean rank, cell texts) sorted best first.
 
     In each scenario the controllers are ranked 1.. by the metric (lower is
-    better); a run that stopped early ranks last. Ties share the lower rank.
+    better); ties share the lower rank. A run without a value (stopped early,
+    or a complete run whose metric is undefined, e.g. never settled) ranks
+    last: rank n of n controllers, however many share it.
     """
     C = list(spec.controllers)
     G = grid(spec, records, metric)
+    T = labels(spec, records, metric)
     ranks = np.empty_like(G)
     for j in range(G.shape[1]):
-        col = np.where(np.isfinite(G[:, j]), G[:, j], np.inf)
+        col = G[:, j]
         for i in range(len(C)):
-            ranks[i, j] = 1 + np.sum(col < col[i])
+            ranks[i, j] = (1 + np.sum(col[np.isfinite(col)] < col[i])
+                           if np.isfinite(col[i]) else len(C))
     mean = ranks.mean(axis=1)
     order = sorted(range(len(C)), key=lambda i: (mean[i], C[i]))
-    return [(C[i], G[i], mean[i]) for i in order]
-
-
-def _fmt(v) -> str:
-    return "stopped" if not np.isfinite(v) else f"{v:.3g}"
+    return [(C[i], G[i], mean[i], T[i]) for i in order]
 
 
 def markdown(spec, records, metric) -> str:
@@ -56,8 +85,8 @@ def markdown(spec, records, metric) -> str:
     lines = [f"## {metric} ({unit}): {meaning}", "",
              "| rank | controller | " + " | ".join(S) + " | mean rank |",
              "|---:|---|" + "---:|" * len(S) + "---:|"]
-    for k, (c, vals, mr) in enumerate(ranking(spec, records, metric), 1):
-        lines.append(f"| {k} | {c} | " + " | ".join(_fmt(v) for v in vals) + f" | {mr:.2f} |")
+    for k, (c, vals, mr, text) in enumerate(ranking(spec, records, metric), 1):
+        lines.append(f"| {k} | {c} | " + " | ".join(text) + f" | {mr:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -79,7 +108,8 @@ def write_reports(spec, records, out) -> None:
             f"Plant: {spec.plant_type}. Errors are the platform's |p_ref - p|, after a "
             f"settling window of {spec.options['window']:g} s; settling band "
             f"{spec.options['settle_tol']:g} m. Lower is better; 'stopped' marks a run that "
-            f"stopped early (ranked last).", "",
+            f"stopped early, 'not settled' a complete run that never stayed in the band, "
+            f"'n/a' a complete run whose metric is undefined (each ranked last).", "",
             "Scenarios: " + "; ".join(f"**{k}**: {v.get('description', '') or k}"
                                       for k, v in spec.scenarios.items()), ""]
     atomic_write_text(out.file("ranking.md"),
@@ -89,7 +119,7 @@ def write_reports(spec, records, out) -> None:
         buf = io.StringIO()
         w = csv.writer(buf)
         w.writerow(["rank", "controller"] + list(spec.scenarios) + ["mean_rank"])
-        for k, (c, vals, mr) in enumerate(ranking(spec, records, m), 1):
+        for k, (c, vals, mr, _) in enumerate(ranking(spec, records, m), 1):
             w.writerow([k, c] + ["" if not np.isfinite(v) else repr(float(v)) for v in vals]
                        + [f"{mr:.4g}"])
         atomic_write_text(out.file(f"ranking_{m}.csv"), buf.getvalue())
@@ -112,6 +142,7 @@ def overview(spec, records, out, metrics) -> None:
                              squeeze=False)
     for ax, m in zip(axes.ravel(), metrics):
         G = grid(spec, records, m)
+        T = labels(spec, records, m)
         pos = G[np.isfinite(G) & (G > 0)]
         norm = LogNorm(pos.min(), pos.max()) if pos.size and pos.max() > pos.min() else None
         im = ax.imshow(np.where(np.isfinite(G) & (G > 0), G, np.nan), cmap="viridis_r",
@@ -119,7 +150,7 @@ def overview(spec, records, out, metrics) -> None:
         for i in range(len(C)):
             for j in range(len(S)):
                 v = G[i, j]
-                ax.text(j, i, _fmt(v) if np.isfinite(v) else "stopped", ha="center",
+                ax.text(j, i, T[i][j], ha="center",
                         va="center", fontsize=7,
                         color="k" if not np.isfinite(v) or norm is None or
                         norm(v) < 0.5 else "w")

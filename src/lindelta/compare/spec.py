@@ -54,12 +54,39 @@ from ..errors import ConfigError, LindeltaError
 from ..schema import Field, Invalid, Schema, integer, real, text, vec3
 from .metrics import METRICS
 
+def int_range(lo: int, hi: int | None = None):
+    """A schema check: an integer in [lo, hi] (no upper bound when hi is None)."""
+    base = integer(nonneg=False)
+
+    def check(v):
+        n = base(v)
+        if n < lo or hi is not None and n > hi:
+            raise Invalid(f"must be an integer in [{lo}, {hi}], got {n}" if hi is not None
+                          else f"must be an integer >= {lo}, got {n}")
+        return n
+    check.kind = f"integer in [{lo}, {hi}]" if hi is not None else f"integer >= {lo}"
+    return check
+
+
 COMPARE = Schema(
     window=Field(real(nonneg=True), 0.0, "s", "settling window left out of the error metrics"),
     settle_tol=Field(real(positive=True), 1e-3, "m", "band |p_ref - p| of the settling time"),
     metrics=Field(lambda v: _metric_list(v), list(METRICS), "", "metrics to rank and draw"),
-    trace_every=Field(integer(), 10, "samples", "keep every n-th sample of the error traces"),
+    trace_every=Field(int_range(1), 10, "samples",
+                      "keep every n-th sample of the error traces"),
 )
+
+#: Bounds of the work a comparison (or a tuning, :mod:`.tune`) may ask for,
+#: checked before anything runs: (controller, scenario) pairs; steps over all
+#: runs, a step being a control period or a physics step (the rigid-rod plant
+#: does about 5e5 a second on one core: measured 3.2 us per period with one
+#: physics step, 141 us with 100, on 2-s runs); and the samples of the error
+#: traces kept in ``runs.jsonl`` (about 22 bytes each).
+MAX_PAIRS = 10_000
+MAX_STEPS = 5e9
+MAX_TRACE_SAMPLES = 10_000_000
+#: steps a second on one core (rigid-rod plant), for the estimates in messages
+STEPS_PER_S = 5e5
 
 SCENARIO_KEYS = {
     "description": Field(text(), "", "", "what the scenario is"),
@@ -113,6 +140,27 @@ class CompareSpec:
                                                               for r in self.runs]},
                           sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def run_steps(exp) -> tuple[int, int]:
+    """(control periods, steps) of one run of an Experiment: the steps are its
+    control periods and its physics steps, the unit of :data:`MAX_STEPS`."""
+    from ..simulation import substeps
+
+    sim, pl = exp.resolved["simulation"], exp.resolved["plant"]
+    ticks = int(round(sim["duration"] * sim["control_rate"]))
+    return ticks, ticks * (1 + substeps(sim["control_rate"], pl["physics_dt"]))
+
+
+def work_problem(n_runs: int, steps: float, what: str) -> str | None:
+    """Why ``n_runs`` runs of ``steps`` steps in all (:func:`run_steps`) are
+    too much work, or None; ``what`` says where the runs come from."""
+    if steps <= MAX_STEPS:
+        return None
+    return (f"{what} is up to {n_runs:,} runs and {steps:.3g} steps (control periods and "
+            f"physics steps) in all, about {steps / STEPS_PER_S / 3600:.3g} core-hours at "
+            f"{STEPS_PER_S:.0e} steps/s (the rigid-rod plant); at most {MAX_STEPS:.0e} steps "
+            f"are allowed: fewer or shorter runs, or a larger [plant] physics_dt")
 
 
 def _err(source, where, msg):
@@ -210,6 +258,11 @@ def load_compare(path) -> CompareSpec:
                 raise _err(src, f"[scenarios.{name}] {k}",
                            f"unknown key{suggest(k, keys) or ';'} allowed: {', '.join(keys)}")
         checked[name] = out
+    n_pairs = len(ctls) * len(checked)
+    if n_pairs > MAX_PAIRS:
+        raise _err(src, "[controllers] x [scenarios]",
+                   f"{len(ctls)} controllers x {len(checked)} scenarios = {n_pairs:,} runs is more "
+                   f"than the limit of {MAX_PAIRS:,}; split the comparison")
     spec = CompareSpec(src, str(d.get("description", "")), options, ctls, checked)
     # every pair, as an experiment: bad input reported by name before any run
     for sname, sc in checked.items():
@@ -229,4 +282,32 @@ def load_compare(path) -> CompareSpec:
                     reason=exc.reason) from None
             spec.plant_type = exp.plant_type
             spec.runs.append(Run(cname, sname, exp.resolved, f_ext, exp))
+    _check_work(spec)
     return spec
+
+
+def _check_work(spec: CompareSpec) -> None:
+    """The settling window against every run's duration, and the work and the
+    traces' size against their bounds, before anything runs."""
+    src, o = spec.source, spec.options
+    steps = traces = 0
+    for r in spec.runs:
+        dur = r.experiment.resolved["simulation"]["duration"]
+        if o["window"] >= dur:
+            raise _err(src, "[compare] window",
+                       f"the settling window of {o['window']:g} s is not shorter than the runs: "
+                       f"scenario {r.scenario!r} with controller {r.controller!r} runs "
+                       f"{dur:g} s ([simulation] duration), so no sample would be left for "
+                       f"the error metrics; give a window shorter than {dur:g} s")
+        ticks, n = run_steps(r.experiment)
+        steps += n
+        traces += ticks // o["trace_every"] + 1
+    too_much = work_problem(len(spec.runs), steps, f"{len(spec.controllers)} controllers x "
+                                                   f"{len(spec.scenarios)} scenarios")
+    if too_much:
+        raise _err(src, "[controllers] x [scenarios]", too_much)
+    if traces > MAX_TRACE_SAMPLES:
+        raise _err(src, "[compare] trace_every",
+                   f"trace_every = {o['trace_every']} keeps {traces:,} samples of error traces "
+                   f"over the {len(spec.runs)} runs (about {traces * 22 / 1e9:.3g} GB in "
+                   f"runs.jsonl); at most {MAX_TRACE_SAMPLES:,} are allowed: raise trace_every")
