@@ -40,26 +40,41 @@ import functools
 import io
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .._util import read_toml, show, suggest
-from ..errors import ConfigError, LindeltaError
+from ..errors import ConfigError, LindeltaError, SimulationError
 from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
-from ..schema import Field, Invalid, Schema, boolean, integer, real
+from ..schema import Field, Invalid, Schema, boolean, real
 from .metrics import METRICS, compare_metrics
-from .spec import SCENARIO_KEYS, SCENARIO_TABLES, experiment_config
+from .spec import (SCENARIO_KEYS, SCENARIO_TABLES, STEPS_PER_S,
+                   experiment_config, int_range, run_steps, work_problem)
 
-#: the score of a candidate that was refused or whose run stopped early
+#: the score of a candidate that was refused, whose run stopped early or whose
+#: metric is undefined (never reported as a value of the metric)
 PENALTY = 1e30
+#: Bounds of a tuning's work, checked before anything runs: the population of
+#: a generation (scipy: max(5, popsize x gains), rounded up to a power of 2
+#: with Sobol' initialisation, 2 gains or more), and the trials of the
+#: whole search, (maxiter + 1) x population; the physics steps of all those
+#: trials are bounded as a comparison's (compare.spec.MAX_STEPS).
+MAX_POPULATION = 2_000
+MAX_TRIALS = 100_000
+#: the seed numpy's RandomState takes (scipy seeds the search with it)
+MAX_SEED = 2 ** 32 - 1
+#: a best gain within this fraction of its search range (log10 of the gain
+#: when log = true) of a bound is reported as sitting on that bound
+ON_BOUND = 0.01
 
 TUNE = Schema(
     metric=Field(lambda v: _metric(v), "ise", "", "the metric to minimise"),
-    seed=Field(integer(), 0, "", "seed of the optimiser"),
-    maxiter=Field(integer(), 30, "", "generations of differential evolution"),
-    popsize=Field(integer(), 10, "", "population size per gain"),
+    seed=Field(int_range(0, MAX_SEED), 0, "", "seed of the optimiser"),
+    maxiter=Field(int_range(0), 30, "", "generations of differential evolution"),
+    popsize=Field(int_range(1), 10, "", "population size per gain"),
     log=Field(boolean(), True, "", "search the log10 of the gains"),
     tol=Field(real(positive=True), 1e-3, "", "relative convergence tolerance of the population"),
     window=Field(real(nonneg=True), 0.0, "s", "settling window of the error metrics"),
@@ -142,15 +157,53 @@ def load_tune(path) -> dict:
                        else 0.5 * (np.array(lo) + np.array(hi)))
     cfg, f_ext = experiment_config(base_wo, {**ctl, **centre}, scen)
     try:
-        Experiment.from_dict(cfg, source=f"{src} (the centre of [tune.bounds])")
+        exp = Experiment.from_dict(cfg, source=f"{src} (the centre of [tune.bounds])")
     except ConfigError as exc:
         raise ConfigError(f"{src}: the base experiment at the centre of the bounds cannot run: "
                           f"{('[' + exc.table + '] ') if exc.table else ''}"
                           f"{(exc.key + ': ') if exc.key else ''}{exc.reason}", source=src,
                           table=exc.table, key=exc.key, reason=exc.reason) from None
+    _check_work(src, opts, len(keys), exp)
     return {"source": src, "description": str(d.get("description", "")), "options": opts,
             "keys": keys, "lo": lo, "hi": hi, "base": base_wo, "controller": ctl,
             "scenario": scen}
+
+
+def population(popsize: int, n_gains: int) -> int:
+    """Members of a generation, as scipy's differential_evolution makes it
+    (with the initialisation :func:`run_tune` chooses)."""
+    n = max(5, popsize * n_gains)
+    return 2 ** math.ceil(math.log2(n)) if n_gains > 1 else n   # Sobol': a power of 2
+
+
+def _check_work(src, opts, n_gains, exp) -> None:
+    """The window against the run's duration, and the population, trials and
+    physics steps against their bounds, before anything runs."""
+    dur = exp.resolved["simulation"]["duration"]
+    if opts["window"] >= dur:
+        raise _err(src, "[tune] window",
+                   f"the settling window of {opts['window']:g} s is not shorter than the run "
+                   f"({dur:g} s, [simulation] duration): no sample would be left for the "
+                   f"error metrics; give a window shorter than {dur:g} s")
+    pop = population(opts["popsize"], n_gains)
+    if pop > MAX_POPULATION:
+        raise _err(src, "[tune] popsize",
+                   f"popsize = {opts['popsize']} with {n_gains} gain(s) is a population of "
+                   f"{pop:,} runs per generation; at most {MAX_POPULATION:,} are allowed "
+                   f"(popsize <= {MAX_POPULATION // n_gains} here)")
+    trials = (opts["maxiter"] + 1) * pop
+    _, steps = run_steps(exp)
+    if trials > MAX_TRIALS:
+        raise _err(src, "[tune] maxiter",
+                   f"maxiter = {opts['maxiter']} generations of {pop:,} runs is up to "
+                   f"{trials:,} trials ({trials * steps:.3g} steps, about "
+                   f"{trials * steps / STEPS_PER_S / 3600:.3g} core-hours at "
+                   f"{STEPS_PER_S:.0e} steps/s); at most {MAX_TRIALS:,} trials are allowed: "
+                   f"lower maxiter or popsize")
+    too_much = work_problem(trials, trials * steps, f"maxiter = {opts['maxiter']} generations "
+                                                    f"of {pop:,} runs of {dur:g} s")
+    if too_much:
+        raise _err(src, "[tune] maxiter", too_much)
 
 
 def candidate(keys, x) -> dict:
@@ -178,7 +231,11 @@ def score(u, spec) -> tuple:
     if not res.complete:
         return PENALTY, False, res.message
     v = compare_metrics(res, o["window"], o["settle_tol"])[o["metric"]]
-    return (float(v) if math.isfinite(v) else PENALTY), True, ""
+    if not math.isfinite(v):
+        why = (f"never stayed within settle_tol = {o['settle_tol']:g} m"
+               if o["metric"] == "settling_time" else "not finite")
+        return PENALTY, True, f"{o['metric']} undefined: {why}"
+    return float(v), True, ""
 
 
 def _score_job(job, spec):
@@ -209,7 +266,7 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     bounds = list(zip(np.log10(lo), np.log10(hi))) if o["log"] else list(zip(lo, hi))
     trials: list = []
     t0 = time.perf_counter()
-    n_max = (o["maxiter"] + 1) * o["popsize"] * len(bounds)
+    n_max = (o["maxiter"] + 1) * population(o["popsize"], len(bounds))
     warm_up(("rigid-rod",))
     with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         executor = ex.name
@@ -222,13 +279,14 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
             # one generation as one batch of jobs, results put back in order
             pop = [np.asarray(u, float) for u in population]
             got = {}
-            for job, r in stream(fn, list(enumerate(pop)), ex, progress=False):
+            for job, r in stream(fn, list(enumerate(pop)), ex, total=len(pop),
+                                 progress=False):
                 got[job[0]] = (r["value"], r["complete"], r["message"])
+                bar.update(1)               # per run, as it finishes
             res = [got[i] for i in range(len(pop))]
             for u, (v, ok, msg) in zip(pop, res):
                 x = 10.0 ** u if o["log"] else u
                 trials.append((candidate(spec["keys"], x), v, ok, msg))
-                bar.update(1)
             return [r[0] for r in res]
 
         try:
@@ -239,15 +297,8 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
                 "latinhypercube")
         finally:
             bar.close()
-    best_i = int(np.argmin([t[1] for t in trials]))
-    best, best_v = trials[best_i][0], trials[best_i][1]
-    # outputs
-    ctl = {**spec["controller"], **best}
-    lines = [f"# best gains found by lindelta tune ({spec['source']}): {o['metric']} = "
-             f"{best_v:.6g} {METRICS[o['metric']][0]}", "[controller]"]
-    for k, v in ctl.items():
-        lines.append(f"{k} = {json.dumps(v)}")
-    atomic_write_text(out.file("best.toml"), "\n".join(lines) + "\n")
+    valid = [i for i, t in enumerate(trials) if t[1] < PENALTY]
+    n_failed = len(trials) - len(valid)
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["trial"] + spec["keys"] + [o["metric"], "complete", "message"])
@@ -255,17 +306,69 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
         w.writerow([i] + [repr(g[k]) for k in spec["keys"]] +
                    ["" if v >= PENALTY else repr(v), ok, msg])
     atomic_write_text(out.file("trials.csv"), buf.getvalue())
+    bnds = {k: [a, b] for k, a, b in zip(spec["keys"], spec["lo"], spec["hi"])}
     summary = {"format": 1, "source": spec["source"], "optimiser":
-               "scipy.optimize.differential_evolution", "options": o,
-               "bounds": {k: [a, b] for k, a, b in zip(spec["keys"], spec["lo"], spec["hi"])},
-               "best": best, "best_value": best_v, "metric": o["metric"],
-               "n_trials": len(trials), "generations": int(result.nit),
-               "converged": bool(result.success), "message": str(result.message),
-               "executor": executor, "wall_s": time.perf_counter() - t0}
+               "scipy.optimize.differential_evolution", "options": o, "bounds": bnds,
+               "metric": o["metric"], "n_trials": len(trials), "n_failed": n_failed,
+               "generations": int(result.nit), "executor": executor}
+    if not valid:
+        # no candidate gave a value: nothing to call best, no best.toml
+        (out.path / "best.toml").unlink(missing_ok=True)
+        reasons = sorted({t[3] for t in trials})
+        summary.update(status="failed", best=None, best_value=None, on_bound={},
+                       converged=False, message=f"every one of the {len(trials)} candidates "
+                                                "was refused, stopped early or had no value "
+                                                "of the metric",
+                       reasons=reasons[:5], wall_s=time.perf_counter() - t0)
+        atomic_write_json(out.file("tune.json"), summary)
+        _plot(trials, o["metric"], spec, out)
+        out.finish()
+        raise SimulationError(
+            f"tune: no candidate gave a value of {o['metric']}: all {len(trials)} were refused, "
+            f"stopped early or undefined (first reason: {' '.join(reasons[0].split())}); no "
+            f"best.toml written; every trial and its reason is in {out.path / 'trials.csv'}")
+    best_i = min(valid, key=lambda i: trials[i][1])
+    best, best_v = trials[best_i][0], trials[best_i][1]
+    on_bound = _on_bound(best, spec)
+    # outputs
+    ctl = {**spec["controller"], **best}
+    lines = [f"# best gains found by lindelta tune ({spec['source']}): {o['metric']} = "
+             f"{best_v:.6g} {METRICS[o['metric']][0]}"]
+    lines += [f"# {_bound_note(k, side, best, bnds)}" for k, side in on_bound.items()]
+    lines.append("[controller]")
+    for k, v in ctl.items():
+        lines.append(f"{k} = {json.dumps(v)}")
+    atomic_write_text(out.file("best.toml"), "\n".join(lines) + "\n")
+    summary.update(status="complete", best=best, best_value=best_v, on_bound=on_bound,
+                   on_bound_notes=[_bound_note(k, side, best, bnds)
+                                   for k, side in on_bound.items()],
+                   converged=bool(result.success), message=str(result.message),
+                   wall_s=time.perf_counter() - t0)
     atomic_write_json(out.file("tune.json"), summary)
     _plot(trials, o["metric"], spec, out)
     out.finish()
     return summary
+
+
+def _on_bound(best: dict, spec) -> dict:
+    """gain -> "low" or "high" for each best gain within ON_BOUND of its search
+    range (in log10 of the gain when log = true) from a bound."""
+    out = {}
+    for k, lo, hi in zip(spec["keys"], spec["lo"], spec["hi"]):
+        f = (np.log10 if spec["options"]["log"] else float)
+        frac = (f(best[k]) - f(lo)) / (f(hi) - f(lo))
+        if frac <= ON_BOUND:
+            out[k] = "low"
+        elif frac >= 1 - ON_BOUND:
+            out[k] = "high"
+    return out
+
+
+def _bound_note(k, side, best, bnds) -> str:
+    lo, hi = bnds[k]
+    return (f"{k} = {best[k]:.6g} sits on the {'lower' if side == 'low' else 'upper'} bound of "
+            f"[tune.bounds] {k} = [{lo:g}, {hi:g}]: the optimum may lie "
+            f"{'below' if side == 'low' else 'above'} it; widen the bounds to know")
 
 
 def _plot(trials, metric, spec, out):
@@ -318,7 +421,12 @@ def run(args) -> int:
     s = run_tune(args.config, args.out, workers=args.workers, force=args.force,
                  scheduler=args.scheduler)
     best = ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items())
-    print(f"best {s['metric']} = {s['best_value']:.6g} {METRICS[s['metric']][0]} at {best} "
-          f"({s['n_trials']} trials, {s['generations']} generations, {s['wall_s']:.1f} s); "
-          f"{args.out}/best.toml")
+    failed = f", {s['n_failed']} refused, stopped or undefined" if s["n_failed"] else ""
+    edge = "".join(f"; {k} on its {'lower' if side == 'low' else 'upper'} bound"
+                   for k, side in s["on_bound"].items())
+    print(f"best {s['metric']} = {s['best_value']:.6g} {METRICS[s['metric']][0]} at {best}"
+          f"{edge} ({s['n_trials']} trials{failed}, {s['generations']} generations, "
+          f"{s['wall_s']:.1f} s); {args.out}/best.toml")
+    for note in s["on_bound_notes"]:
+        print(f"lindelta: warning: {note}", file=sys.stderr)
     return 0
