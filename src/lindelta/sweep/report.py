@@ -178,6 +178,62 @@ def _mm(v) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.4g}"
 
 
+def _mm3(p) -> str:
+    return "(" + ", ".join(f"{1e3 * x:.4g}" for x in p) + ") mm"
+
+
+def _start(exp):
+    """(where the run starts, in words; its initial error p_ref(0) - p(0), m,
+    or None when there is none to give) of one experiment."""
+    start = exp.resolved["simulation"]["start"]
+    if start == "reference":
+        return "on the reference, moving with it", np.zeros(3), None
+    if start == "paper":
+        p0 = np.array([0.0, 0.0, exp.robot.z_min])
+        where = f"at rest at (0, 0, z_min) = {_mm3(p0)}"
+    else:
+        p0 = np.asarray(start, float)
+        where = f"at rest at {_mm3(p0)}"
+    try:
+        p_ref0 = np.asarray(exp.trajectory.evaluate(np.zeros(1))[0], float).reshape(3)
+    except Exception:  # a trajectory that cannot say where it starts: say what is known
+        return where, None, None
+    return where, p_ref0 - p0, p_ref0
+
+
+def _probe_values(axis) -> list:
+    if axis.kind == "uniform":
+        return [axis.low, 0.5 * (axis.low + axis.high)]
+    return list(axis.values[:1]) + list(axis.values[-1:])
+
+
+def start_text(spec: SweepSpec) -> str:
+    """Where the runs start and how far from their reference (the base
+    experiment's [simulation] start and trajectory), and which swept keys
+    change that from run to run (each tried at two of its values)."""
+    exp = spec.base
+    where, e, p_ref0 = _start(exp)
+    varied = []
+    for a in spec.axes:
+        for v in _probe_values(a):
+            try:
+                _, e2, _ = _start(exp.with_overrides({a.key: v}))
+            except Exception:  # a value valid only with other keys: say it may change it
+                e2 = None
+            if e is None or e2 is None or not np.allclose(e2, e, rtol=0, atol=1e-12):
+                varied.append(a.key)
+                break
+    but = (" for the base experiment; the swept " + ", ".join(f"`{k}`" for k in varied)
+           + (" changes" if len(varied) == 1 else " change") + " it from run to run.") \
+        if varied else "."
+    if p_ref0 is None and e is not None:
+        return f"the runs start {where} (no initial error)" + but
+    if e is None:
+        return f"the runs start {where}" + but
+    return (f"the runs start {where}, {1e3 * np.linalg.norm(e):.4g} mm from the reference's "
+            f"start {_mm3(p_ref0)} (error in X, Y, Z: {_mm3(e)})" + but)
+
+
 def summary_md(spec, best, y, tot, wall, n_complete, n_failed, n_missing, failures) -> str:
     L = [f"# Sweep {spec.name or Path(spec.source).stem}", ""]
     if spec.description:
@@ -199,9 +255,9 @@ def summary_md(spec, best, y, tot, wall, n_complete, n_failed, n_missing, failur
     if spec.fixed:
         L += ["Fixed for every run: " + ", ".join(f"`{k} = {_fmt_v(v)}`"
                                                  for k, v in spec.fixed.items()), ""]
-    L += ["RMSE is the paper's task-space RMSE over the whole run (the initial 25 mm error "
-          "in Y included); `total` is the RMSE of the 3-D error |p_ref - p|. Only runs "
-          "that completed are ranked.", "",
+    L += ["RMSE is the task-space RMSE over every control sample of the run, its start "
+          f"included: {start_text(spec)} `total` is the RMSE of the 3-D error |p_ref - p|. "
+          "Only runs that completed are ranked.", "",
           f"## Best {len(best)} runs (lowest total RMSE)", ""]
     head = ["rank", "id"] + [_label(spec, k) for k in spec.keys] + \
         ["X RMSE (mm)", "Y RMSE (mm)", "Z RMSE (mm)", "total RMSE (mm)", "max |f| (N)"]
