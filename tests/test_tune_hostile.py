@@ -180,3 +180,17 @@ def test_progress_moves_within_a_generation(tmp_path, monkeypatch):
     assert sum(n for n, _ in seen) == s["n_trials"] == 2 * pop
     assert seen[0][1] < pop, seen           # the first step before the generation ended
     assert math.isfinite(s["best_value"])
+
+
+def test_a_failed_tune_leaves_no_earlier_best_behind(tmp_path, capsys):
+    """A failed tune with --force into the directory of a tune that succeeded:
+    the earlier best.toml (lindelta's) does not stay beside the failure."""
+    out = tmp_path / "out"
+    run_tune(_write(tmp_path, BASE.format(lo=2.0, hi=200.0)), out, workers=0, progress=False)
+    assert (out / "best.toml").exists()
+    cfg = tmp_path / "fail.toml"
+    cfg.write_text(ALL_FAIL)
+    with pytest.raises(SimulationError, match="no candidate gave a value"):
+        run_tune(cfg, out, workers=0, progress=False, force=True)
+    assert not (out / "best.toml").exists()
+    assert json.loads((out / "tune.json").read_text())["status"] == "failed"

@@ -38,7 +38,10 @@
 A scenario may also hold ``robot``, ``simulation`` and ``plant`` tables
 (merged into the base) and ``trajectory`` (replacing the base's). Every
 (controller, scenario) pair is validated as an experiment before anything
-runs; a pair that cannot run is reported by its names.
+runs; a pair that cannot run is reported by its names. So is the work: the
+settling window must be shorter than every run, and the pairs, the steps of
+all runs and the samples of the error traces are bounded (MAX_PAIRS,
+MAX_STEPS, MAX_TRACE_SAMPLES), each with the estimate in the message.
 """
 
 from __future__ import annotations

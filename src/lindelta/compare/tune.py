@@ -29,8 +29,16 @@ The optimiser is scipy's ``differential_evolution`` (docs/controllers.md
 says why): seeded, its population evaluated as one batch on the
 executors (local worker processes or a Dask cluster), so that a run gives the
 same gains for any number of workers. A candidate the controller refuses (e.g. ADRC with
-omega_o below omega_c) or a run that stops early scores a penalty and is
-recorded with its reason.
+omega_o below omega_c), a run that stops early or a metric without a value
+scores a penalty (for the optimiser only: never reported as a value) and is
+recorded with its reason. When no candidate has a value, ``run_tune`` writes
+tune.json with ``"status": "failed"``, trials.csv and convergence.png, no
+best.toml, and raises SimulationError (the CLI: exit 1). A best gain within
+ON_BOUND of its search range from a bound is reported (``on_bound``).
+
+Refused before anything runs: ``seed`` outside [0, 2**32 - 1], ``popsize``
+< 1, a population above MAX_POPULATION, more than MAX_TRIALS trials or more
+steps than compare.spec.MAX_STEPS, and a ``window`` not shorter than the run.
 """
 
 from __future__ import annotations
@@ -312,8 +320,8 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
                "metric": o["metric"], "n_trials": len(trials), "n_failed": n_failed,
                "generations": int(result.nit), "executor": executor}
     if not valid:
-        # no candidate gave a value: nothing to call best, no best.toml
-        (out.path / "best.toml").unlink(missing_ok=True)
+        # no candidate gave a value: nothing to call best, no best.toml (finish()
+        # removes one an earlier tune wrote here)
         reasons = sorted({t[3] for t in trials})
         summary.update(status="failed", best=None, best_value=None, on_bound={},
                        converged=False, message=f"every one of the {len(trials)} candidates "
