@@ -170,6 +170,38 @@ def test_probe_export_keeps_the_bed_the_fit_reached(tmp_path, errors):
         assert rms <= rep["firmware_6_parameter_fit"]["residual_rms_after_m"] + 2e-7
 
 
+def test_probe_comment_names_what_the_export_leaves_not_a_cause(tmp_path):
+    """The reviewer's case (unequal rods only, +0.4/-0.3/0 mm, on the
+    printer, checked with Klipper's own code): lindelta's fit held the rod
+    lengths and bent the bed with radial rail tilts instead, so the fragment
+    left 2.5 times its bed. The comment said the difference was "what
+    Klipper's model cannot express, e.g. rail tilts", on a robot with
+    vertical rails whose error Klipper can carry. It now names what the fit
+    freed that the values leave nominal, and says probe heights cannot tell
+    tilts from unequal rods."""
+    zb = PRINTER.z_max
+    cfg = _robot_file(tmp_path, PRINTER)
+    err = GeometryErrors(dq0=(0.4e-3, -0.3e-3, 0.15e-3), da=(0.3e-3, -0.2e-3, 0.5e-3),
+                         dtheta=tuple(np.radians([0.2, -0.15, 0.1])), dL=(0.4e-3, -0.3e-3, 0.0))
+    pts, _, _ = plan(PRINTER, "probe", 30)
+    zt = simulate_probe(Geometry(PRINTER, err), pts[:, :2], zb, 1e-5,
+                        np.random.default_rng(4))
+    meas = tmp_path / "probe.csv"
+    write_csv(meas, ("x_m", "y_m", "z_m"), np.column_stack([pts[:, :2], zt]),
+              "frame: lindelta")
+    out = tmp_path / "cal"
+    assert main(["calibrate", str(meas), "--config", str(cfg), "--out", str(out)]) == 0
+    text = (out / "klipper_printer.cfg").read_text()
+    rep = json.loads((out / "calibration.json").read_text())
+    assert "e.g. rail tilts" not in text
+    kinds = {n.rsplit("_", 1)[0] for n in rep["identifiability"]["free"]}
+    left = kinds - {"dq0", "da", "dtheta"} - ({"dL"} if "arm_length" in text else set())
+    if left:   # what the fit freed beyond Klipper's set is named, and the ambiguity
+        line = " ".join(text.splitlines())
+        assert all(k in line for k in left)
+        assert "rail tilts and unequal rods look" in line
+
+
 def _circumcentre(pts):
     (ax, ay), (bx, by), (cx, cy) = pts
     d = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))

@@ -275,6 +275,21 @@ def _klipper_names(names) -> str:
     return ", ".join(words) or "nothing (too few measurements)"
 
 
+def _probe_gap_note(kinds: set, ex_names: tuple) -> str:
+    """What of lindelta's probe fit the exported values do not carry, for the
+    fragment's comment: the kinds it freed that the export leaves nominal. On
+    probe heights alone a radial rail tilt and a rod-length difference bend
+    the bed alike, so the fit may have put either into the other: the note
+    names what was freed, not what the robot has."""
+    carried = {"dq0", "da", "dtheta"} | ({"dL"} if "arm_1" in ex_names else set())
+    left = sorted(kinds - carried)
+    if not left:
+        return ""
+    return (f"; the difference is what the fit freed and Klipper's values do not carry: "
+            f"{', '.join(left)}; on probe heights alone rail tilts and unequal rods look "
+            f"alike, so this does not tell which the printer has")
+
+
 def klipper_export(robot, meas, res, zb, q_home: float = 0.0) -> dict:
     """The Klipper fragment of a fit and what it leaves (docs/calibration.md,
     section 6): ``meas`` the Measurements, ``res`` the FitResult of them. Probe mode: the firmware's own 6 parameters fitted to the
@@ -329,7 +344,7 @@ def klipper_export(robot, meas, res, zb, q_home: float = 0.0) -> dict:
             f"bed through these values: {rms(bed) * 1e6:.1f} um RMS, "
             f"{np.abs(bed).max() * 1e6:.1f} um max over the {meas.n} probed points "
             f"(lindelta's {len(res.ident.free)}-parameter model: {res.rms_after * 1e6:.1f} um "
-            f"RMS; the difference is what Klipper's model cannot express, e.g. rail tilts); "
+            f"RMS{_probe_gap_note(kinds, ex_names)}); "
             f"XY scale and height-dependent errors are not seen by a probe"]
         js = {"source": "Klipper's model fitted to the probe heights",
               "parameters": list(ex_names),
