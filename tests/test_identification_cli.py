@@ -33,13 +33,22 @@ def one_line_error(code, err, *words):
         assert w in lines[0], (w, err)
 
 
+def robot_file(path, robot):
+    text = "[robot]\n" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in robot.to_dict().items())
+    path.write_text(text + "\n")
+    return path
+
+
 @pytest.fixture
 def printer_toml(tmp_path):
-    rb = PRINTER.to_dict()
-    text = "[robot]\n" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in rb.items()) + "\n"
-    path = tmp_path / "printer.toml"
-    path.write_text(text)
-    return path
+    return robot_file(tmp_path / "printer.toml", PRINTER)
+
+
+@pytest.fixture
+def paper_toml(tmp_path):
+    import lindelta as ld
+
+    return robot_file(tmp_path / "paper.toml", ld.RobotParams.paper())
 
 
 def test_excite(tmp_path, capsys, printer_toml):
@@ -103,21 +112,22 @@ def test_identify(tmp_path, capsys, printer_toml):
     assert "w_s" in rep["extra"] and "w_p" in rep["extra"]
 
 
-def test_identify_bad_input(tmp_path, capsys):
+def test_identify_bad_input(tmp_path, capsys, paper_toml):
     p = tmp_path / "bad.csv"
     p.write_text("t,q1,q2,q3,f1,f2\n" + "0,0,0,0,0,0\n" * 300)
-    code, so, err = run(capsys, ["identify", str(p), "--out", str(tmp_path / "o")])
+    rb = ["--robot", str(paper_toml)]
+    code, so, err = run(capsys, ["identify", str(p), "--out", str(tmp_path / "o")] + rb)
     one_line_error(code, err, "bad.csv", "no column 'f3'")
     assert not (tmp_path / "o").exists()
     code, so, err = run(capsys, ["identify", str(tmp_path / "none.csv"), "--out",
-                                 str(tmp_path / "o")])
+                                 str(tmp_path / "o")] + rb)
     one_line_error(code, err, "does not exist")
     code, so, err = run(capsys, ["identify", str(p), "--out", str(tmp_path / "o"), "--cutoff",
-                                 "-3"])
+                                 "-3"] + rb)
     assert code == 2 and "must be a finite number > 0" in err
 
 
-def test_identify_refuses_the_helix(tmp_path, capsys):
+def test_identify_refuses_the_helix(tmp_path, capsys, paper_toml):
     import lindelta as ld
 
     robot = ld.RobotParams.paper()
@@ -126,15 +136,15 @@ def test_identify_refuses_the_helix(tmp_path, capsys):
                       duration=10.0, start="reference")
     S.write_log(tmp_path / "helix.csv", res.t, res.q, res.f)
     code, so, err = run(capsys, ["identify", str(tmp_path / "helix.csv"), "--out",
-                                 str(tmp_path / "o")])
+                                 str(tmp_path / "o"), "--robot", str(paper_toml)])
     one_line_error(code, err, "excitation too poor", "cannot be told apart", "lindelta excite")
     assert not (tmp_path / "o").exists()
 
 
-def test_identify_wrong_robot(tmp_path, capsys):
+def test_identify_wrong_robot(tmp_path, capsys, paper_toml):
     """A printer log identified with the Table I geometry: refused, saying why."""
     res, _, _ = simulated_run("printer", "rigid-rod")
     S.write_log(tmp_path / "log.csv", res.t, res.q * 10.0, res.f)
     code, so, err = run(capsys, ["identify", str(tmp_path / "log.csv"), "--out",
-                                 str(tmp_path / "o")])
+                                 str(tmp_path / "o"), "--robot", str(paper_toml)])
     one_line_error(code, err, "log.csv", "do not fit the robot's geometry")

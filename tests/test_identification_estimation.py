@@ -72,7 +72,7 @@ def test_lumped_model_fits_worse_and_reports_w():
     # the lumped structure cannot fit an exact plant as well
     assert lumped.rmse.mean() > 1.5 * exact.rmse.mean()
     e = lumped.extra
-    assert set(e) >= {"w_s", "w_p", "total_moving_mass_kg", "exact_fit_masses_kg"}
+    assert set(e) >= {"w_s", "w_p", "lumped_mass_sum_kg", "exact_fit_masses_kg"}
     # w_s, w_p as defined in docs/derivations.md 7.3, from the exact fit's masses
     m = e["exact_fit_masses_kg"]
     assert e["w_s"] == pytest.approx(1 - (lumped.theta[0] - m["m_s"]) / (2 * m["m_l"]))

@@ -2,7 +2,7 @@
 
     lindelta excite CONFIG.toml --out DIR [--period S] [--periods N] [--harmonics K]
                     [--v-max M_S] [--f-max N] [--seed N] [--force]
-    lindelta identify LOG.csv --out DIR [--robot ROBOT.toml] [--model exact|lumped]
+    lindelta identify LOG.csv --out DIR --robot ROBOT.toml [--model exact|lumped]
                     [--cutoff HZ] [--v-min M_S] [--holdout F] [--cond-max C] [--force]
 """
 
@@ -62,8 +62,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("log", metavar="LOG.csv")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--robot", metavar="ROBOT.toml", default=None,
-                   help="geometry and gravity of the logged robot (its masses are reported as "
-                        "nominal); default Table I")
+                   help="required: the logged robot's file (geometry and gravity; its masses "
+                        "are reported as nominal and bound the plausible result)")
     p.add_argument("--model", choices=("exact", "lumped"), default="exact")
     from .estimation import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN
 
@@ -82,6 +82,16 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run_identify)
 
 
+def strict_json(doc) -> str:
+    """JSON text without NaN or Infinity (RFC 8259): a non-finite number is
+    written as null."""
+    import json
+
+    from .._util import jsonable
+
+    return json.dumps(jsonable(doc, nonfinite="none"), indent=2, allow_nan=False) + "\n"
+
+
 def run(args) -> int:
     """Run the parsed ``excite`` or ``identify`` command; returns the exit status."""
     return args.func(args)
@@ -89,10 +99,9 @@ def run(args) -> int:
 
 def run_excite(args) -> int:
     from ..trajectories import Helix
-    from .._util import jsonable
     from ..config import load_robot
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_json, atomic_write_text
+    from ..io import OutputDir, atomic_write_text
     from . import excitation as E
 
     robot = load_robot(args.config)
@@ -132,7 +141,7 @@ def run_excite(args) -> int:
         "optimizer": d.optimizer, "robot": robot.to_dict(), "config": str(args.config),
         "provenance": provenance(),
     }
-    atomic_write_json(names["excitation.json"], jsonable(doc))
+    atomic_write_text(names["excitation.json"], strict_json(doc))
     _plot_excitation(robot, d, duration, names["excitation.png"])
     atomic_write_text(names["experiment.toml"], _experiment_toml(robot, d, duration, args))
     out.finish()
@@ -214,14 +223,19 @@ def _plot_excitation(robot, d, duration, path):
 
 
 def run_identify(args) -> int:
-    from .._util import jsonable
     from ..config import load_robot
+    from ..errors import ConfigError
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_json, atomic_write_text
-    from ..params import RobotParams
+    from ..io import OutputDir, atomic_write_text
     from . import estimation as S
 
-    robot = load_robot(args.robot) if args.robot else RobotParams.paper()
+    if not args.robot:
+        raise ConfigError("identify needs the logged robot: pass --robot FILE (a robot or "
+                          "experiment file whose [robot] table has its geometry and gravity); "
+                          "the fit depends on the geometry, and lindelta does not assume the "
+                          "paper's robot (a log of another robot fitted with it gives wrong "
+                          "masses with a small force error)", key="robot")
+    robot = load_robot(args.robot)
     log = S.read_log(args.log)
     ident = S.identify(log, robot, model=args.model, cutoff=args.cutoff, v_min=args.v_min,
                        holdout=args.holdout, cond_max=args.cond_max)
@@ -235,11 +249,15 @@ def run_identify(args) -> int:
     doc["robot_file"] = args.robot
     doc["identified_robot"] = ident.robot.to_dict()
     doc["provenance"] = provenance()
-    atomic_write_json(files["report.json"], jsonable(doc))
+    atomic_write_text(files["report.json"], strict_json(doc))
     S.plot_forces(ident, files["forces.png"])
     out.finish()
     masses = ", ".join(f"{n} = {v:.5g} +- {s:.2g} {u}" for n, v, s, u in
                        zip(ident.names, ident.theta, ident.se, ident.units))
+    away = ident.rmse_away_relative
+    away = (f"{100 * away:.3g} % away from slider reversals" if math.isfinite(away) else
+            "no held-out samples away from reversals")
     print(f"{args.log}: {ident.model} model, condition number {ident.cond:.4g}; {masses}; "
-          f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of peak; written to {args.out}")
+          f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of peak ({away}); written to "
+          f"{args.out}")
     return 0
