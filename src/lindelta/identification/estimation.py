@@ -292,12 +292,12 @@ def prepare(log: Log, cutoff: float = DEFAULT_CUTOFF, order: int = 4,
                              f"rate {fs:.6g} Hz of {log.source}), got {cutoff:g}", keys=("cutoff",))
     span = float(t[-1] - t[0])
     edge = 3.0 / cutoff
-    if 2.0 * edge >= 0.5 * span:
+    if 2.0 * edge >= span:
         raise ParameterError(f"cutoff {cutoff:g} Hz is too low for {log.source}: the filter's "
-                             f"edges (3 / cutoff = {edge:.4g} s at each end) would take "
-                             f"{100 * min(1.0, 2 * edge / span):.3g} % of the log's {span:.4g} s "
-                             f"(at most half); give a cut-off of at least {12.0 / span:.3g} Hz, "
-                             f"or a longer log", keys=("cutoff",))
+                             f"edges (3 / cutoff = {edge:.4g} s at each end, not fitted) take the "
+                             f"whole log ({span:.4g} s); give a cut-off above "
+                             f"{1.001 * 6.0 / span:.3g} Hz (default {DEFAULT_CUTOFF:g}), or a "
+                             f"longer log", keys=("cutoff",))
     q = np.asarray(log.q, float)
     f = np.asarray(log.f, float)
     fmid = f.copy()
