@@ -58,7 +58,11 @@ def test_excite(tmp_path, capsys, printer_toml):
                                  "--iterations", "20", "--v-max", "0.3"])
     assert code == 0, err
     assert "condition number" in so and "outside this robot's workspace" in so
-    doc = json.loads((out / "excitation.json").read_text())
+    def bare(name):
+        raise AssertionError(f"excitation.json: bare {name} (not strict JSON)")
+
+    doc = json.loads((out / "excitation.json").read_text(), parse_constant=bare)
+    assert doc["condition_number_paper_helix"] is None   # outside this robot: null, not NaN
     tr = E.load_excitation(out / "excitation.json")
     assert doc["condition_number"] == pytest.approx(
         E.excitation_condition(PRINTER, tr, 3.0, n=3000), rel=0.02)

@@ -100,3 +100,38 @@ def test_bad_design_settings():
         E.Limits(v_max=-1.0)
     with pytest.raises(ParameterError, match="z_margin"):
         E.design(PRINTER, E.Limits(z_margin=0.2), harmonics=2)
+
+
+def test_excite_respects_the_files_speed_limit(tmp_path, capsys):
+    """examples/printer_delta.toml with [actuators] speed_limit = 0.3 m/s:
+    before, excite used its own default of 0.5 m/s (0.34-0.43 m/s
+    designed). Now the file's limit holds in the design and in the CSV, and
+    a larger --v-max is refused."""
+    import json
+    from pathlib import Path
+
+    from lindelta.cli import main
+
+    src = (Path(__file__).parents[1] / "examples" / "printer_delta.toml").read_text()
+    assert "speed_limit = 0.5 " in src
+    cfg = tmp_path / "printer.toml"
+    cfg.write_text(src.replace("speed_limit = 0.5 ", "speed_limit = 0.3 "))
+    out = tmp_path / "exc"
+    args = ["excite", str(cfg), "--out", str(out), "--harmonics", "3", "--period", "3",
+            "--periods", "1", "--starts", "1", "--iterations", "20"]
+    assert main(args) == 0
+    so = capsys.readouterr().out
+    doc = json.loads((out / "excitation.json").read_text())
+    assert doc["limits"]["v_max_m_s"] == 0.3 and doc["limits"]["f_max_n"] == 40.0
+    assert doc["limits"]["from"]["v_max"] == "[actuators] speed_limit"
+    assert 0 < doc["max_slider_speed_m_s"] <= 0.3 and "(limit 0.3, [actuators] speed_limit)" in so
+    data = np.loadtxt(out / "excitation.csv", delimiter=",", skiprows=2)
+    assert np.abs(data[:, 13:16]).max() <= 0.3
+    check_trajectory(ld.config.load_robot(cfg), E.load_excitation(out / "excitation.json"),
+                     3.0, dt=1e-3)
+    try:
+        code = main(args + ["--force", "--v-max", "0.5"])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and "--v-max 0.5 m/s is above the speed_limit" in err, err

@@ -32,6 +32,50 @@ def _count(text: str) -> int:
     return v
 
 
+#: excite's limits when neither the command line nor the file gives one
+DEFAULT_V_MAX, DEFAULT_F_MAX = 0.5, 50.0
+
+
+def actuator_limits(path, v_max=None, f_max=None):
+    """(v_max m/s, f_max N, where each came from) for ``excite``: the file's
+    ``[actuators]`` speed_limit and force_limit (one value or one per rail:
+    the smallest) unless a smaller one is given; a larger one is refused,
+    since the file says the actuators cannot do it."""
+    from .._util import read_toml
+    from ..errors import ConfigError
+
+    data = read_toml(path, "config")
+    act = data.get("actuators") if isinstance(data, dict) else None
+    act = act if isinstance(act, dict) else {}
+    out = []
+    for key, opt, given, dflt, unit in (("speed_limit", "--v-max", v_max, DEFAULT_V_MAX, "m/s"),
+                                        ("force_limit", "--f-max", f_max, DEFAULT_F_MAX, "N")):
+        raw = act.get(key)
+        file_v = None
+        if raw is not None:
+            vals = raw if isinstance(raw, list) else [raw]
+            if not (len(vals) in (1, 3) and all(isinstance(v, (int, float)) and not
+                                                isinstance(v, bool) and math.isfinite(v) and v > 0
+                                                for v in vals)):
+                raise ConfigError(f"{path}: [actuators] {key}: one positive number or a list of 3 "
+                                  f"({unit}), got {raw!r}", source=str(path), table="actuators",
+                                  key=key)
+            file_v = float(min(vals))
+        if given is not None and file_v is not None and given > file_v:
+            raise ConfigError(f"{opt} {given:g} {unit} is above the {key} of {path} "
+                              f"({file_v:g} {unit}, [actuators]): the excitation must respect "
+                              f"the actuators' limit; give at most {file_v:g} or leave {opt} out",
+                              source=str(path), table="actuators", key=key)
+        if given is not None:
+            out.append((float(given), f"{opt}"))
+        elif file_v is not None:
+            out.append((file_v, f"[actuators] {key}"))
+        else:
+            out.append((dflt, "default"))
+    (v, vs), (f, fs) = out
+    return v, f, {"v_max": vs, "f_max": fs}
+
+
 def add_parser(subparsers) -> None:
     """Add ``excite`` and ``identify`` to lindelta's sub-command parser."""
     p = subparsers.add_parser(
@@ -45,9 +89,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--periods", type=_count, default=4,
                    help="periods in the CSV to play (default 4)")
     p.add_argument("--harmonics", type=_count, default=5, help="harmonics per axis (default 5)")
-    p.add_argument("--v-max", type=_positive, default=0.5, help="slider speed limit, m/s")
-    p.add_argument("--f-max", type=_positive, default=50.0,
-                   help="actuator force limit of the nominal model, N")
+    p.add_argument("--v-max", type=_positive, default=None,
+                   help="slider speed limit, m/s (default: the file's [actuators] speed_limit, "
+                        f"else {DEFAULT_V_MAX:g}; never above the file's)")
+    p.add_argument("--f-max", type=_positive, default=None,
+                   help="actuator force limit of the nominal model, N (default: the file's "
+                        f"[actuators] force_limit, else {DEFAULT_F_MAX:g}; never above the file's)")
     p.add_argument("--rate", type=_positive, default=1000.0, help="CSV sample rate, Hz")
     p.add_argument("--starts", type=_count, default=3, help="optimiser starting points")
     p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
@@ -105,7 +152,8 @@ def run_excite(args) -> int:
     from . import excitation as E
 
     robot = load_robot(args.config)
-    limits = E.Limits(v_max=args.v_max, f_max=args.f_max)
+    v_max, f_max, limit_source = actuator_limits(args.config, args.v_max, args.f_max)
+    limits = E.Limits(v_max=v_max, f_max=f_max)
     out = OutputDir(args.out, force=args.force)
     names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png",
                                       "experiment.toml")}
@@ -135,7 +183,7 @@ def run_excite(args) -> int:
                                        "friction) over one period",
         "max_slider_speed_m_s": d.max_speed, "max_force_n": d.max_force,
         "xy_max_m": d.xy_max, "z_range_m": list(d.z_range), "shrink": d.shrink,
-        "limits": {"v_max_m_s": args.v_max, "f_max_n": args.f_max,
+        "limits": {"v_max_m_s": v_max, "f_max_n": f_max, "from": limit_source,
                    "cond_max_J": limits.cond_max, "xy_fraction": limits.xy_fraction,
                    "z_margin_m": limits.z_margin},
         "optimizer": d.optimizer, "robot": robot.to_dict(), "config": str(args.config),
@@ -147,8 +195,9 @@ def run_excite(args) -> int:
     out.finish()
     hs = f"{hc:.4g}" if math.isfinite(hc) else "outside this robot's workspace"
     print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hs}); period "
-          f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s, max "
-          f"force {d.max_force:.3g} N; written to {args.out}")
+          f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s (limit "
+          f"{v_max:g}, {limit_source['v_max']}), max force {d.max_force:.3g} N (limit {f_max:g}, "
+          f"{limit_source['f_max']}); written to {args.out}")
     return 0
 
 

@@ -20,8 +20,10 @@ workspace limits (with a margin), the platform's XY inside the disc on which
 cond(J) stays below ``cond_max`` (the disc MuJoCo's joint ranges are built
 on), slider speeds below ``v_max`` and actuator forces of the nominal exact
 model below ``f_max``. The result is checked on a 1 kHz grid with lindelta's
-own workspace check; if the fine grid violates a limit the oscillation is
-shrunk about its centre until it does not.
+own workspace check (which also holds the robot file's stroke, joint ranges
+and rod-rail clearance, unknown to the optimiser); if the fine grid violates
+a limit the oscillation is shrunk, and its centre drawn towards the
+workspace's (0, 0, z_c), until it does not.
 """
 
 from __future__ import annotations
@@ -266,10 +268,16 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
             best = (val, x, c0, res)
     val, x, c0, res = best
     traj = unpack(x)
-    # check on a 1 kHz grid; shrink about the centre until the limits hold
+    # check on a 1 kHz grid; shrink the oscillation, and draw its centre towards
+    # the workspace's (0, 0, z_c), until the limits hold: the optimiser does not
+    # see the robot file's physical limits (stroke, joint ranges, rod-rail
+    # clearance), and shrinking about an infeasible centre cannot fix those
     shrink = 1.0
     tf = np.arange(0.0, period, 1e-3)
-    for _ in range(100):
+    c_opt = np.asarray(traj.center, dtype=float)
+    c_mid = np.array([0.0, 0.0, zc])
+    free0 = np.concatenate([np.asarray(traj.a)[:, 1:], np.asarray(traj.b)[:, 1:]], axis=1)
+    for _ in range(150):
         p, q, qd, qdd, Y, f = _path_quantities(robot, traj, tf, theta)
         ok = Y is not None
         if ok:
@@ -281,8 +289,8 @@ def design(robot: RobotParams, limits: Limits = Limits(), harmonics: int = 5,
         if ok:
             break
         shrink *= 0.97
-        free = np.concatenate([np.asarray(traj.a)[:, 1:], np.asarray(traj.b)[:, 1:]], axis=1)
-        traj = FourierExcitation.from_free(traj.center, free * 0.97, harmonics, period)
+        traj = FourierExcitation.from_free(c_mid + shrink * (c_opt - c_mid), free0 * shrink,
+                                           harmonics, period)
     else:
         raise WorkspaceError("could not make the excitation respect the limits; relax them "
                              "(v_max, f_max) or lengthen the period")
