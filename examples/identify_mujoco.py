@@ -49,8 +49,9 @@ q_log = np.round(run.q / 1e-6) * 1e-6                      # the encoder's 1 um 
 f_log = run.f + 0.01 * np.abs(run.f).max() * rng.normal(size=run.f.shape)
 S.write_log(out / "log.csv", run.t, q_log, f_log, comment="examples/identify_mujoco.py")
 
-# 3: identify (what `lindelta identify log.csv --out DIR` does)
+# 3: identify (what `lindelta identify log.csv --out DIR --robot ROBOT.toml` does)
 ident = S.identify(S.read_log(out / "log.csv"), nominal, "exact")
+lumped = S.identify(S.read_log(out / "log.csv"), nominal, "lumped")
 (out / "identified_robot.toml").write_text(S.robot_toml(ident))
 (out / "report.md").write_text(S.report_markdown(ident))
 S.plot_forces(ident, out / "forces.png")
@@ -62,7 +63,16 @@ print(f"{'parameter':10s} {'identified':>11s} {'+- se':>9s} {'true':>9s} {'error
 for n, v, s, tv in zip(ident.names, ident.theta, ident.se, truth):
     rows.append({"name": n, "identified": v, "se": s, "true": tv, "error_pct": 100 * (v - tv) / tv})
     print(f"{n:10s} {v:11.5f} {s:9.2g} {tv:9.5f} {100 * (v - tv) / tv:7.2f} %")
-print(f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of the peak force")
+print(f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of the peak force, "
+      f"{100 * ident.rmse_away_relative:.3g} % away from slider reversals")
+within = np.abs(ident.theta - truth) / ident.se
+print(f"errors in standard errors (Newey-West): {', '.join(f'{z:.2g}' for z in within)}")
+total = 3 * true.m_s + true.m_p + true.m_load + 6 * true.m_l
+lx = lumped.extra
+print(f"lumped model: 3 m_s_bar + m_p_bar = {lx['lumped_mass_sum_kg']:.4f} kg against the true "
+      f"total 3 m_s + m_P + 6 m_l = {total:.4f} kg ({100 * (lx['lumped_mass_sum_kg'] / total - 1):+.1f} "
+      f"%); w_s = {lx['w_s']:.3f}, w_p = {lx['w_p']:.3f}; friction errors "
+      f"{', '.join(f'{100 * (v / tv - 1):+.1f}' for v, tv in zip(lumped.theta[2:], truth[3:]))} %")
 
 # 4: CTC on the paper's helix with each model
 models = {
@@ -84,4 +94,7 @@ for k, v in ctc_rmse.items():
     print(f"  start {k:40s} {v * 1e3:.4f} mm")
 (out / "summary.json").write_text(json.dumps({
     "condition_number": design.cond, "parameters": rows,
-    "holdout_rmse_relative": ident.rmse_relative, "ctc_rmse_m": ctc_rmse}, indent=2))
+    "holdout_rmse_relative": ident.rmse_relative,
+    "holdout_rmse_away_from_reversals_relative": ident.rmse_away_relative,
+    "lumped_mass_sum_kg": lx["lumped_mass_sum_kg"], "true_total_moving_mass_kg": total,
+    "ctc_rmse_m": ctc_rmse}, indent=2))

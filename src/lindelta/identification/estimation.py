@@ -5,8 +5,9 @@ The log
 A CSV file, one row per sample, with a header line naming the columns;
 lines starting with ``#`` are comments. Required columns (SI units):
 
-    t    time, s, strictly increasing (uniform sampling is not required, but
-         the filter assumes it: the sample step may vary by at most 1 %)
+    t    time, s, strictly increasing; the sample step may vary by at most
+         1 % (a log whose step varies is resampled onto a uniform grid
+         before filtering: :func:`prepare`)
     q1, q2, q3   slider positions along the rails, m (measured: encoder)
     f1, f2, f3   actuator forces, N
 
@@ -35,8 +36,8 @@ The fit
    to a reversal of any slider: there Coulomb friction makes the true
    acceleration jump, and the filtered acceleration smears the jump over the
    filter's impulse response. Without this window the friction estimates on
-   MuJoCo were 2-8 % off; with it, within 1.2 % (tests and
-   ``examples/identify_mujoco.py``).
+   the MuJoCo log of ``examples/identify_mujoco.py`` were 0.9-5.0 % off;
+   with it, within 0.21 %.
 3. The last ``holdout`` share of the log (by time) is kept out of the fit and
    used to measure the force-prediction RMSE.
 4. The stacked regressor is checked: the condition number of its
@@ -45,11 +46,20 @@ The fit
 5. Least squares on the column-normalised regressor; if the unconstrained
    solution has a negative mass or friction, ``scipy.optimize.lsq_linear``
    (bounded-variable least squares) with all parameters >= 0 instead.
+6. The fit is refused (:class:`LogDoesNotFitError`) when it shows that the
+   log does not fit the robot: a mass at its bound 0, more than
+   :data:`MAX_UNEXPLAINED` of the held-out force unexplained, or a moving
+   mass :data:`MASS_RATIO_MAX` times off the robot file's.
 
-Standard errors are ``sqrt(diag(s^2 (Y^T Y)^-1))`` with ``s^2`` the residual
-variance (times ``sqrt(fs / (2 cutoff))`` when the forces are filtered:
-then only about one sample in ``fs / (2 cutoff)`` carries independent
-noise). They describe noise, not model error.
+The held-out RMSE is reported over every held-out sample and over those
+farther than the reversal window from a reversal: the second is the one a
+wrong model (geometry, mass split) shows in (docs/identification.md).
+
+Standard errors are Newey-West (:func:`hac_covariance`), robust to the
+residuals' correlation in time (the mid-point forces, the filtered
+positions, filtered or coloured force noise); the white-noise values
+``sqrt(diag(s^2 (Y^T Y)^-1))`` are kept beside them (``se_white``). They
+describe noise, not model error.
 """
 
 from __future__ import annotations
