@@ -200,3 +200,15 @@ def test_report_is_strict_json(capsys, tmp_path, robot_toml, printer_log):
     assert code == 0 and err == "", err
     rep = strict_load(out / "report.json")
     assert rep["holdout_rmse_away_from_reversals_relative_to_peak"] > 0
+
+
+def test_forces_that_stop_before_the_held_out_part(capsys, tmp_path, robot_toml, printer_log):
+    """Forces recorded only in the first 70 % of the log: the held-out part
+    has nothing to validate on (before: a RuntimeWarning and a NaN error)."""
+    log, _, _ = printer_log
+    f = log.f.copy()
+    f[int(0.7 * f.shape[0]):] = 0.0
+    S.write_log(tmp_path / "log.csv", log.t, log.q, f)
+    code, so, err, out = identify(capsys, tmp_path, tmp_path / "log.csv", robot_toml)
+    refused(code, err, "held-out part", "is 0")
+    assert not out.exists()

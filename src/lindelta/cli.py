@@ -14,7 +14,7 @@ Subcommands::
     lindelta workspace CONFIG.toml --out DIR [--points N] [--force]
     lindelta cycle CONFIG.toml --out DIR [--verify] [--force]
     lindelta excite CONFIG.toml --out DIR [--period S] [--harmonics K] [--force]
-    lindelta identify LOG.csv --out DIR [--model exact|lumped] [--cutoff HZ] [--force]
+    lindelta identify LOG.csv --out DIR --robot ROBOT.toml [--model exact|lumped] [--force]
     lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
     lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version

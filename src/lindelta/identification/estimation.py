@@ -635,6 +635,10 @@ def identify(log: Log, robot: RobotParams, model: str = "exact", cutoff: float =
     fit_pred = Y[fit_s] @ theta
     rmse_fit = np.sqrt(np.mean((fit_pred - pre.f[fit_s]) ** 2, axis=0))
     peak = float(np.abs(f_meas).max())
+    if not peak > 0:
+        raise LogDoesNotFitError(f"{log.source}: every force of the held-out part (from t = "
+                                 f"{_num(t_split)} s) is 0: nothing to validate the fit on (a "
+                                 f"force channel that stopped recording?)", source=log.source)
     unexplained = float(np.sqrt(np.mean(res ** 2) / np.mean(f_meas ** 2)))
     friction = theta[-6:].copy()
     nominal = R.physical_parameters(robot, model)
@@ -776,9 +780,10 @@ def report_markdown(ident: Identification) -> str:
             f"The same away from slider reversals (the {s['samples_held_out_away_from_reversals']} "
             f"held-out samples farther than {s['reversal_window_s'] or 1 / s['cutoff_hz']:.3g} s "
             f"from one, where the Coulomb jump and the filter's smearing of it do not count): "
-            f"{away_text}. On a noise-free log of the right model this is about 100 times "
-            f"smaller than the overall figure; a wrong model (geometry, mass split) shows here "
-            f"first.", ""]
+            f"{away_text}. On the noise-free test logs of the right model this was 20-50 "
+            f"times smaller than the overall figure, and with force noise it sits at the noise "
+            f"level; a wrong model (geometry, mass split) shows as an excess here first "
+            f"(docs/identification.md).", ""]
     if ident.model == "exact":
         out.append("m_P = m_p + m_load: only the sum is identifiable (docs/derivations.md 7.3). "
                    f"Total moving mass 3 m_s + m_P + 6 m_l = "
