@@ -86,3 +86,26 @@ def test_lumped_mass_sum_is_not_the_total_moving_mass():
     exact = S.identify(S.Log(res.t, res.q, res.f, "clean"), PAPER, "exact")
     assert np.abs(lumped.theta[2:] / fr - 1).max() > 0.1
     assert np.abs(exact.theta[3:] / fr - 1).max() < 0.03
+
+
+if __name__ == "__main__":   # the figures docs/identification.md quotes
+    res, true, fr = simulated_run("paper", "rigid-rod")
+    log = S.Log(res.t, res.q, res.f, "clean")
+    for name, rob in (("right robot", PAPER), ("rods 3 % long", PAPER.replace(L=PAPER.L * 1.03))):
+        i = S.identify(log, rob, strict=False)
+        print(f"{name}: held-out RMSE {100 * i.rmse_relative:.3g} % of the peak overall, "
+              f"{100 * i.rmse_away_relative:.3g} % away from reversals; HAC bandwidth "
+              f"{i.settings['hac_bandwidth_samples']} samples")
+    for name, nominal in (("paper", PAPER), ("printer", PRINTER)):
+        res, true, fr = simulated_run(name, "rigid-rod")
+        log = S.Log(res.t, res.q, res.f, "clean")
+        lumped = S.identify(log, nominal, "lumped")
+        exact = S.identify(log, nominal, "exact")
+        e = lumped.extra
+        total = 3 * true.m_s + true.m_p + true.m_load + 6 * true.m_l
+        print(f"{name}, lumped: sum {e['lumped_mass_sum_kg']:.4g} kg, true total {total:.4g} kg "
+              f"({100 * (e['lumped_mass_sum_kg'] / total - 1):+.3g} %; exact fit's total "
+              f"{100 * (e['exact_fit_total_moving_mass_kg'] / total - 1):+.2g} %), w_s "
+              f"{e['w_s']:.2f}, w_p {e['w_p']:.2f}; friction errors lumped "
+              f"{np.round(100 * (lumped.theta[2:] / fr - 1), 1)} %, exact "
+              f"{np.round(100 * (exact.theta[3:] / fr - 1), 1)} %")

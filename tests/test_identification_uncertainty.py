@@ -62,3 +62,13 @@ def test_two_standard_errors_cover_the_truth(kind):
     assert ratio.min() > 0.75 and ratio.max() < 1.33, ratio
     if kind == "ar90":   # the white-noise formula, reported beside it, does not cover
         assert int((np.abs(th - truth) > 2 * white).sum()) > MAX_MISSES
+
+
+if __name__ == "__main__":   # the figures docs/identification.md quotes
+    for kind in ("white", "ar90"):
+        truth, th, se, white = _estimates(kind)
+        spread = th.std(axis=0, ddof=1)
+        print(f"{kind}: within 2 se {int((np.abs(th - truth) <= 2 * se).sum())} of {th.size} "
+              f"(white-noise formula {int((np.abs(th - truth) <= 2 * white).sum())}); se / spread "
+              f"{(se.mean(0) / spread).min():.2f}-{(se.mean(0) / spread).max():.2f} (white-noise "
+              f"formula {(white.mean(0) / spread).min():.2f}-{(white.mean(0) / spread).max():.2f})")
