@@ -212,3 +212,13 @@ def test_forces_that_stop_before_the_held_out_part(capsys, tmp_path, robot_toml,
     code, so, err, out = identify(capsys, tmp_path, tmp_path / "log.csv", robot_toml)
     refused(code, err, "held-out part", "is 0")
     assert not out.exists()
+
+
+def test_not_a_log_from_python():
+    """identify('log.csv', robot) from Python: before, an AttributeError."""
+    from lindelta.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="log must be a .*Log .*got str"):
+        S.identify("log.csv", PRINTER)
+    with pytest.raises(ParameterError, match="got str"):
+        S.prepare("log.csv", cutoff=-1.0)

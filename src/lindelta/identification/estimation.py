@@ -204,7 +204,12 @@ def read_log(path) -> Log:
 
 
 def check_log(log: Log) -> None:
-    """Refuse a log with NaN, non-monotonic time, uneven sampling or too few samples."""
+    """Refuse a log with NaN, non-monotonic time, uneven sampling, too few
+    samples or a force channel that is 0 throughout."""
+    if not isinstance(log, Log):
+        raise ParameterError(f"log must be a lindelta.identification.estimation.Log (read_log "
+                             f"reads one from a CSV file), got {type(log).__name__}",
+                             keys=("log",))
     src = log.source
     t, q, f = np.asarray(log.t, float), np.asarray(log.q, float), np.asarray(log.f, float)
     if t.ndim != 1 or q.shape != (t.size, 3) or f.shape != (t.size, 3):
