@@ -2,7 +2,7 @@
 
     lindelta excite CONFIG.toml --out DIR [--period S] [--periods N] [--harmonics K]
                     [--v-max M_S] [--f-max N] [--seed N] [--force]
-    lindelta identify LOG.csv --out DIR [--robot ROBOT.toml] [--model exact|lumped]
+    lindelta identify LOG.csv --out DIR --robot ROBOT.toml [--model exact|lumped]
                     [--cutoff HZ] [--v-min M_S] [--holdout F] [--cond-max C] [--force]
 """
 
@@ -32,6 +32,50 @@ def _count(text: str) -> int:
     return v
 
 
+#: excite's limits when neither the command line nor the file gives one
+DEFAULT_V_MAX, DEFAULT_F_MAX = 0.5, 50.0
+
+
+def actuator_limits(path, v_max=None, f_max=None):
+    """(v_max m/s, f_max N, where each came from) for ``excite``: the file's
+    ``[actuators]`` speed_limit and force_limit (one value or one per rail:
+    the smallest) unless a smaller one is given; a larger one is refused,
+    since the file says the actuators cannot do it."""
+    from .._util import read_toml
+    from ..errors import ConfigError
+
+    data = read_toml(path, "config")
+    act = data.get("actuators") if isinstance(data, dict) else None
+    act = act if isinstance(act, dict) else {}
+    out = []
+    for key, opt, given, dflt, unit in (("speed_limit", "--v-max", v_max, DEFAULT_V_MAX, "m/s"),
+                                        ("force_limit", "--f-max", f_max, DEFAULT_F_MAX, "N")):
+        raw = act.get(key)
+        file_v = None
+        if raw is not None:
+            vals = raw if isinstance(raw, list) else [raw]
+            if not (len(vals) in (1, 3) and all(isinstance(v, (int, float)) and not
+                                                isinstance(v, bool) and math.isfinite(v) and v > 0
+                                                for v in vals)):
+                raise ConfigError(f"{path}: [actuators] {key}: one positive number or a list of 3 "
+                                  f"({unit}), got {raw!r}", source=str(path), table="actuators",
+                                  key=key)
+            file_v = float(min(vals))
+        if given is not None and file_v is not None and given > file_v:
+            raise ConfigError(f"{opt} {given:g} {unit} is above the {key} of {path} "
+                              f"({file_v:g} {unit}, [actuators]): the excitation must respect "
+                              f"the actuators' limit; give at most {file_v:g} or leave {opt} out",
+                              source=str(path), table="actuators", key=key)
+        if given is not None:
+            out.append((float(given), f"{opt}"))
+        elif file_v is not None:
+            out.append((file_v, f"[actuators] {key}"))
+        else:
+            out.append((dflt, "default"))
+    (v, vs), (f, fs) = out
+    return v, f, {"v_max": vs, "f_max": fs}
+
+
 def add_parser(subparsers) -> None:
     """Add ``excite`` and ``identify`` to lindelta's sub-command parser."""
     p = subparsers.add_parser(
@@ -45,9 +89,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--periods", type=_count, default=4,
                    help="periods in the CSV to play (default 4)")
     p.add_argument("--harmonics", type=_count, default=5, help="harmonics per axis (default 5)")
-    p.add_argument("--v-max", type=_positive, default=0.5, help="slider speed limit, m/s")
-    p.add_argument("--f-max", type=_positive, default=50.0,
-                   help="actuator force limit of the nominal model, N")
+    p.add_argument("--v-max", type=_positive, default=None,
+                   help="slider speed limit, m/s (default: the file's [actuators] speed_limit, "
+                        f"else {DEFAULT_V_MAX:g}; never above the file's)")
+    p.add_argument("--f-max", type=_positive, default=None,
+                   help="actuator force limit of the nominal model, N (default: the file's "
+                        f"[actuators] force_limit, else {DEFAULT_F_MAX:g}; never above the file's)")
     p.add_argument("--rate", type=_positive, default=1000.0, help="CSV sample rate, Hz")
     p.add_argument("--starts", type=_count, default=3, help="optimiser starting points")
     p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
@@ -62,8 +109,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("log", metavar="LOG.csv")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--robot", metavar="ROBOT.toml", default=None,
-                   help="geometry and gravity of the logged robot (its masses are reported as "
-                        "nominal); default Table I")
+                   help="required: the logged robot's file (geometry and gravity; its masses "
+                        "are reported as nominal and bound the plausible result)")
     p.add_argument("--model", choices=("exact", "lumped"), default="exact")
     from .estimation import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN
 
@@ -82,6 +129,16 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run_identify)
 
 
+def strict_json(doc) -> str:
+    """JSON text without NaN or Infinity (RFC 8259): a non-finite number is
+    written as null."""
+    import json
+
+    from .._util import jsonable
+
+    return json.dumps(jsonable(doc, nonfinite="none"), indent=2, allow_nan=False) + "\n"
+
+
 def run(args) -> int:
     """Run the parsed ``excite`` or ``identify`` command; returns the exit status."""
     return args.func(args)
@@ -89,14 +146,14 @@ def run(args) -> int:
 
 def run_excite(args) -> int:
     from ..trajectories import Helix
-    from .._util import jsonable
     from ..config import load_robot
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_json, atomic_write_text
+    from ..io import OutputDir, atomic_write_text
     from . import excitation as E
 
     robot = load_robot(args.config)
-    limits = E.Limits(v_max=args.v_max, f_max=args.f_max)
+    v_max, f_max, limit_source = actuator_limits(args.config, args.v_max, args.f_max)
+    limits = E.Limits(v_max=v_max, f_max=f_max)
     out = OutputDir(args.out, force=args.force)
     names = {k: out.file(k) for k in ("excitation.csv", "excitation.json", "excitation.png",
                                       "experiment.toml")}
@@ -126,20 +183,21 @@ def run_excite(args) -> int:
                                        "friction) over one period",
         "max_slider_speed_m_s": d.max_speed, "max_force_n": d.max_force,
         "xy_max_m": d.xy_max, "z_range_m": list(d.z_range), "shrink": d.shrink,
-        "limits": {"v_max_m_s": args.v_max, "f_max_n": args.f_max,
+        "limits": {"v_max_m_s": v_max, "f_max_n": f_max, "from": limit_source,
                    "cond_max_J": limits.cond_max, "xy_fraction": limits.xy_fraction,
                    "z_margin_m": limits.z_margin},
         "optimizer": d.optimizer, "robot": robot.to_dict(), "config": str(args.config),
         "provenance": provenance(),
     }
-    atomic_write_json(names["excitation.json"], jsonable(doc))
+    atomic_write_text(names["excitation.json"], strict_json(doc))
     _plot_excitation(robot, d, duration, names["excitation.png"])
     atomic_write_text(names["experiment.toml"], _experiment_toml(robot, d, duration, args))
     out.finish()
     hs = f"{hc:.4g}" if math.isfinite(hc) else "outside this robot's workspace"
     print(f"excitation: condition number {d.cond:.4g} (paper's helix: {hs}); period "
-          f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s, max "
-          f"force {d.max_force:.3g} N; written to {args.out}")
+          f"{args.period:g} s x {args.periods}; max slider speed {d.max_speed:.3g} m/s (limit "
+          f"{v_max:g}, {limit_source['v_max']}), max force {d.max_force:.3g} N (limit {f_max:g}, "
+          f"{limit_source['f_max']}); written to {args.out}")
     return 0
 
 
@@ -214,14 +272,19 @@ def _plot_excitation(robot, d, duration, path):
 
 
 def run_identify(args) -> int:
-    from .._util import jsonable
     from ..config import load_robot
+    from ..errors import ConfigError
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_json, atomic_write_text
-    from ..params import RobotParams
+    from ..io import OutputDir, atomic_write_text
     from . import estimation as S
 
-    robot = load_robot(args.robot) if args.robot else RobotParams.paper()
+    if not args.robot:
+        raise ConfigError("identify needs the logged robot: pass --robot FILE (a robot or "
+                          "experiment file whose [robot] table has its geometry and gravity); "
+                          "the fit depends on the geometry, and lindelta does not assume the "
+                          "paper's robot (a log of another robot fitted with it gives wrong "
+                          "masses with a small force error)", key="robot")
+    robot = load_robot(args.robot)
     log = S.read_log(args.log)
     ident = S.identify(log, robot, model=args.model, cutoff=args.cutoff, v_min=args.v_min,
                        holdout=args.holdout, cond_max=args.cond_max)
@@ -235,11 +298,15 @@ def run_identify(args) -> int:
     doc["robot_file"] = args.robot
     doc["identified_robot"] = ident.robot.to_dict()
     doc["provenance"] = provenance()
-    atomic_write_json(files["report.json"], jsonable(doc))
+    atomic_write_text(files["report.json"], strict_json(doc))
     S.plot_forces(ident, files["forces.png"])
     out.finish()
     masses = ", ".join(f"{n} = {v:.5g} +- {s:.2g} {u}" for n, v, s, u in
                        zip(ident.names, ident.theta, ident.se, ident.units))
+    away = ident.rmse_away_relative
+    away = (f"{100 * away:.3g} % away from slider reversals" if math.isfinite(away) else
+            "no held-out samples away from reversals")
     print(f"{args.log}: {ident.model} model, condition number {ident.cond:.4g}; {masses}; "
-          f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of peak; written to {args.out}")
+          f"held-out force RMSE {100 * ident.rmse_relative:.3g} % of peak ({away}); written to "
+          f"{args.out}")
     return 0
