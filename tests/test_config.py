@@ -389,7 +389,7 @@ def test_robot_only_file_loads_with_load_robot(tmp_path):
         load_experiment(p)
     # no [robot] at all: Table I
     assert load_robot(write(tmp_path, "description = 'x'\n", "empty.toml")) == RobotParams.paper()
-    # a whole experiment file gives its robot, validated as an experiment
+    # a whole experiment file gives its robot
     assert load_robot(EXAMPLES / "payload_unknown.toml") == \
         load_experiment(EXAMPLES / "payload_unknown.toml").robot
 
@@ -401,9 +401,7 @@ def test_robot_only_file_loads_with_load_robot(tmp_path):
     ("[robt]\nL = 0.4\n", ["[robt]", "did you mean [robot]"]),
     ("robot = 3\n", ["[robot] must be a table"]),
     ("[robot\n", ["not a valid TOML file", "line 1"]),
-    # a file with [controller] is an experiment: the rest is checked too
-    (BASE.replace("[simulation]", "[sensor]\ndelay = -1\n\n[simulation]"),
-     ["[sensor] delay"]),
+    # (a whole experiment file gives its [robot] only: tests/test_config_messages.py)
 ])
 def test_load_robot_bad_input_names_file_and_key(tmp_path, text, words):
     from lindelta.config import load_robot

@@ -189,7 +189,9 @@ PLANNING_TABLES = ("actuators", "cycle", "transmission")
 
 # --------------------------------------------------------------------------- #
 def _unknown(ctx, table: str, key: str, allowed) -> ConfigError:
-    hint = _suggest(key, allowed)
+    named = RobotParams.key_hint(key) if table.split(".")[-1] in ("robot", "model_robot") \
+        else None
+    hint = f"; {named}" if named else _suggest(key, allowed)
     return ctx.error(table, key, f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}")
 
 
@@ -358,7 +360,8 @@ def _cached_trajectory_check(geometry: tuple, traj, duration: float, dt: float):
     if k <= n:
         shown = "[" + ", ".join(f"{x:.6g}" for x in p[k]) + "]"
         what = "not finite" if not np.all(np.isfinite(p[k])) else \
-            f"far outside the workspace (a coordinate beyond {far:.3g} m)"
+            f"far outside the workspace (a coordinate beyond {far:.3g} m: millimetres? " \
+            f"lindelta uses SI units, m)"
         return f"trajectory fails at t = {t[k]:.6g} s, p = {shown} m: {what}"
     return None
 
@@ -640,9 +643,11 @@ def load_robot(path) -> RobotParams:
 
     A robot-only file (just ``[robot]``, perhaps a ``description``) is
     enough; ``[controller]`` is not required. The top level is checked as
-    :func:`load_experiment` checks it (unknown tables are refused). A file
-    that has a ``[controller]`` table is a whole experiment and is validated
-    as one; without it, the other known tables are not read.
+    :func:`load_experiment` checks it (unknown tables are refused). Only the
+    ``[robot]`` table is read, also from a whole experiment file: a command
+    that needs only the robot (``workspace``, ``calibrate``, ``identify``)
+    does not refuse a trajectory or a controller it never uses
+    (:func:`load_experiment` validates those).
 
     Parameters
     ----------
@@ -660,8 +665,6 @@ def load_robot(path) -> RobotParams:
     """
     p = Path(path)
     data = read_toml(p, "config")
-    if isinstance(data, dict) and "controller" in data:
-        return Experiment.from_dict(data, source=str(p)).robot
     ctx = _Ctx(str(p))
     _check_top(ctx, data)
     return _robot_table(ctx, data.get("robot"))

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, LindeltaError, ParameterError
+from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
@@ -38,6 +38,20 @@ _CYCLE_KEYS = {"height_up": 0.025, "span": 0.305, "height_down": None, "orientat
 _ACT_KEYS = {"force_limit": None, "speed_limit": None}
 #: carriage speed limits beyond this (m/s) are taken for mm/s
 MAX_SPEED = 50.0
+#: carriage force limits beyond this (N) are refused: no linear delta's
+#: carriage is driven with more than 100 kN (industrial linear motors peak at
+#: a few kN), and the timing's arithmetic overflows near 1e308
+MAX_FORCE = 1e5
+#: a cycle length ([cycle] span, height_up, height_down) beyond this many rod
+#: lengths cannot fit any workspace (its reach is at most 2 L across) and is
+#: taken for millimetres
+MAX_LENGTH_IN_RODS = 10.0
+#: the longest cycle ``lindelta cycle`` computes, s: its limiting case is
+#: written as a time series at SAMPLE_RATE (and played on MuJoCo at 1 kHz
+#: with --verify); a longer one is refused before any work with the estimate
+MAX_CYCLE_S = 120.0
+#: samples per second of the limiting case's time series
+SAMPLE_RATE = 2000.0
 
 
 class CycleSpec(dict):
@@ -53,12 +67,41 @@ def _check_number(where, key, v, positive=False, nonneg=False):
     return float(v)
 
 
+def _check_planning_keys(src, data) -> None:
+    """Unknown keys of [actuators], [cycle] and [transmission] are refused,
+    whichever command reads the file (``workspace`` reads only [robot], but a
+    misspelt limit would otherwise pass unnoticed until ``cycle`` runs)."""
+    import dataclasses
+
+    from ._util import nearest
+    from .sizing import Transmission
+
+    tr_keys = [f.name for f in dataclasses.fields(Transmission) if f.init]
+    for table, keys in (("cycle", list(_CYCLE_KEYS)), ("actuators", list(_ACT_KEYS)),
+                        ("transmission", tr_keys)):
+        raw = data.get(table)
+        if raw is None:
+            continue
+        if not isinstance(raw, dict):
+            raise ConfigError(f"{src}: [{table}] must be a table", source=src, table=table)
+        for k in raw:
+            if k not in keys:
+                near = nearest(k, sorted(keys))
+                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (
+                    f"; did you mean {near!r}?" if near else ";") +
+                    f" allowed: {', '.join(sorted(keys))}", source=src, table=table, key=k)
+
+
 def read_robot_file(path):
     """(robot, data, source) of a robot file for ``workspace`` and ``cycle``.
 
     The file holds a [robot] table (omitted keys: Table I) and may hold
-    [actuators], [cycle] and [transmission] tables; an experiment file (one
-    with a [controller] table) is read by :func:`lindelta.config.load_robot`.
+    [actuators], [cycle] and [transmission] tables (their keys are checked
+    here, for every command); an experiment file (one with a [controller]
+    table) may hold them too, and its robot is read by
+    :func:`lindelta.config.load_robot` (its [robot] table only: the
+    trajectory and the rest of the experiment are not used here). ``data``
+    holds the planning tables of either kind of file.
     """
     from ._util import nearest, read_toml
 
@@ -68,7 +111,10 @@ def read_robot_file(path):
     if isinstance(data, dict) and "controller" in data:
         from .config import load_robot
 
-        return load_robot(p), {}, src
+        robot = load_robot(p)
+        planning = {k: v for k, v in data.items() if k in _TABLES - {"robot"}}
+        _check_planning_keys(src, planning)
+        return robot, planning, src
     for k, v in data.items():
         if k == "description":
             continue
@@ -80,12 +126,15 @@ def read_robot_file(path):
                               source=src, table=k)
         if not isinstance(v, dict):
             raise ConfigError(f"{src}: [{k}] must be a table", source=src, table=k)
+    _check_planning_keys(src, data)
     rob = {k: tuple(v) if isinstance(v, list) else v for k, v in data.get("robot", {}).items()}
     bad = sorted(set(rob) - set(RobotParams.field_names()))
     if bad:
+        named = RobotParams.key_hint(bad[0])
         near = nearest(bad[0], RobotParams.field_names())
-        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (f"; did you mean {near!r}?"
-                          if near else ""), source=src, table="robot", key=bad[0])
+        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (
+            f"; {named}" if named else f"; did you mean {near!r}?" if near else ""),
+            source=src, table="robot", key=bad[0])
     try:
         robot = RobotParams(**rob)
     except ParameterError as exc:
@@ -99,23 +148,16 @@ def load_cycle_config(path):
     """(robot, spec, transmission) of a cycle file: [robot], [actuators]
     (force_limit N and speed_limit m/s, one value or three, required),
     [cycle] (geometry, dwell, payloads) and an optional [transmission]."""
-    from ._util import nearest
     from .sizing import Transmission
 
     robot, data, src = read_robot_file(path)
-    if not data:
-        raise ConfigError(f"{src}: an experiment file has no [actuators] and [cycle]; write a "
-                          f"cycle file ([robot], [actuators], [cycle]; see "
-                          f"examples/pick_and_place.toml)", source=src)
+    if "actuators" not in data:
+        raise ConfigError(f"{src}: [actuators]: missing required table (force_limit in N and "
+                          f"speed_limit in m/s per carriage; see examples/pick_and_place.toml)",
+                          source=src, table="actuators")
     spec = CycleSpec()
     for table, keys in (("cycle", _CYCLE_KEYS), ("actuators", _ACT_KEYS)):
         raw = data.get(table, {})
-        for k in raw:
-            if k not in keys:
-                near = nearest(k, sorted(keys))
-                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (f"; did you mean {near!r}?"
-                                  if near else f"; allowed: {', '.join(sorted(keys))}"),
-                                  source=src, table=table, key=k)
         for k, dflt in keys.items():
             spec[k] = raw.get(k, dflt)
     where = f"{src}: [actuators]"
@@ -128,6 +170,11 @@ def load_cycle_config(path):
         if len(vals) not in (1, 3):
             raise ConfigError(f"{where} {k}: one value or a list of 3, got {v!r}", key=k)
         spec[k] = [_check_number(where, k, x, positive=True) for x in vals]
+    if max(spec["force_limit"]) > MAX_FORCE:
+        raise ConfigError(f"{where} force_limit: {max(spec['force_limit']):g} N is beyond "
+                          f"{MAX_FORCE:g} N, more than any linear delta's carriage is driven "
+                          f"with; give the actuators' peak force in N (a NEMA 17 on a GT2 belt: "
+                          f"about 40 N)", source=src, table="actuators", key="force_limit")
     if max(spec["speed_limit"]) > MAX_SPEED:
         raise ConfigError(f"{where} speed_limit: {max(spec['speed_limit']):g} m/s is beyond "
                           f"{MAX_SPEED:g} m/s and looks like mm/s; lindelta reads m/s (a fast "
@@ -139,6 +186,19 @@ def load_cycle_config(path):
         spec["height_down"] = _check_number(where, "height_down", spec["height_down"], positive=True)
     spec["orientation_deg"] = _check_number(where, "orientation_deg", spec["orientation_deg"])
     spec["dwell"] = _check_number(where, "dwell", spec["dwell"], nonneg=True)
+    if 2.0 * spec["dwell"] > MAX_CYCLE_S:
+        raise ConfigError(f"{where} dwell: {spec['dwell']:g} s at each end makes a cycle of "
+                          f"more than twice that, {_samples_text(2.0 * spec['dwell'])}; "
+                          f"lindelta computes cycles up to {MAX_CYCLE_S:g} s (the dwell is in "
+                          f"seconds)", source=src, table="cycle", key="dwell")
+    given = data.get("cycle", {})
+    for k in ("height_up", "span", "height_down"):
+        if k in given and spec[k] > MAX_LENGTH_IN_RODS * robot.L:
+            raise ConfigError(f"{where} {k}: {spec[k]:g} m is more than {MAX_LENGTH_IN_RODS:g} "
+                              f"rod lengths (L = {robot.L:g} m): it cannot fit the workspace and "
+                              f"looks like a length in millimetres; lindelta uses SI units (m: "
+                              f"the vendors' cycle is height_up = 0.025, span = 0.305)",
+                              source=src, table="cycle", key=k)
     bf = _check_number(where, "blend_fraction", spec["blend_fraction"], positive=True)
     if bf > 1.0:
         raise ConfigError(f"{where} blend_fraction: must be in (0, 1], got {bf}", key="blend_fraction")
@@ -148,6 +208,13 @@ def load_cycle_config(path):
         raise ConfigError(f"{where} payloads: a list of 1 to 100 masses (kg), got {pl!r}",
                           key="payloads")
     spec["payloads"] = [_check_number(where, "payloads", x, nonneg=True) for x in pl]
+    from .params import MAX_MASS
+
+    heavy = [m for m in spec["payloads"] if m > MAX_MASS]
+    if heavy:
+        raise ConfigError(f"{where} payloads: {heavy[0]:g} kg: more than {MAX_MASS:g} kg looks "
+                          f"like a mass given in grams ({heavy[0]:g} g = {heavy[0] / 1000:g} kg); "
+                          f"lindelta uses SI units (kg)", source=src, table="cycle", key="payloads")
     if spec["center"] is not None:
         c = spec["center"]
         if not isinstance(c, list) or len(c) != 3:
@@ -170,6 +237,43 @@ def load_cycle_config(path):
     return robot, spec, tr
 
 
+def _samples_text(duration_s: float) -> str:
+    """The work a cycle of this length asks for, for a message."""
+    n = duration_s * SAMPLE_RATE
+    if not math.isfinite(n):
+        return "more samples of its time series than a float can count"
+    return (f"{n:.3g} samples of its time series at {SAMPLE_RATE:g} Hz (about "
+            f"{n * 13 * 8 / 2 ** 20:.3g} MiB in memory)")
+
+
+def check_work(robot: RobotParams, spec) -> dict:
+    """Refuse, before any timing, a cycle that would last longer than
+    :data:`MAX_CYCLE_S`: its length is at least 2 dwell plus, for each move,
+    the longest carriage travel along the path over that carriage's speed
+    limit (a lower bound of the time-optimal duration). Returns the estimate
+    (``min_cycle_s``; ``travel_m`` per carriage)."""
+    from .motion import fit_pick_place
+    from .motion.timing import joint_path
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        path, _ = fit_pick_place(robot, spec["height_up"], spec["span"], spec["height_down"],
+                                 spec["orientation_deg"], spec["center"], spec["blend_fraction"])
+    q = joint_path(robot, path, np.linspace(0.0, path.length, 2001))[0]
+    travel = np.abs(np.diff(q, axis=0)).sum(axis=0)
+    v = np.broadcast_to(np.asarray(spec["speed_limit"], dtype=float), (3,))
+    t_move = float((travel / v).max())
+    low = 2.0 * t_move + 2.0 * spec["dwell"]
+    if low > MAX_CYCLE_S:
+        k = int(np.argmax(travel / v))
+        raise ConfigError(
+            f"[actuators] speed_limit: carriage {k + 1} travels {travel[k]:.4g} m each way at "
+            f"most {v[k]:g} m/s, so the cycle lasts at least {low:.4g} s, "
+            f"{_samples_text(low)}; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise "
+            f"speed_limit (m/s) or shorten the dwell", table="actuators", key="speed_limit")
+    return {"min_cycle_s": low, "travel_m": travel.tolist()}
+
+
 def cycle_time(robot: RobotParams, f_max, v_max, payload: float | None = None,
                height_up=0.025, span=0.305, height_down=None, orientation_deg=0.0,
                dwell=0.0, center=None, blend_fraction=0.9, method="own"):
@@ -189,7 +293,10 @@ def cycle_time(robot: RobotParams, f_max, v_max, payload: float | None = None,
     path, info = fit_pick_place(rob, height_up, span, height_down, orientation_deg, center,
                                 blend_fraction)
     back = BlendedPath(path.points[::-1], path.blend)
-    moves = [time_optimal(rob, pp, f_max, v_max, method=method) for pp in (path, back)]
+    try:
+        moves = [time_optimal(rob, pp, f_max, v_max, method=method) for pp in (path, back)]
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"payload {rob.m_load:g} kg: {exc}") from None
     T = sum(m.duration for m in moves) + 2.0 * dwell
     # which limit is active, share of the moving time
     f_lim = np.broadcast_to(np.asarray(f_max, dtype=float), (3,))
@@ -314,6 +421,11 @@ def run(args) -> int:
     from .sizing import plot_sizing, sizing
 
     robot, spec, tr = load_cycle_config(args.config)
+    try:
+        check_work(robot, spec)
+    except ConfigError as exc:
+        raise ConfigError(f"{args.config}: {exc}", source=str(args.config), table=exc.table,
+                          key=exc.key) from None
     out = OutputDir(args.out, force=args.force)
     names = ["cycle.json", "cycle_table.md", "cycle_vs_payload.png", "cycle_forces.png",
              "cycle_timeseries.csv", "cycle_sizing.png"]
@@ -327,10 +439,19 @@ def run(args) -> int:
     v_max = v_max[0] if len(v_max) == 1 else v_max
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rows = cycle_table(robot, f_max, v_max, spec["payloads"], **geo)
+        try:
+            rows = cycle_table(robot, f_max, v_max, spec["payloads"], **geo)
+        except WorkspaceError as exc:
+            raise WorkspaceError(f"{args.config}: {exc}") from None
     scaled = [str(w.message) for w in caught]
     elapsed = time.perf_counter() - t0
     limiting = max(rows, key=lambda r: r["cycle_time_s"])
+    if limiting["cycle_time_s"] > MAX_CYCLE_S:   # slow where the force limit barely holds it
+        raise ConfigError(f"{args.config}: [actuators]: with payload "
+                          f"{limiting['payload_kg']:g} kg the cycle lasts "
+                          f"{limiting['cycle_time_s']:.4g} s, {_samples_text(limiting['cycle_time_s'])}"
+                          f"; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise the limits",
+                          source=str(args.config), table="actuators")
     cyc = PickPlaceCycle(limiting["moves"][0].path, spec["dwell"], timed=limiting["moves"])
     t = np.linspace(0.0, cyc.duration, max(int(cyc.duration * 2000), 200) + 1)
     q, qd, qdd, f = forces_along(limiting["robot"], cyc, t)

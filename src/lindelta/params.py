@@ -48,6 +48,36 @@ MAX_ROD_LENGTH = 5.0
 #: Carriage stops and workspace heights farther than this from the base
 #: (m) are taken for a robot given in millimetres.
 MAX_POSITION = 50.0
+#: A platform, carriage or payload heavier than this (kg) is taken for a
+#: mass given in grams (a 3-D printer's effector is about 0.1 kg, the paper's
+#: platform 0.18 kg; its pick-and-place payloads go up to 5 kg).
+MAX_MASS = 20.0
+#: The same for the mass of one rod (kg); the paper's rods are 0.08 kg.
+MAX_ROD_MASS = 5.0
+
+#: Names people give the robot's fields (other tools, papers, firmwares),
+#: each with what lindelta calls it: an unknown [robot] key among these is
+#: answered with this sentence instead of the nearest spelling (``m_rod``
+#: is nearest to ``m_load``, the payload, which is not what it means).
+KEY_HINTS = {
+    "m_rod": "the mass of ONE rod is m_l (kg; each limb is a parallelogram of two rods)",
+    "m_rods": "the mass of ONE rod is m_l (kg; each limb is a parallelogram of two rods)",
+    "rod_mass": "the mass of ONE rod is m_l (kg; each limb is a parallelogram of two rods)",
+    "m_arm": "the mass of ONE rod is m_l (kg; each limb is a parallelogram of two rods)",
+    "m_effector": "the effector (platform) mass is m_p (kg); a payload it carries is m_load",
+    "m_platform": "the effector (platform) mass is m_p (kg); a payload it carries is m_load",
+    "effector_mass": "the effector (platform) mass is m_p (kg); a payload it carries is m_load",
+    "m_carriage": "the mass of one carriage (slider) is m_s (kg)",
+    "m_slider": "the mass of one carriage (slider) is m_s (kg)",
+    "carriage_mass": "the mass of one carriage (slider) is m_s (kg)",
+    "payload": "the payload carried by the platform is m_load (kg)",
+    "m_payload": "the payload carried by the platform is m_load (kg)",
+    "arm_length": "the rod length (joint centre to joint centre) is L (m)",
+    "rod_length": "the rod length (joint centre to joint centre) is L (m)",
+    "delta_radius": "Klipper's delta_radius is a - c - d in lindelta (a: base centre to rail "
+                    "axis, c: carriage offset, d: effector offset; m)",
+    "g": "gravity is a vector, gravity = [gx, gy, gz] (m/s^2; docs/conventions.md, section 2)",
+}
 
 
 def _finite(name: str, value) -> float:
@@ -217,6 +247,13 @@ class RobotParams:
         if gnorm > 1e3:
             raise ParameterError(f"RobotParams.gravity has magnitude {gnorm:.4g} m/s^2; allowed "
                                  f"up to 1e3 m/s^2 (about 100 g)", keys="gravity")
+        for name in ("m_p", "m_s", "m_load", "m_l"):
+            top = MAX_ROD_MASS if name == "m_l" else MAX_MASS
+            if scal[name] > top:
+                raise ParameterError(
+                    f"RobotParams.{name} = {scal[name]!r} kg: more than {top:g} kg looks like a "
+                    f"mass given in grams (a {scal[name]:g} g part is {scal[name] / 1000:g} kg); "
+                    f"lindelta uses SI units (kg)", keys=name)
         for name in ("a", "L", "m_p", "m_s"):
             if scal[name] <= 0:
                 raise ParameterError(f"RobotParams.{name} must be > 0, got {scal[name]!r}", keys=name)
@@ -273,6 +310,12 @@ class RobotParams:
              self.rail_radius], dtype=np.float64)
         packed.setflags(write=False)
         object.__setattr__(self, "_packed", packed)
+
+    @staticmethod
+    def key_hint(key: str) -> str | None:
+        """What lindelta calls a robot field known under another name
+        (:data:`KEY_HINTS`, e.g. ``m_rod``), as a sentence; None otherwise."""
+        return KEY_HINTS.get(str(key).strip().lower())
 
     def _check_limits(self) -> None:
         """The physical limits: stroke, joint ranges, rail clearance at the carriage."""

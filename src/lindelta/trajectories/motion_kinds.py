@@ -40,6 +40,30 @@ def _profile_fields(default="quintic"):
     )
 
 
+#: a trajectory point farther than this many rod lengths from the origin, or
+#: a length (blend, span, height) longer than MM_LENGTH_RODS rod lengths, is
+#: taken for millimetres (the workspace check's rule for points,
+#: docs/workspace.md)
+MM_POINT_RODS = 100.0
+MM_LENGTH_RODS = 10.0
+
+
+def _check_mm(robot, values: dict, length: bool = False) -> None:
+    """Refuse points (or, ``length``, lengths) that look like millimetres for
+    this robot, naming the key; a ParameterError."""
+    lim = (MM_LENGTH_RODS if length else MM_POINT_RODS) * robot.L
+    for key, v in values.items():
+        if v is None:
+            continue
+        arr = np.abs(np.asarray(v, dtype=float))
+        if arr.size and float(arr.max()) > lim:
+            what = "a length" if length else "a coordinate"
+            raise ParameterError(
+                f"{what} of {float(arr.max()):g} m is more than "
+                f"{MM_LENGTH_RODS if length else MM_POINT_RODS:g} rod lengths (L = {robot.L:g} m): "
+                f"millimetres? lindelta uses SI units (m)", keys=key)
+
+
 class _Delegating(Trajectory):
     """A plug-in whose motion is a lindelta.motion object built in validate()."""
 
@@ -75,6 +99,11 @@ class PointToPointTrajectory(_Delegating):
         self._set(PointToPoint(self.start, self.goal, self.profile, self.duration, self.v_max,
                                self.a_max, self.j_max, self.t_start))
 
+    def for_robot(self, robot):
+        """Itself, once its points are checked for millimetres."""
+        _check_mm(robot, {"start": self.start, "goal": self.goal})
+        return self
+
 
 class WaypointsTrajectory(_Delegating):
     """Straight lines through ``points`` with corners blended over ``blend``."""
@@ -94,6 +123,12 @@ class WaypointsTrajectory(_Delegating):
 
         self._set(Waypoints(self.points, self.blend, self.profile, self.duration, self.v_max,
                             self.a_max, self.j_max, self.t_start))
+
+    def for_robot(self, robot):
+        """Itself, once its points and blend are checked for millimetres."""
+        _check_mm(robot, {"points": self.points})
+        _check_mm(robot, {"blend": self.blend}, length=True)
+        return self
 
 
 class RecordedTrajectory(_Delegating):
@@ -132,7 +167,9 @@ class PickPlaceTrajectory(_Delegating):
     schema = Schema(
         center=Field(vec3(), REQUIRED, "m", "centre of the cycle (between pick and place, "
                                             "half the height up)"),
-        up=Field(vec3(), [0.0, 0.0, 1.0], "-", "the direction 'up' (against gravity)"),
+        up=Field(optional(vec3()), None, "-",
+                 "the direction 'up' (default: opposite to the robot's gravity vector; +Z "
+                 "without gravity)"),
         height_up=Field(optional(real(positive=True)), None, "m",
                         "lift at the pick point (default 0.025; with span and height_down "
                         "omitted, the 25/305/25 mm cycle scaled to fit the robot)"),
@@ -153,7 +190,11 @@ class PickPlaceTrajectory(_Delegating):
         from ..motion.kinds import pick_place_points
         from ..params import RobotParams
 
-        up = np.asarray(self.up, dtype=float)
+        # without 'up' the cycle lifts against the robot's gravity, which only
+        # for_robot knows: until then it is built along +Z for its duration
+        # (which does not depend on the direction), and evaluate() refuses
+        object.__setattr__(self, "_unbound", self.up is None)
+        up = np.asarray([0.0, 0.0, 1.0] if self.up is None else self.up, dtype=float)
         n = float(np.linalg.norm(up))
         if not n > 0:
             raise ParameterError("pick_place.up must be a non-zero vector", keys="up")
@@ -168,6 +209,13 @@ class PickPlaceTrajectory(_Delegating):
         path = BlendedPath(pts, self.blend_fraction * min(hu, hd))
         self._set(PickPlaceCycle(path, self.dwell, self.profile, self.duration, self.v_max,
                                  self.a_max, self.j_max, cycles=self.cycles))
+
+    def evaluate(self, t):
+        if self._unbound:
+            raise ParameterError("pick_place without 'up' lifts against the robot's gravity: "
+                                 "make it for the robot first (for_robot(robot); the experiment "
+                                 "loader and lindelta.simulate do), or give 'up'", keys="up")
+        return super().evaluate(t)
 
     def _size(self):
         """(height_up, span, height_down), m, with the defaults filled in."""
@@ -190,9 +238,13 @@ class PickPlaceTrajectory(_Delegating):
         from ..errors import WorkspaceError
         from ..motion import fit_pick_place
 
+        from ..motion import up_axis
+
         given = tuple(k for k in ("height_up", "span", "height_down")
                       if getattr(self, k) is not None)
-        up = np.asarray(self.up, dtype=float)
+        _check_mm(robot, {k: getattr(self, k) for k in given}, length=True)
+        _check_mm(robot, {"center": self.center})
+        up = up_axis(robot) if self.up is None else np.asarray(self.up, dtype=float)
         # the robot's limits with "up" along this cycle's up (gravity takes no
         # part in the workspace check; it only orients the cycle)
         rob = robot.replace(gravity=tuple(-9.81 * up / float(np.linalg.norm(up))))
@@ -208,9 +260,11 @@ class PickPlaceTrajectory(_Delegating):
                     f"three out to have the 25/305/25 mm cycle scaled to fit",
                     keys=given) from None
             raise ParameterError(str(exc), keys="center") from None
-        if info["scale"] == 1.0:
+        if info["scale"] == 1.0 and self.up is not None:
             return self
         vals = {k: v for k, v in self.config().items() if k != "type"}
-        vals.update(height_up=info["height_up_m"], span=info["span_m"],
-                    height_down=info["height_down_m"])
+        vals["up"] = [float(x) + 0.0 for x in up]     # recorded, so that the run reruns as it ran
+        if info["scale"] != 1.0:
+            vals.update(height_up=info["height_up_m"], span=info["span_m"],
+                        height_down=info["height_down_m"])
         return type(self)(**vals)
