@@ -303,6 +303,47 @@ def _segment_use(robot, model, tp, fracs=(0.25, 0.5, 0.75)):
     return use.max(axis=0), use.min(axis=0)
 
 
+def tangent_jumps(path, grid):
+    """Where the path's tangent p'(s) jumps between neighbouring grid points:
+    a list of (s, turn in degrees, relative jump), empty for a path that is
+    C1 on this grid.
+
+    A jump between s_k and s_(k+1) is a change of p' larger than the second
+    derivative can explain (4 times ds times the larger |p''| at the two
+    points, plus 1e-9 of |p'|): a corner of a polyline, however fine the grid."""
+    g = np.asarray(grid, dtype=float)
+    _, d1, d2 = path(g)
+    jump = np.linalg.norm(np.diff(d1, axis=0), axis=1)
+    scale = np.maximum(np.linalg.norm(d1[:-1], axis=1), np.linalg.norm(d1[1:], axis=1))
+    curv = np.maximum(np.linalg.norm(d2[:-1], axis=1), np.linalg.norm(d2[1:], axis=1))
+    allowed = 4.0 * curv * np.diff(g) + 1e-9 * scale
+    out = []
+    for k in np.where(jump > allowed)[0]:
+        a, b = d1[k], d1[k + 1]
+        c = float(a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300))
+        out.append((float(g[k + 1]), float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))),
+                    float(jump[k] / max(scale[k], 1e-300))))
+    return out
+
+
+def _force_scale(tp, f, f_max) -> float:
+    """The largest lam <= 1 for which G + lam (f - G) lies within +-f_max at
+    every checked sample (rows of f (N, 3) with their gravity load G at the
+    same path positions, ``tp.check_G``): a uniform slow-down of the timing
+    by 1 / sqrt(lam) scales f - G by lam exactly (f - G is linear in sdd and
+    sd^2)."""
+    G = tp.check_G
+    lam = 1.0
+    over = np.abs(f) > f_max[None, :]
+    if over.any():
+        fo, Go, F = f[over], G[over], np.broadcast_to(f_max, f.shape)[over]
+        bound = np.sign(fo) * F
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (bound - Go) / (fo - Go)
+        lam = float(np.clip(np.nanmin(r), 0.0, 1.0))
+    return lam
+
+
 def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int = 300,
                  method: str = "own",
                  n_blend: int = 80, tol: float = 5e-4, active_tol: float = 0.005,
@@ -336,12 +377,27 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
         it is tested against).
     tol : float, allowed relative excess between grid points
 
+    The limits are kept, not only approached: the solve uses the force limit
+    less ``tol`` (so that what the refinement allows between grid points stays
+    under the limit itself), and the result is checked at 9 instants of every
+    grid segment with the exact model; if a force still passes its limit
+    there, the whole timing is slowed down uniformly by the exact factor that
+    brings it back (f - G scales with sd^2 and sdd).
+
+    A path whose tangent p'(s) jumps (a corner, :func:`tangent_jumps`) is
+    refused: timed on a grid it would be passed at speed, which takes an
+    unbounded force (measured: a force recheck at 1.0005 of the limit, 5.3
+    times the limit on MuJoCo). Blend the corner or time each piece.
+
     Returns
     -------
-    TimedPath (``meta``: method, grid size, refinements, largest excess)
+    TimedPath (``meta``: method, grid size, refinements, largest excess,
+    ``slowed_by``: the uniform slow-down of the last step, 1 if none)
     """
     f_max = _limit3(f_max, "f_max")
     v_max = _limit3(v_max, "v_max")
+    if not 0.0 <= tol < 0.1:
+        raise ParameterError(f"tol must be in [0, 0.1), got {tol!r}", keys="tol")
     model = RigidRodModel(robot) if model is None else model
     if not (isinstance(n_grid, int) and 20 <= n_grid <= 100_000):
         raise ParameterError(f"n_grid must be an integer in [20, 100000], got {n_grid!r}",
@@ -360,10 +416,22 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
         if kind == "bez":
             grid = np.union1d(grid, np.linspace(s0, s0 + ell, n_blend))
     grid = grid[np.concatenate([[True], np.diff(grid) > 1e-12 * max(L, 1.0)])]
+    jumps = tangent_jumps(path, grid)
+    if jumps:
+        s_j, turn, rel = jumps[0]
+        p_j = path(np.array([s_j]))[0][0]
+        raise ParameterError(
+            f"the path's tangent jumps at s = {s_j:.6g} m (p = [" +
+            ", ".join(f"{x:.6g}" for x in p_j) + f"] m; it turns by {turn:.3g} deg, |p'| "
+            f"changes by {rel:.3g} of itself; {len(jumps)} such point(s)): a timing must stop "
+            f"at a corner, which a time-optimal timing on a grid does not do (it would pass it "
+            f"at speed, with an unbounded force); blend the corners (BlendedPath(points, "
+            f"blend > 0)) or time the pieces between them separately", keys="path")
     refine = 0
     ds_min = L / 50_000.0
+    f_plan = f_max * (1.0 - tol)
     while True:
-        tp = solve(robot, path, grid, model, f_max, v_max)
+        tp = solve(robot, path, grid, model, f_plan, v_max)
         hi, lo = _segment_use(robot, model, tp)
         long_enough = np.diff(grid) > 2.0 * ds_min
         bad = np.where(((hi > 1.0 + tol) | (lo < 1.0 - active_tol)) & long_enough)[0]
@@ -372,10 +440,23 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
         ds = (grid[bad + 1] - grid[bad])[:, None]
         grid = np.union1d(grid, (grid[bad][:, None] + ds * np.array([0.25, 0.5, 0.75])).ravel())
         refine += 1
+    # the check against the limits themselves, at 9 instants of every segment
+    fr = np.linspace(0.0, 1.0, 9)
+    dt = np.diff(tp.t_grid)
+    t_chk = (tp.t_grid[:-1][None, :] + fr[:, None] * dt[None, :]).ravel()
+    q_c = forces_along(robot, tp, t_chk, model)
+    s_c = tp.path_state(t_chk)[0]
+    tp.check_G = path_dynamics(model, *joint_path(robot, path, s_c))[2]
+    lam = _force_scale(tp, q_c[3], f_max * (1.0 - 1e-9))
+    if lam < 1.0:
+        tp = TimedPath(path, tp.s, tp.sd * np.sqrt(lam), f_max, v_max)
+    tp.f_max = f_max
     tp.meta = {"method": ("lindelta's compiled reachability analysis" if method == "own" else
                           "toppra") + " (TOPP-RA, interpolation discretisation)",
                "n_grid": int(grid.size), "refinements": refine,
-               "max_excess_between_grid_points": float(max(hi.max() - 1.0, 0.0))}
+               "planned_force_limit_fraction": 1.0 - tol,
+               "max_excess_between_grid_points": float(max(hi.max() * (1.0 - tol) - 1.0, 0.0)),
+               "slowed_by": float(1.0 / np.sqrt(lam))}
     return tp
 
 
