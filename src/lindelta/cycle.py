@@ -358,8 +358,9 @@ def add_parser(subparsers):
                                   "[transmission]")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--verify", action="store_true",
-                   help="also play the limiting case on the MuJoCo plant under CTC and report "
-                        "its peak force")
+                   help="also play the cycle of every payload on the MuJoCo plant under CTC and "
+                        "report its peak force and tracking error (exit status 1 and "
+                        "\"complete\": false if one is outside the documented tolerance)")
     p.add_argument("--force", action="store_true", help="overwrite earlier lindelta results")
     p.set_defaults(func=run)
     return p
@@ -464,7 +465,7 @@ def run(args) -> int:
     size = sizing(run_, tr, limiting["robot"])
     verify = None
     if args.verify:
-        verify = verify_on_mujoco(limiting["robot"], cyc, f_max)
+        verify = verify_payloads(rows, spec["dwell"], f_max)
     _plots(rows, limiting, paths["cycle_vs_payload.png"], paths["cycle_forces.png"], t, f, qd,
            spec)
     plot_sizing(run_, paths["cycle_sizing.png"], tr,
@@ -476,7 +477,8 @@ def run(args) -> int:
         for k in range(t.size):
             fh.write(",".join(f"{v:.9g}" for v in (t[k], *p[k], *q[k], *qd[k], *f[k])) + "\n")
     table = [{k: v for k, v in r.items() if k not in ("moves", "robot")} for r in rows]
-    doc = {"lindelta_version": __version__, "complete": True, "source": str(args.config),
+    ok = verify is None or verify["ok"]
+    doc = {"lindelta_version": __version__, "complete": ok, "source": str(args.config),
            "robot": robot.to_dict(), "actuators": {"force_limit_N": spec["force_limit"],
                                                    "speed_limit_m_s": spec["speed_limit"]},
            "cycle": {k: spec[k] for k in _CYCLE_KEYS}, "table": table,
@@ -484,6 +486,8 @@ def run(args) -> int:
                              "peak_force_over_limit": float(np.abs(f).max() /
                                                             np.max(spec["force_limit"]))},
            "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed}
+    if not ok:
+        doc["incomplete_reason"] = verify["message"]
     from .sizing import verdict
 
     motor = verdict(size)
@@ -501,9 +505,54 @@ def run(args) -> int:
     if motor:
         print(f"limiting case (payload {limiting['payload_kg']:.3g} kg), {motor}")
     if verify is not None:
-        print(f"MuJoCo under CTC, limiting case: peak force {verify['peak_force_over_limit']:.4f} "
-              f"of the limit, max tracking error {verify['max_error_m'] * 1e3:.3f} mm")
+        for v in verify["payloads"]:
+            print(f"MuJoCo under CTC, payload {v['payload_kg']:.3g} kg: peak force "
+                  f"{v['peak_force_over_limit']:.4f} of the limit, max tracking error "
+                  f"{v['max_error_m'] * 1e3:.3f} mm" + ("" if v["ok"] else
+                                                       " (outside the tolerance)"))
+        if not ok:
+            import sys
+
+            print(f"lindelta: warning: {verify['message']}; {args.out}/cycle.json says "
+                  f"\"complete\": false", file=sys.stderr)
+            return 1
     return 0
+
+
+#: what ``cycle --verify`` holds the MuJoCo replay to (docs/planning.md): the
+#: peak force at most this fraction of the limit, and the tracking error
+VERIFY_FORCE = 1.02
+VERIFY_ERROR_M = 1e-4
+
+
+def verify_payloads(rows, dwell, f_max, kp=1500.0, kv=200.0) -> dict:
+    """:func:`verify_on_mujoco` for the cycle of every payload of ``rows``
+    (:func:`cycle_table`), each held to :data:`VERIFY_FORCE` and
+    :data:`VERIFY_ERROR_M`. Returns ``payloads`` (one dict each, with
+    ``ok``), ``ok`` (all of them) and ``message`` (which ones fail and by
+    how much, or None)."""
+    from .motion import PickPlaceCycle
+
+    out = []
+    for r in rows:
+        cyc = PickPlaceCycle(r["moves"][0].path, dwell, timed=r["moves"])
+        v = verify_on_mujoco(r["robot"], cyc, f_max, kp=kp, kv=kv)
+        v["payload_kg"] = r["payload_kg"]
+        v["ok"] = bool(v["peak_force_over_limit"] <= VERIFY_FORCE and
+                       v["max_error_m"] <= VERIFY_ERROR_M)
+        out.append(v)
+    bad = [v for v in out if not v["ok"]]
+    msg = None
+    if bad:
+        msg = (f"the MuJoCo check is outside its tolerance (peak force <= {VERIFY_FORCE:g} of "
+               f"the limit, tracking error <= {VERIFY_ERROR_M * 1e3:g} mm) for "
+               f"{len(bad)} of {len(out)} payloads: " +
+               "; ".join(f"{v['payload_kg']:.3g} kg: {v['peak_force_over_limit']:.4f}, "
+                         f"{v['max_error_m'] * 1e3:.3f} mm" for v in bad))
+    return {"payloads": out, "ok": not bad, "message": msg,
+            "tolerance": {"peak_force_over_limit": VERIFY_FORCE, "max_error_m": VERIFY_ERROR_M},
+            "controller": {"type": "ctc", "model": "rigid-rod (exact)", "kp": kp, "kv": kv,
+                           "rate_hz": 1000.0}}
 
 
 def verify_on_mujoco(robot: RobotParams, traj, f_max, kp=1500.0, kv=200.0):
