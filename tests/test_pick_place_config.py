@@ -97,7 +97,7 @@ def test_a_span_given_too_large_is_refused_naming_the_key():
     assert "leave all three out" in msg
     # on the printer, the vendors' size given explicitly is refused too, naming its limit
     with pytest.raises(ConfigError, match=r"\[trajectory\] height_up, span: .*"
-                                          r"25/305/25 mm.*rail clearance"):
+                                          r"25/305/25 mm.*unreachable: chain 2"):
         Experiment.from_dict(_config(PRINTER, {"center": [0.0, 0.0, 0.35], "height_up": 0.025,
                                                "span": 0.305, "v_max": 0.5, "a_max": 5.0}))
     # a cycle that cannot fit even at 1/1000 (centre outside the workspace) names center
@@ -109,7 +109,7 @@ def test_a_span_given_too_large_is_refused_naming_the_key():
 def test_the_printer_runs_the_scaled_cycle_and_reruns_it_from_results(tmp_path, capsys):
     with pytest.warns(UserWarning, match="scaled by"):
         _, info = fit_pick_place(PRINTER, center=[0.0, 0.0, 0.35])
-    assert 0.6 < info["scale"] < 0.7                          # measured 0.6485
+    assert 0.6 < info["scale"] < 0.7                          # measured 0.6376
     cfg = _config(PRINTER, {"center": [0.0, 0.0, 0.35], "v_max": 0.5, "a_max": 5.0,
                             "dwell": 0.05}, duration=1.5)
     toml = tmp_path / "printer_cycle.toml"
@@ -139,7 +139,7 @@ def test_the_printer_runs_the_scaled_cycle_and_reruns_it_from_results(tmp_path, 
 
 def test_for_robot_from_python():
     cyc = PickPlace(center=[0.0, 0.0, 0.35], v_max=0.5, a_max=5.0)
-    with pytest.warns(UserWarning, match="scaled by 0.64"):
+    with pytest.warns(UserWarning, match="scaled by 0.63"):
         fitted = cyc.for_robot(PRINTER)
     assert fitted is not cyc and fitted.span < 0.2 and fitted.height_up == fitted.height_down
     # a cycle that fits is returned as it is, and a plain trajectory too
@@ -157,11 +157,11 @@ def test_simulate_makes_the_cycle_for_its_plants_robot():
     cyc = PickPlace(center=[0.0, 0.0, 0.35], v_max=0.5, a_max=5.0)
     plant = ld.plants.make_plant("rigid-rod", PRINTER)
     ctrl = ld.PDFeedforward(ld.RigidRodModel(PRINTER), omega_n=40.0, zeta=1.0)
-    with pytest.warns(UserWarning, match="scaled by 0.64"):
+    with pytest.warns(UserWarning, match="scaled by 0.63"):
         res = ld.simulate(plant, ctrl, cyc, 1.0, start="reference")
     assert res.complete
     ran = res.meta["trajectory"]
-    with pytest.warns(UserWarning, match="scaled by 0.64"):
+    with pytest.warns(UserWarning, match="scaled by 0.63"):
         fitted = cyc.for_robot(PRINTER)
     assert ran["type"] == "pick_place" and ran["span"] == pytest.approx(fitted.span)
     assert np.abs(res.p_ref[:, 0]).max() < 0.5 * 0.305   # not the 305 mm span

@@ -244,13 +244,13 @@ def test_a_config_file_takes_three_values_and_reruns_from_results(tmp_path):
 
 def test_workspace_command_on_the_printer_with_a_stroke_per_rail(tmp_path, capsys):
     text = (ROOT / "examples" / "printer_delta.toml").read_text()
-    assert "q_max = 0.44 " in text
+    assert "q_max = 0.34 " in text
     cfg = tmp_path / "printer_rails.toml"
-    cfg.write_text(text.replace("q_max = 0.44 ", "q_max = [0.44, 0.44, 0.2] "))
+    cfg.write_text(text.replace("q_max = 0.34 ", "q_max = [0.34, 0.34, 0.2] "))
     out = tmp_path / "ws"
     assert main(["workspace", str(cfg), "--out", str(out), "--points", "20000"]) == 0
     doc = json.loads((out / "workspace.json").read_text())
-    assert doc["robot"]["q_max"] == [0.44, 0.44, 0.2]
+    assert doc["robot"]["q_max"] == [0.34, 0.34, 0.2]
     assert doc["workspace"]["excluded"].get("rail stroke", 0) > 0
     ref = tmp_path / "ws_ref"
     assert main(["workspace", str(ROOT / "examples" / "printer_delta.toml"), "--out", str(ref),

@@ -104,7 +104,7 @@ def test_workspace_command(tmp_path, capsys):
     doc = json.loads((out / "workspace.json").read_text())
     assert 0.8 * 20_000 <= doc["workspace"]["grid"]["points"] <= 1.25 * 20_000
     assert doc["complete"] and doc["workspace"]["volume_m3"] > 0
-    assert doc["robot"]["q_max"] == 0.44 and doc["robot"]["rail_radius"] == 0.01
+    assert doc["robot"]["q_max"] == 0.34 and doc["robot"]["rail_radius"] == 0.01
     for name in ("workspace_xy.png", "workspace_xz.png", "workspace_3d.png"):
         assert (out / name).stat().st_size > 20_000
     assert "largest vertical cylinder" in capsys.readouterr().out

@@ -174,7 +174,7 @@ def up_axis(robot: RobotParams) -> np.ndarray:
     """The robot's "up": against gravity (+Z, along the rails, without gravity)."""
     g = robot.g
     n = float(np.linalg.norm(g))
-    return -g / n if n > 0 else np.array([0.0, 0.0, 1.0])
+    return -g / n + 0.0 if n > 0 else np.array([0.0, 0.0, 1.0])   # + 0.0: no -0.0
 
 
 def _horizontal_frame(robot: RobotParams, orientation_deg: float):
