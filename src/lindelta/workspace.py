@@ -322,9 +322,19 @@ def grid_points(robot: RobotParams, n: int = 1_000_000):
     h = robot.z_max - robot.z_min
     # cells as cubic as the box allows: nx * ny * nz ~ n
     step = ((x1 - x0) * (y1 - y0) * h / n) ** (1.0 / 3.0)
+    nz = max(int(round(h / step)), 4)
+    if h / step < 4:
+        # a thin box (z_max - z_min small against its width): 4 layers, and
+        # XY cells coarser than cubes, so that the total stays about n (with
+        # cubic cells a z range of 1e-8 m asked for 3.6e9 points)
+        step = math.sqrt((x1 - x0) * (y1 - y0) * nz / n)
     nx = max(int(round((x1 - x0) / step)), 8)
     ny = max(int(round((y1 - y0) / step)), 8)
-    nz = max(int(round(h / step)), 4)
+    total = nx * ny * nz
+    if total > 2 * n + 4096:
+        raise WorkspaceError(
+            f"the workspace grid would have {nx} x {ny} x {nz} = {total:.3g} points (about "
+            f"{total * GRID_BYTES_PER_POINT / 2 ** 30:.3g} GiB), more than twice the {n} asked for")
     # cell centres: the volume is the number of cells inside times dv
     dx, dy, dz = (x1 - x0) / nx, (y1 - y0) / ny, h / nz
     x = x0 + dx * (np.arange(nx) + 0.5)
@@ -333,6 +343,10 @@ def grid_points(robot: RobotParams, n: int = 1_000_000):
     X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
     P = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
     return P, (x, y, z), dx * dy * dz
+
+
+#: memory of one grid point in :func:`analyse` (points, maps, codes), bytes
+GRID_BYTES_PER_POINT = 200
 
 
 def _codes(robot, P, cond_max):
@@ -456,6 +470,77 @@ _CODE_NAMES = {
 }
 
 
+def cond_range(robot: RobotParams, P, shape, codes, cond, cond_max: float = COND_MAX,
+               n_pairs: int = 4000, n_starts: int = 5) -> dict:
+    """The range of cond(J) over the workspace, refined beyond the grid.
+
+    The grid's largest cond(J) sits on the workspace's boundary, where cond
+    grows towards the limit it may not pass (cond_max) or towards another
+    limit: a grid value is only a sample (71 on a million points of the
+    paper's robot, where random points find 96-98 and the bound is 100). So
+    between each of the ``n_pairs`` boundary cells of largest cond(J) (a
+    point inside with a grid neighbour outside, along x, y or z) and that
+    neighbour, the boundary is found by bisection (40 halvings) and cond(J)
+    taken at its last point inside; the smallest cond(J), inside, is refined
+    by a Nelder-Mead search from the ``n_starts`` smallest grid values.
+
+    Returns min, max (refined), grid_min, grid_max, upper_bound (cond_max:
+    every point of the workspace has cond(J) <= it, by definition) and how
+    the refinement was made.
+    """
+    from scipy.optimize import minimize
+
+    C = np.where(codes == K.PATH_OK, cond, np.nan).reshape(shape)
+    inside = np.isfinite(C)
+    Pg = P.reshape(shape + (3,))
+    a_in, a_out = [], []
+    for ax in range(3):
+        for sgn in (1, -1):
+            sl_a = [slice(None)] * 3
+            sl_b = [slice(None)] * 3
+            sl_a[ax] = slice(0, -1) if sgn == 1 else slice(1, None)
+            sl_b[ax] = slice(1, None) if sgn == 1 else slice(0, -1)
+            edge = inside[tuple(sl_a)] & ~inside[tuple(sl_b)]
+            a_in.append(np.stack([Pg[tuple(sl_a)][edge], C[tuple(sl_a)][edge][:, None].repeat(3, 1)]))
+            a_out.append(Pg[tuple(sl_b)][edge])
+    pin = np.concatenate([x[0] for x in a_in]) if a_in else np.zeros((0, 3))
+    cin = np.concatenate([x[1][:, 0] for x in a_in]) if a_in else np.zeros(0)
+    pout = np.concatenate(a_out) if a_out else np.zeros((0, 3))
+    grid_max = float(np.nanmax(C))
+    grid_min = float(np.nanmin(C))
+    top = np.argsort(-cin)[:n_pairs]
+    lo, hi = pin[top].copy(), pout[top].copy()
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok = evaluate_points(robot, mid, cond_max)[0] == K.PATH_OK
+        lo[ok], hi[~ok] = mid[ok], mid[~ok]
+    cb = evaluate_points(robot, lo, cond_max)[1] if lo.size else np.zeros(0)
+    cmax = float(max(grid_max, np.nanmax(cb) if cb.size else grid_max))
+
+    def f(x):
+        c = evaluate_points(robot, np.asarray(x, float)[None, :], cond_max)[1][0]
+        return c if np.isfinite(c) else 1e9
+
+    flat = np.where(inside.ravel())[0]
+    starts = flat[np.argsort(C.ravel()[flat])[:n_starts]]
+    steps = [float(np.diff(Pg[:, 0, 0, 0])[0]) if shape[0] > 1 else 1e-3]
+    cmin = grid_min
+    for k in starts:
+        r = minimize(f, P[k], method="Nelder-Mead",
+                     options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 2000,
+                              "initial_simplex": P[k] + np.vstack([np.zeros(3),
+                                                                   np.eye(3) * steps[0]])})
+        if r.fun < cmin:
+            cmin = float(r.fun)
+    return {"min": cmin, "max": cmax, "grid_min": grid_min, "grid_max": grid_max,
+            "upper_bound": float(cond_max),
+            "refinement": f"max: bisection to the boundary between the {min(n_pairs, cin.size)} "
+                          f"boundary cells of largest cond(J) and their outside neighbours (40 "
+                          f"halvings); min: Nelder-Mead from the {len(starts)} smallest grid "
+                          f"values; every workspace point has cond(J) <= upper_bound by "
+                          f"definition"}
+
+
 def analyse(robot: RobotParams, n_points: int = 1_000_000, cond_max: float = COND_MAX,
             n_z_cylinder: int = 41) -> WorkspaceMaps:
     """Workspace numbers and maps of a robot on a grid of about ``n_points``.
@@ -498,7 +583,7 @@ def analyse(robot: RobotParams, n_points: int = 1_000_000, cond_max: float = CON
         "cylinder_profile": {"z_m": cyl["z_m"], "radius_m": cyl["radius_profile_m"]},
         "extent_m": {ax: [float(Pin[:, k].min()), float(Pin[:, k].max())]
                      for k, ax in enumerate("xyz")},
-        "cond": stats(cond[inside]),
+        "cond": {**stats(cond[inside]), **cond_range(robot, P, shape, codes, cond, cond_max)},
         "velocity_per_actuator_speed": {nm: stats(vel[inside, k]) for k, nm in enumerate(names)},
         "force_per_actuator_force": {nm: stats(frc[inside, k]) for k, nm in enumerate(names)},
         "excluded": {_CODE_NAMES.get(int(c), str(c)): int((codes == c).sum())
