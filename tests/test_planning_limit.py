@@ -39,16 +39,20 @@ def test_the_examples_limiting_case_stays_within_the_force_limit(example):
     assert r["cycle_time_s"] == pytest.approx(0.6603, abs=2e-4)   # 0.660 s in docs/planning.md
 
 
+@pytest.mark.parametrize("payload", [0.0, 5.0])           # speed-limited, force-limited
 @pytest.mark.parametrize("tol", [0.0, 5e-4, 0.02])
-def test_any_refinement_tolerance_keeps_the_limit(example, tol):
+def test_any_refinement_tolerance_keeps_the_limits(example, tol, payload):
     """With no planning margin, or a coarse one, the final check slows the
-    timing down by the exact factor where a force still passes its limit."""
+    timing down by the exact factor where a force or a speed still passes
+    its limit."""
     robot, spec = example
-    r = cycle_time(robot, 150.0, 3.0, payload=5.0, **{k: spec[k] for k in GEO})
+    r = cycle_time(robot, 150.0, 3.0, payload=payload, **{k: spec[k] for k in GEO})
     path = r["moves"][0].path
     tp = time_optimal(r["robot"], path, 150.0, 3.0, tol=tol, max_refine=2 if tol else 6)
     t = np.linspace(0.0, tp.duration, 100001)
-    f = forces_along(r["robot"], tp, t)[3]
+    _, qd, _, f = forces_along(r["robot"], tp, t)
     assert np.abs(f).max() <= 150.0 * (1.0 + 1e-6), np.abs(f).max()
+    assert np.abs(qd).max() <= 3.0 * (1.0 + 1e-6), np.abs(qd).max()
     assert tp.meta["slowed_by"] >= 1.0
-    assert np.abs(f).max() >= 150.0 * (1.0 - max(2 * tol, 1e-3))
+    use = max(np.abs(f).max() / 150.0, np.abs(qd).max() / 3.0)
+    assert use >= 1.0 - max(2 * tol, 1e-3)

@@ -303,6 +303,13 @@ def _segment_use(robot, model, tp, fracs=(0.25, 0.5, 0.75)):
     return use.max(axis=0), use.min(axis=0)
 
 
+#: the final check of :func:`time_optimal` brings the forces and speeds at
+#: its 9 instants per segment to at most this fraction below the limits, a
+#: margin for the instants between them (measured: up to 2.5e-6 of the limit
+#: between them with no planning margin, tol = 0)
+CHECK_MARGIN = 1e-5
+
+
 def tangent_jumps(path, grid):
     """Where the path's tangent p'(s) jumps between neighbouring grid points:
     a list of (s, turn in degrees, relative jump), empty for a path that is
@@ -377,12 +384,13 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
         it is tested against).
     tol : float, allowed relative excess between grid points
 
-    The limits are kept, not only approached: the solve uses the force limit
-    less ``tol`` (so that what the refinement allows between grid points stays
-    under the limit itself), and the result is checked at 9 instants of every
-    grid segment with the exact model; if a force still passes its limit
-    there, the whole timing is slowed down uniformly by the exact factor that
-    brings it back (f - G scales with sd^2 and sdd).
+    The limits are kept, not only approached: the solve uses the force and
+    speed limits less ``tol`` (so that what the refinement allows between
+    grid points stays under the limits themselves), and the result is checked
+    at 9 instants of every grid segment with the exact model; if a force or a
+    speed still passes its limit there, the whole timing is slowed down
+    uniformly by the exact factor that brings it back (f - G scales with sd^2
+    and sdd, qd with sd).
 
     A path whose tangent p'(s) jumps (a corner, :func:`tangent_jumps`) is
     refused: timed on a grid it would be passed at speed, which takes an
@@ -429,9 +437,9 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
             f"blend > 0)) or time the pieces between them separately", keys="path")
     refine = 0
     ds_min = L / 50_000.0
-    f_plan = f_max * (1.0 - tol)
+    f_plan, v_plan = f_max * (1.0 - tol), v_max * (1.0 - tol)
     while True:
-        tp = solve(robot, path, grid, model, f_plan, v_max)
+        tp = solve(robot, path, grid, model, f_plan, v_plan)
         hi, lo = _segment_use(robot, model, tp)
         long_enough = np.diff(grid) > 2.0 * ds_min
         bad = np.where(((hi > 1.0 + tol) | (lo < 1.0 - active_tol)) & long_enough)[0]
@@ -447,10 +455,13 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
     q_c = forces_along(robot, tp, t_chk, model)
     s_c = tp.path_state(t_chk)[0]
     tp.check_G = path_dynamics(model, *joint_path(robot, path, s_c))[2]
-    lam = _force_scale(tp, q_c[3], f_max * (1.0 - 1e-9))
+    lam = _force_scale(tp, q_c[3], f_max * (1.0 - CHECK_MARGIN))
+    v_use = (np.abs(q_c[1]) / (v_max * (1.0 - CHECK_MARGIN))).max()   # qd: sqrt(lam)
+    if v_use > 1.0:
+        lam = min(lam, 1.0 / v_use ** 2)
     if lam < 1.0:
         tp = TimedPath(path, tp.s, tp.sd * np.sqrt(lam), f_max, v_max)
-    tp.f_max = f_max
+    tp.f_max, tp.v_max = f_max, v_max
     tp.meta = {"method": ("lindelta's compiled reachability analysis" if method == "own" else
                           "toppra") + " (TOPP-RA, interpolation discretisation)",
                "n_grid": int(grid.size), "refinements": refine,
