@@ -27,7 +27,7 @@ def test_verify_checks_each_payload_and_reports_a_miss(tmp_path, capsys):
     chk = doc["mujoco_check"]
     assert [v["payload_kg"] for v in chk["payloads"]] == [0.0, 5.0]
     light, heavy = chk["payloads"]
-    # measured: 0 kg 1.0327 of the limit and 0.282 mm; 5 kg 1.0027 and 0.026 mm
+    # measured: 0 kg 1.0329 of the limit and 0.282 mm; 5 kg 1.0027 and 0.026 mm
     assert light["peak_force_over_limit"] > 1.02 and light["max_error_m"] > 1e-4
     assert not light["ok"]
     assert heavy["peak_force_over_limit"] <= 1.02 and heavy["max_error_m"] <= 1e-4
