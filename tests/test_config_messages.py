@@ -3,6 +3,7 @@ each wrong input is named for what it is."""
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -69,7 +70,7 @@ delay = -1
 """
     p = _write(tmp_path, text)
     with pytest.raises(ConfigError):          # the experiment itself is refused
-        Experiment.from_dict(__import__("tomllib").loads(text), source=str(p))
+        Experiment.from_dict(tomllib.loads(text), source=str(p))
     assert load_robot(p) == RobotParams.paper().replace(L=0.3)
     assert read_robot_file(p)[0] == RobotParams.paper().replace(L=0.3)
 

@@ -13,7 +13,12 @@ the cycle time is the sum, picks per minute 60 / cycle time.
 ``cycle_forces.png`` and ``cycle_timeseries.csv`` (the force traces of the
 limiting case: the heaviest payload), and ``cycle_sizing.png`` (force
 against speed per axis, with the motor's rated curve when a
-``[transmission]`` gives one).
+``[transmission]`` gives one). ``--verify`` plays the cycle of every
+payload on the MuJoCo plant under CTC and holds each to the documented
+tolerance (:func:`verify_payloads`); a miss makes ``cycle.json`` say
+``"complete": false`` and the command exit with status 1. Work bounds
+(:data:`MAX_FORCE`, :data:`MAX_CYCLE_S`) are checked before anything is
+timed (:func:`check_work`).
 """
 
 from __future__ import annotations
