@@ -477,7 +477,7 @@ def cond_range(robot: RobotParams, P, shape, codes, cond, cond_max: float = COND
     The grid's largest cond(J) sits on the workspace's boundary, where cond
     grows towards the limit it may not pass (cond_max) or towards another
     limit: a grid value is only a sample (71 on a million points of the
-    paper's robot, where random points find 96-98 and the bound is 100). So
+    paper's robot, where random points find up to 99.9; the bound is 100). So
     between each of the ``n_pairs`` boundary cells of largest cond(J) (a
     point inside with a grid neighbour outside, along x, y or z) and that
     neighbour, the boundary is found by bisection (40 halvings) and cond(J)
@@ -493,19 +493,16 @@ def cond_range(robot: RobotParams, P, shape, codes, cond, cond_max: float = COND
     C = np.where(codes == K.PATH_OK, cond, np.nan).reshape(shape)
     inside = np.isfinite(C)
     Pg = P.reshape(shape + (3,))
-    a_in, a_out = [], []
-    for ax in range(3):
-        for sgn in (1, -1):
-            sl_a = [slice(None)] * 3
-            sl_b = [slice(None)] * 3
-            sl_a[ax] = slice(0, -1) if sgn == 1 else slice(1, None)
-            sl_b[ax] = slice(1, None) if sgn == 1 else slice(0, -1)
-            edge = inside[tuple(sl_a)] & ~inside[tuple(sl_b)]
-            a_in.append(np.stack([Pg[tuple(sl_a)][edge], C[tuple(sl_a)][edge][:, None].repeat(3, 1)]))
-            a_out.append(Pg[tuple(sl_b)][edge])
-    pin = np.concatenate([x[0] for x in a_in]) if a_in else np.zeros((0, 3))
-    cin = np.concatenate([x[1][:, 0] for x in a_in]) if a_in else np.zeros(0)
-    pout = np.concatenate(a_out) if a_out else np.zeros((0, 3))
+    pin, cin, pout = [], [], []
+    for ax in range(3):              # neighbours along x, y, z, in both directions
+        for a_sl, b_sl in ((slice(0, -1), slice(1, None)), (slice(1, None), slice(0, -1))):
+            ia = tuple(a_sl if k == ax else slice(None) for k in range(3))
+            ib = tuple(b_sl if k == ax else slice(None) for k in range(3))
+            edge = inside[ia] & ~inside[ib]
+            pin.append(Pg[ia][edge])
+            cin.append(C[ia][edge])
+            pout.append(Pg[ib][edge])
+    pin, cin, pout = np.concatenate(pin), np.concatenate(cin), np.concatenate(pout)
     grid_max = float(np.nanmax(C))
     grid_min = float(np.nanmin(C))
     top = np.argsort(-cin)[:n_pairs]
@@ -514,24 +511,24 @@ def cond_range(robot: RobotParams, P, shape, codes, cond, cond_max: float = COND
         mid = 0.5 * (lo + hi)
         ok = evaluate_points(robot, mid, cond_max)[0] == K.PATH_OK
         lo[ok], hi[~ok] = mid[ok], mid[~ok]
-    cb = evaluate_points(robot, lo, cond_max)[1] if lo.size else np.zeros(0)
-    cmax = float(max(grid_max, np.nanmax(cb) if cb.size else grid_max))
+    cb = evaluate_points(robot, lo, cond_max)[1] if lo.shape[0] else np.zeros(0)
+    cmax = float(max(grid_max, np.nanmax(cb))) if cb.size else grid_max
 
     def f(x):
         c = evaluate_points(robot, np.asarray(x, float)[None, :], cond_max)[1][0]
-        return c if np.isfinite(c) else 1e9
+        return c if np.isfinite(c) else 1e9        # outside: never the minimum
 
     flat = np.where(inside.ravel())[0]
     starts = flat[np.argsort(C.ravel()[flat])[:n_starts]]
-    steps = [float(np.diff(Pg[:, 0, 0, 0])[0]) if shape[0] > 1 else 1e-3]
+    cell = [float(a[1] - a[0]) if a.size > 1 else 1e-3
+            for a in (Pg[:, 0, 0, 0], Pg[0, :, 0, 1], Pg[0, 0, :, 2])]
     cmin = grid_min
-    for k in starts:
+    for k in starts:                 # a first simplex of one grid cell
+        simplex = P[k] + np.vstack([np.zeros(3), np.diag(cell)])
         r = minimize(f, P[k], method="Nelder-Mead",
                      options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 2000,
-                              "initial_simplex": P[k] + np.vstack([np.zeros(3),
-                                                                   np.eye(3) * steps[0]])})
-        if r.fun < cmin:
-            cmin = float(r.fun)
+                              "initial_simplex": simplex})
+        cmin = min(cmin, float(r.fun))
     return {"min": cmin, "max": cmax, "grid_min": grid_min, "grid_max": grid_max,
             "upper_bound": float(cond_max),
             "refinement": f"max: bisection to the boundary between the {min(n_pairs, cin.size)} "
