@@ -432,6 +432,8 @@ def run(args) -> int:
     except ConfigError as exc:
         raise ConfigError(f"{args.config}: {exc}", source=str(args.config), table=exc.table,
                           key=exc.key) from None
+    except WorkspaceError as exc:      # the cycle does not fit even scaled to 1/1000
+        raise WorkspaceError(f"{args.config}: [cycle]: {exc}") from None
     out = OutputDir(args.out, force=args.force)
     names = ["cycle.json", "cycle_table.md", "cycle_vs_payload.png", "cycle_forces.png",
              "cycle_timeseries.csv", "cycle_sizing.png"]
@@ -455,7 +457,8 @@ def run(args) -> int:
     if limiting["cycle_time_s"] > MAX_CYCLE_S:   # slow where the force limit barely holds it
         raise ConfigError(f"{args.config}: [actuators]: with payload "
                           f"{limiting['payload_kg']:g} kg the cycle lasts "
-                          f"{limiting['cycle_time_s']:.4g} s, {_samples_text(limiting['cycle_time_s'])}"
+                          f"{limiting['cycle_time_s']:.4g} s, "
+                          f"{_samples_text(limiting['cycle_time_s'])}"
                           f"; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise the limits",
                           source=str(args.config), table="actuators")
     cyc = PickPlaceCycle(limiting["moves"][0].path, spec["dwell"], timed=limiting["moves"])
