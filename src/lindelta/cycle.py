@@ -13,7 +13,12 @@ the cycle time is the sum, picks per minute 60 / cycle time.
 ``cycle_forces.png`` and ``cycle_timeseries.csv`` (the force traces of the
 limiting case: the heaviest payload), and ``cycle_sizing.png`` (force
 against speed per axis, with the motor's rated curve when a
-``[transmission]`` gives one).
+``[transmission]`` gives one). ``--verify`` plays the cycle of every
+payload on the MuJoCo plant under CTC and holds each to the documented
+tolerance (:func:`verify_payloads`); a miss makes ``cycle.json`` say
+``"complete": false`` and the command exit with status 1. Work bounds
+(:data:`MAX_FORCE`, :data:`MAX_CYCLE_S`) are checked before anything is
+timed (:func:`check_work`).
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, LindeltaError, ParameterError
+from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
@@ -38,6 +43,20 @@ _CYCLE_KEYS = {"height_up": 0.025, "span": 0.305, "height_down": None, "orientat
 _ACT_KEYS = {"force_limit": None, "speed_limit": None}
 #: carriage speed limits beyond this (m/s) are taken for mm/s
 MAX_SPEED = 50.0
+#: carriage force limits beyond this (N) are refused: no linear delta's
+#: carriage is driven with more than 100 kN (industrial linear motors peak at
+#: a few kN), and the timing's arithmetic overflows near 1e308
+MAX_FORCE = 1e5
+#: a cycle length ([cycle] span, height_up, height_down) beyond this many rod
+#: lengths cannot fit any workspace (its reach is at most 2 L across) and is
+#: taken for millimetres
+MAX_LENGTH_IN_RODS = 10.0
+#: the longest cycle ``lindelta cycle`` computes, s: its limiting case is
+#: written as a time series at SAMPLE_RATE (and played on MuJoCo at 1 kHz
+#: with --verify); a longer one is refused before any work with the estimate
+MAX_CYCLE_S = 120.0
+#: samples per second of the limiting case's time series
+SAMPLE_RATE = 2000.0
 
 
 class CycleSpec(dict):
@@ -53,12 +72,41 @@ def _check_number(where, key, v, positive=False, nonneg=False):
     return float(v)
 
 
+def _check_planning_keys(src, data) -> None:
+    """Unknown keys of [actuators], [cycle] and [transmission] are refused,
+    whichever command reads the file (``workspace`` reads only [robot], but a
+    misspelt limit would otherwise pass unnoticed until ``cycle`` runs)."""
+    import dataclasses
+
+    from ._util import nearest
+    from .sizing import Transmission
+
+    tr_keys = [f.name for f in dataclasses.fields(Transmission) if f.init]
+    for table, keys in (("cycle", list(_CYCLE_KEYS)), ("actuators", list(_ACT_KEYS)),
+                        ("transmission", tr_keys)):
+        raw = data.get(table)
+        if raw is None:
+            continue
+        if not isinstance(raw, dict):
+            raise ConfigError(f"{src}: [{table}] must be a table", source=src, table=table)
+        for k in raw:
+            if k not in keys:
+                near = nearest(k, sorted(keys))
+                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (
+                    f"; did you mean {near!r}?" if near else ";") +
+                    f" allowed: {', '.join(sorted(keys))}", source=src, table=table, key=k)
+
+
 def read_robot_file(path):
     """(robot, data, source) of a robot file for ``workspace`` and ``cycle``.
 
     The file holds a [robot] table (omitted keys: Table I) and may hold
-    [actuators], [cycle] and [transmission] tables; an experiment file (one
-    with a [controller] table) is read by :func:`lindelta.config.load_robot`.
+    [actuators], [cycle] and [transmission] tables (their keys are checked
+    here, for every command); an experiment file (one with a [controller]
+    table) may hold them too, and its robot is read by
+    :func:`lindelta.config.load_robot` (its [robot] table only: the
+    trajectory and the rest of the experiment are not used here). ``data``
+    holds the planning tables of either kind of file.
     """
     from ._util import nearest, read_toml
 
@@ -68,7 +116,10 @@ def read_robot_file(path):
     if isinstance(data, dict) and "controller" in data:
         from .config import load_robot
 
-        return load_robot(p), {}, src
+        robot = load_robot(p)
+        planning = {k: v for k, v in data.items() if k in _TABLES - {"robot"}}
+        _check_planning_keys(src, planning)
+        return robot, planning, src
     for k, v in data.items():
         if k == "description":
             continue
@@ -80,12 +131,15 @@ def read_robot_file(path):
                               source=src, table=k)
         if not isinstance(v, dict):
             raise ConfigError(f"{src}: [{k}] must be a table", source=src, table=k)
+    _check_planning_keys(src, data)
     rob = {k: tuple(v) if isinstance(v, list) else v for k, v in data.get("robot", {}).items()}
     bad = sorted(set(rob) - set(RobotParams.field_names()))
     if bad:
+        named = RobotParams.key_hint(bad[0])
         near = nearest(bad[0], RobotParams.field_names())
-        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (f"; did you mean {near!r}?"
-                          if near else ""), source=src, table="robot", key=bad[0])
+        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (
+            f"; {named}" if named else f"; did you mean {near!r}?" if near else ""),
+            source=src, table="robot", key=bad[0])
     try:
         robot = RobotParams(**rob)
     except ParameterError as exc:
@@ -99,23 +153,16 @@ def load_cycle_config(path):
     """(robot, spec, transmission) of a cycle file: [robot], [actuators]
     (force_limit N and speed_limit m/s, one value or three, required),
     [cycle] (geometry, dwell, payloads) and an optional [transmission]."""
-    from ._util import nearest
     from .sizing import Transmission
 
     robot, data, src = read_robot_file(path)
-    if not data:
-        raise ConfigError(f"{src}: an experiment file has no [actuators] and [cycle]; write a "
-                          f"cycle file ([robot], [actuators], [cycle]; see "
-                          f"examples/pick_and_place.toml)", source=src)
+    if "actuators" not in data:
+        raise ConfigError(f"{src}: [actuators]: missing required table (force_limit in N and "
+                          f"speed_limit in m/s per carriage; see examples/pick_and_place.toml)",
+                          source=src, table="actuators")
     spec = CycleSpec()
     for table, keys in (("cycle", _CYCLE_KEYS), ("actuators", _ACT_KEYS)):
         raw = data.get(table, {})
-        for k in raw:
-            if k not in keys:
-                near = nearest(k, sorted(keys))
-                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (f"; did you mean {near!r}?"
-                                  if near else f"; allowed: {', '.join(sorted(keys))}"),
-                                  source=src, table=table, key=k)
         for k, dflt in keys.items():
             spec[k] = raw.get(k, dflt)
     where = f"{src}: [actuators]"
@@ -128,6 +175,11 @@ def load_cycle_config(path):
         if len(vals) not in (1, 3):
             raise ConfigError(f"{where} {k}: one value or a list of 3, got {v!r}", key=k)
         spec[k] = [_check_number(where, k, x, positive=True) for x in vals]
+    if max(spec["force_limit"]) > MAX_FORCE:
+        raise ConfigError(f"{where} force_limit: {max(spec['force_limit']):g} N is beyond "
+                          f"{MAX_FORCE:g} N, more than any linear delta's carriage is driven "
+                          f"with; give the actuators' peak force in N (a NEMA 17 on a GT2 belt: "
+                          f"about 40 N)", source=src, table="actuators", key="force_limit")
     if max(spec["speed_limit"]) > MAX_SPEED:
         raise ConfigError(f"{where} speed_limit: {max(spec['speed_limit']):g} m/s is beyond "
                           f"{MAX_SPEED:g} m/s and looks like mm/s; lindelta reads m/s (a fast "
@@ -139,6 +191,19 @@ def load_cycle_config(path):
         spec["height_down"] = _check_number(where, "height_down", spec["height_down"], positive=True)
     spec["orientation_deg"] = _check_number(where, "orientation_deg", spec["orientation_deg"])
     spec["dwell"] = _check_number(where, "dwell", spec["dwell"], nonneg=True)
+    if 2.0 * spec["dwell"] > MAX_CYCLE_S:
+        raise ConfigError(f"{where} dwell: {spec['dwell']:g} s at each end makes a cycle of "
+                          f"more than twice that, {_samples_text(2.0 * spec['dwell'])}; "
+                          f"lindelta computes cycles up to {MAX_CYCLE_S:g} s (the dwell is in "
+                          f"seconds)", source=src, table="cycle", key="dwell")
+    given = data.get("cycle", {})
+    for k in ("height_up", "span", "height_down"):
+        if k in given and spec[k] > MAX_LENGTH_IN_RODS * robot.L:
+            raise ConfigError(f"{where} {k}: {spec[k]:g} m is more than {MAX_LENGTH_IN_RODS:g} "
+                              f"rod lengths (L = {robot.L:g} m): it cannot fit the workspace and "
+                              f"looks like a length in millimetres; lindelta uses SI units (m: "
+                              f"the vendors' cycle is height_up = 0.025, span = 0.305)",
+                              source=src, table="cycle", key=k)
     bf = _check_number(where, "blend_fraction", spec["blend_fraction"], positive=True)
     if bf > 1.0:
         raise ConfigError(f"{where} blend_fraction: must be in (0, 1], got {bf}", key="blend_fraction")
@@ -148,6 +213,13 @@ def load_cycle_config(path):
         raise ConfigError(f"{where} payloads: a list of 1 to 100 masses (kg), got {pl!r}",
                           key="payloads")
     spec["payloads"] = [_check_number(where, "payloads", x, nonneg=True) for x in pl]
+    from .params import MAX_MASS
+
+    heavy = [m for m in spec["payloads"] if m > MAX_MASS]
+    if heavy:
+        raise ConfigError(f"{where} payloads: {heavy[0]:g} kg: more than {MAX_MASS:g} kg looks "
+                          f"like a mass given in grams ({heavy[0]:g} g = {heavy[0] / 1000:g} kg); "
+                          f"lindelta uses SI units (kg)", source=src, table="cycle", key="payloads")
     if spec["center"] is not None:
         c = spec["center"]
         if not isinstance(c, list) or len(c) != 3:
@@ -170,6 +242,43 @@ def load_cycle_config(path):
     return robot, spec, tr
 
 
+def _samples_text(duration_s: float) -> str:
+    """The work a cycle of this length asks for, for a message."""
+    n = duration_s * SAMPLE_RATE
+    if not math.isfinite(n):
+        return "more samples of its time series than a float can count"
+    return (f"{n:.3g} samples of its time series at {SAMPLE_RATE:g} Hz (about "
+            f"{n * 13 * 8 / 2 ** 20:.3g} MiB in memory)")
+
+
+def check_work(robot: RobotParams, spec) -> dict:
+    """Refuse, before any timing, a cycle that would last longer than
+    :data:`MAX_CYCLE_S`: its length is at least 2 dwell plus, for each move,
+    the longest carriage travel along the path over that carriage's speed
+    limit (a lower bound of the time-optimal duration). Returns the estimate
+    (``min_cycle_s``; ``travel_m`` per carriage)."""
+    from .motion import fit_pick_place
+    from .motion.timing import joint_path
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        path, _ = fit_pick_place(robot, spec["height_up"], spec["span"], spec["height_down"],
+                                 spec["orientation_deg"], spec["center"], spec["blend_fraction"])
+    q = joint_path(robot, path, np.linspace(0.0, path.length, 2001))[0]
+    travel = np.abs(np.diff(q, axis=0)).sum(axis=0)
+    v = np.broadcast_to(np.asarray(spec["speed_limit"], dtype=float), (3,))
+    t_move = float((travel / v).max())
+    low = 2.0 * t_move + 2.0 * spec["dwell"]
+    if low > MAX_CYCLE_S:
+        k = int(np.argmax(travel / v))
+        raise ConfigError(
+            f"[actuators] speed_limit: carriage {k + 1} travels {travel[k]:.4g} m each way at "
+            f"most {v[k]:g} m/s, so the cycle lasts at least {low:.4g} s, "
+            f"{_samples_text(low)}; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise "
+            f"speed_limit (m/s) or shorten the dwell", table="actuators", key="speed_limit")
+    return {"min_cycle_s": low, "travel_m": travel.tolist()}
+
+
 def cycle_time(robot: RobotParams, f_max, v_max, payload: float | None = None,
                height_up=0.025, span=0.305, height_down=None, orientation_deg=0.0,
                dwell=0.0, center=None, blend_fraction=0.9, method="own"):
@@ -189,7 +298,10 @@ def cycle_time(robot: RobotParams, f_max, v_max, payload: float | None = None,
     path, info = fit_pick_place(rob, height_up, span, height_down, orientation_deg, center,
                                 blend_fraction)
     back = BlendedPath(path.points[::-1], path.blend)
-    moves = [time_optimal(rob, pp, f_max, v_max, method=method) for pp in (path, back)]
+    try:
+        moves = [time_optimal(rob, pp, f_max, v_max, method=method) for pp in (path, back)]
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"payload {rob.m_load:g} kg: {exc}") from None
     T = sum(m.duration for m in moves) + 2.0 * dwell
     # which limit is active, share of the moving time
     f_lim = np.broadcast_to(np.asarray(f_max, dtype=float), (3,))
@@ -251,8 +363,9 @@ def add_parser(subparsers):
                                   "[transmission]")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--verify", action="store_true",
-                   help="also play the limiting case on the MuJoCo plant under CTC and report "
-                        "its peak force")
+                   help="also play the cycle of every payload on the MuJoCo plant under CTC and "
+                        "report its peak force and tracking error (exit status 1 and "
+                        "\"complete\": false if one is outside the documented tolerance)")
     p.add_argument("--force", action="store_true", help="overwrite earlier lindelta results")
     p.set_defaults(func=run)
     return p
@@ -314,6 +427,13 @@ def run(args) -> int:
     from .sizing import plot_sizing, sizing
 
     robot, spec, tr = load_cycle_config(args.config)
+    try:
+        check_work(robot, spec)
+    except ConfigError as exc:
+        raise ConfigError(f"{args.config}: {exc}", source=str(args.config), table=exc.table,
+                          key=exc.key) from None
+    except WorkspaceError as exc:      # the cycle does not fit even scaled to 1/1000
+        raise WorkspaceError(f"{args.config}: [cycle]: {exc}") from None
     out = OutputDir(args.out, force=args.force)
     names = ["cycle.json", "cycle_table.md", "cycle_vs_payload.png", "cycle_forces.png",
              "cycle_timeseries.csv", "cycle_sizing.png"]
@@ -327,10 +447,20 @@ def run(args) -> int:
     v_max = v_max[0] if len(v_max) == 1 else v_max
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rows = cycle_table(robot, f_max, v_max, spec["payloads"], **geo)
+        try:
+            rows = cycle_table(robot, f_max, v_max, spec["payloads"], **geo)
+        except WorkspaceError as exc:
+            raise WorkspaceError(f"{args.config}: {exc}") from None
     scaled = [str(w.message) for w in caught]
     elapsed = time.perf_counter() - t0
     limiting = max(rows, key=lambda r: r["cycle_time_s"])
+    if limiting["cycle_time_s"] > MAX_CYCLE_S:   # slow where the force limit barely holds it
+        raise ConfigError(f"{args.config}: [actuators]: with payload "
+                          f"{limiting['payload_kg']:g} kg the cycle lasts "
+                          f"{limiting['cycle_time_s']:.4g} s, "
+                          f"{_samples_text(limiting['cycle_time_s'])}"
+                          f"; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise the limits",
+                          source=str(args.config), table="actuators")
     cyc = PickPlaceCycle(limiting["moves"][0].path, spec["dwell"], timed=limiting["moves"])
     t = np.linspace(0.0, cyc.duration, max(int(cyc.duration * 2000), 200) + 1)
     q, qd, qdd, f = forces_along(limiting["robot"], cyc, t)
@@ -343,7 +473,7 @@ def run(args) -> int:
     size = sizing(run_, tr, limiting["robot"])
     verify = None
     if args.verify:
-        verify = verify_on_mujoco(limiting["robot"], cyc, f_max)
+        verify = verify_payloads(rows, spec["dwell"], f_max)
     _plots(rows, limiting, paths["cycle_vs_payload.png"], paths["cycle_forces.png"], t, f, qd,
            spec)
     plot_sizing(run_, paths["cycle_sizing.png"], tr,
@@ -355,7 +485,8 @@ def run(args) -> int:
         for k in range(t.size):
             fh.write(",".join(f"{v:.9g}" for v in (t[k], *p[k], *q[k], *qd[k], *f[k])) + "\n")
     table = [{k: v for k, v in r.items() if k not in ("moves", "robot")} for r in rows]
-    doc = {"lindelta_version": __version__, "complete": True, "source": str(args.config),
+    ok = verify is None or verify["ok"]
+    doc = {"lindelta_version": __version__, "complete": ok, "source": str(args.config),
            "robot": robot.to_dict(), "actuators": {"force_limit_N": spec["force_limit"],
                                                    "speed_limit_m_s": spec["speed_limit"]},
            "cycle": {k: spec[k] for k in _CYCLE_KEYS}, "table": table,
@@ -363,6 +494,8 @@ def run(args) -> int:
                              "peak_force_over_limit": float(np.abs(f).max() /
                                                             np.max(spec["force_limit"]))},
            "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed}
+    if not ok:
+        doc["incomplete_reason"] = verify["message"]
     from .sizing import verdict
 
     motor = verdict(size)
@@ -380,9 +513,54 @@ def run(args) -> int:
     if motor:
         print(f"limiting case (payload {limiting['payload_kg']:.3g} kg), {motor}")
     if verify is not None:
-        print(f"MuJoCo under CTC, limiting case: peak force {verify['peak_force_over_limit']:.4f} "
-              f"of the limit, max tracking error {verify['max_error_m'] * 1e3:.3f} mm")
+        for v in verify["payloads"]:
+            print(f"MuJoCo under CTC, payload {v['payload_kg']:.3g} kg: peak force "
+                  f"{v['peak_force_over_limit']:.4f} of the limit, max tracking error "
+                  f"{v['max_error_m'] * 1e3:.3f} mm" + ("" if v["ok"] else
+                                                       " (outside the tolerance)"))
+        if not ok:
+            import sys
+
+            print(f"lindelta: warning: {verify['message']}; {args.out}/cycle.json says "
+                  f"\"complete\": false", file=sys.stderr)
+            return 1
     return 0
+
+
+#: what ``cycle --verify`` holds the MuJoCo replay to (docs/planning.md): the
+#: peak force at most this fraction of the limit, and the tracking error
+VERIFY_FORCE = 1.02
+VERIFY_ERROR_M = 1e-4
+
+
+def verify_payloads(rows, dwell, f_max, kp=1500.0, kv=200.0) -> dict:
+    """:func:`verify_on_mujoco` for the cycle of every payload of ``rows``
+    (:func:`cycle_table`), each held to :data:`VERIFY_FORCE` and
+    :data:`VERIFY_ERROR_M`. Returns ``payloads`` (one dict each, with
+    ``ok``), ``ok`` (all of them) and ``message`` (which ones fail and by
+    how much, or None)."""
+    from .motion import PickPlaceCycle
+
+    out = []
+    for r in rows:
+        cyc = PickPlaceCycle(r["moves"][0].path, dwell, timed=r["moves"])
+        v = verify_on_mujoco(r["robot"], cyc, f_max, kp=kp, kv=kv)
+        v["payload_kg"] = r["payload_kg"]
+        v["ok"] = bool(v["peak_force_over_limit"] <= VERIFY_FORCE and
+                       v["max_error_m"] <= VERIFY_ERROR_M)
+        out.append(v)
+    bad = [v for v in out if not v["ok"]]
+    msg = None
+    if bad:
+        msg = (f"the MuJoCo check is outside its tolerance (peak force <= {VERIFY_FORCE:g} of "
+               f"the limit, tracking error <= {VERIFY_ERROR_M * 1e3:g} mm) for "
+               f"{len(bad)} of {len(out)} payloads: " +
+               "; ".join(f"{v['payload_kg']:.3g} kg: {v['peak_force_over_limit']:.4f}, "
+                         f"{v['max_error_m'] * 1e3:.3f} mm" for v in bad))
+    return {"payloads": out, "ok": not bad, "message": msg,
+            "tolerance": {"peak_force_over_limit": VERIFY_FORCE, "max_error_m": VERIFY_ERROR_M},
+            "controller": {"type": "ctc", "model": "rigid-rod (exact)", "kp": kp, "kv": kv,
+                           "rate_hz": 1000.0}}
 
 
 def verify_on_mujoco(robot: RobotParams, traj, f_max, kp=1500.0, kv=200.0):
