@@ -350,7 +350,7 @@ def test_forced_rerun_leaves_no_stale_output_of_an_earlier_run(tmp_path):
     second.finish()
     assert sorted(p.name for p in d.iterdir()) == [".lindelta-output", "notes.txt",
                                                    "results.json"]
-    assert (d / ".lindelta-output").read_text().split() == ["results.json"]
+    assert lio.marker_names(d) == ["results.json"]
 
 
 def test_a_directory_claimed_by_a_run_that_wrote_nothing_is_reusable(tmp_path):

@@ -481,37 +481,108 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     return "interrupted before its results were all written: " + "; ".join(parts)
 
 
+#: argparse destinations that name outputs, not inputs
+_OUTPUT_ARGS = frozenset({"out", "func", "command"})
+
+
+def _writer(args) -> str:
+    """The command recorded as the writer of an output directory's files:
+    the subcommand (calibrate's plan and fit are two commands: a fit never
+    removes the plan it measured)."""
+    name = str(getattr(args, "command", "") or "")
+    if name == "calibrate" and getattr(args, "plan", None):
+        return "calibrate --plan"
+    return name
+
+
+def _input_files(args) -> list:
+    """The files a command line names as inputs (a config, a log, the
+    measurements): every argument but ``--out`` that is an existing file."""
+    out = []
+    for key, value in vars(args).items():
+        if key in _OUTPUT_ARGS:
+            continue
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            if isinstance(v, (str, os.PathLike)) and str(v) and os.path.isfile(v):
+                out.append(v)
+    return out
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: one line ``lindelta: warning: ...``."""
+    text = " ".join(str(message).split())
+    print(f"lindelta: warning: {text}", file=sys.stderr, flush=True)
+
+
+def _released_text(restored) -> str:
+    """What a Ctrl-C or an error left of the directories it had claimed and
+    not written to: nothing."""
+    return (f"; {' and '.join(map(str, restored))} "
+            f"{'is' if len(restored) == 1 else 'are'} as before (nothing was written)"
+            if restored else "")
+
+
 def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
-    argparse usage errors exit with status 2 (SystemExit)."""
-    from .io import starts
+    argparse usage errors exit with status 2. A command that ends with an
+    error or a Ctrl-C before it wrote an output leaves its output directory
+    as it found it (:meth:`lindelta.io.OutputDir.abort`)."""
+    import warnings
 
-    first = starts()
+    from .io import abort_open_outputs, clear_inputs, open_serial, set_command, starts
+
+    first, opened = starts(), open_serial()
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return _main(argv, first, opened, abort_open_outputs)
+        finally:
+            set_command(None)
+            clear_inputs()
+
+
+def _main(argv, first, opened, abort) -> int:
+    from .io import protect_inputs, set_command
+
     try:  # building the parser imports the plug-ins (MuJoCo): Ctrl-C may come then too
         args = build_parser().parse_args(argv)
+        set_command(_writer(args))
+        protect_inputs(*_input_files(args))
         return args.func(args)
     except KeyboardInterrupt as exc:
-        print(f"lindelta: {_interrupted_text(exc, first)}", file=sys.stderr, flush=True)
+        restored = abort(opened)
+        text = _interrupted_text(exc, first)
+        if text == "interrupted" and restored:
+            text += " before it wrote any result" + _released_text(restored)
+        print(f"lindelta: {text}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     except SimulationInterrupted as exc:
+        abort(opened)
         _err(exc)
         return EXIT_INTERRUPTED
     except SimulationError as exc:
+        abort(opened)
         _err(exc)
         return EXIT_FAILED_RUN
     except LindeltaError as exc:
+        abort(opened)
         _err(exc)
         return EXIT_BAD_INPUT
     except OSError as exc:
+        abort(opened)
         # a path the user gave cannot be read or written (permissions, missing
         # directories, full disk): say which and why, without a traceback
         _err(_os_message(exc))
         return EXIT_BAD_INPUT
     except ModuleNotFoundError as exc:
+        abort(opened)
         if exc.name and exc.name.startswith("lindelta."):
             _err(f"this part of lindelta is not installed: module {exc.name} is missing")
             return EXIT_BAD_INPUT
+        raise
+    except BaseException:
+        abort(opened)
         raise
 
 

@@ -4,9 +4,19 @@
   renamed (``os.replace``), so a killed run leaves the old file or the new one,
   never a half-written file under the final name.
 * An output directory is marked with ``.lindelta-output`` listing the files
-  lindelta wrote there (its manifest). A directory that already holds results
-  is refused unless ``force=True``; even then only files lindelta wrote are
-  replaced, and nothing else is deleted.
+  lindelta wrote there and which command wrote each (its manifest). A
+  directory that already holds results is refused unless ``force=True``; even
+  then only files lindelta wrote are replaced, and a run removes only the
+  files of an earlier run *of the same command* that it did not write again:
+  never another command's files, never the command's own input
+  (:func:`protect_inputs`). The manifest is trusted only within the
+  directory: an entry that is not a plain file name there (``../x``, an
+  absolute path, a symbolic link) is ignored with a warning, never
+  replaced or removed. Output names are plain file names
+  (:func:`safe_name` makes one from a user-given name).
+* A run that raises before it wrote any output (:meth:`OutputDir.abort`)
+  leaves the directory as it found it: no ``RUNNING``, lock or new manifest
+  entries, and no directory at all if the run created it.
 * Temporary files are recorded too: while an :class:`OutputDir` is open, each
   temporary that an atomic write into it creates is appended to
   ``.lindelta-temps`` (its name and inode number) and struck off when it is
@@ -31,13 +41,16 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
 import json
 import os
+import re
 import socket
 import stat
 import sys
 import tempfile
 import threading
+import warnings
 import weakref
 from pathlib import Path
 
@@ -55,6 +68,107 @@ TEMPS = ".lindelta-temps"
 _INTERNAL = frozenset({MARKER, LOCK, TEMPS})
 _LOCK_HEAD = "lindelta output-directory lock"
 _TEMPS_HEAD = "# lindelta temporary files: one JSON line each, +created / -renamed or removed"
+_MARKER_HEAD = ("# lindelta output manifest 2: one line per file lindelta wrote here, "
+                "<file name><TAB><the command that wrote it>")
+#: the writer recorded for an OutputDir opened outside the command line
+API_WRITER = "python"
+_COMMAND = [API_WRITER]
+#: (st_dev, st_ino) and realpath of the files the running command reads
+_INPUTS: dict = {}
+#: characters allowed in a file name made from a user-given name
+_NAME_OK = re.compile(r"[^A-Za-z0-9._+-]+")
+
+
+def set_command(name: str) -> None:
+    """Name the command that later OutputDirs of this process record as the
+    writer of their files (the CLI sets it: "simulate", "plot", ...)."""
+    _COMMAND[0] = str(name) if name else API_WRITER
+
+
+def protect_inputs(*paths) -> None:
+    """Record files the running command reads: no OutputDir of this process
+    writes over them or removes them (``--force`` into the directory that
+    holds the command's input). Paths that are not existing files are
+    skipped."""
+    for path in paths:
+        try:
+            st = os.stat(path)
+        except (OSError, TypeError, ValueError):
+            continue
+        if stat.S_ISREG(st.st_mode):
+            _INPUTS[(st.st_dev, st.st_ino)] = os.path.realpath(path)
+
+
+def clear_inputs() -> None:
+    """Forget the inputs recorded by :func:`protect_inputs`."""
+    _INPUTS.clear()
+
+
+def _is_input(path: Path) -> bool:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    return (st.st_dev, st.st_ino) in _INPUTS
+
+
+def safe_name(text) -> str:
+    """A plain file name made from a user-given name (a scenario, a run):
+    letters, digits and ``._+-`` kept, every other run of characters
+    replaced by ``_``, no leading dot; when anything was changed, 8 hex
+    digits of the name's SHA-256 are appended so that two names never give
+    the same file. ``safe_name("../../../evil") == "evil-<8 hex>"``."""
+    text = str(text)
+    s = _NAME_OK.sub("_", text).lstrip("._")[:80] or "_"
+    if s != text:
+        s = s.rstrip("_") or "_"
+        s += "-" + hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return s
+
+
+def _plain_name_problem(name) -> str | None:
+    """Why ``name`` is not a plain file name (one path component), or None."""
+    if not isinstance(name, str) or not name:
+        return "an empty name"
+    if name in (".", "..") or "/" in name or "\\" in name or (os.altsep and os.altsep in name):
+        return "not a plain file name (it has a directory part)"
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return "a name with control characters"
+    return None
+
+
+def read_marker(directory) -> dict:
+    """The manifest of an output directory: file name -> the command that
+    wrote it (None for a manifest of lindelta <= 0.1, which did not say), in
+    the order written; {} when there is none. Entries are as recorded:
+    :class:`OutputDir` checks them before trusting them."""
+    path = Path(directory) / MARKER
+    try:
+        text = path.read_bytes()[:10_000_000].decode("utf-8", "replace")
+    except FileNotFoundError:
+        return {}
+    lines = text.splitlines()
+    out: dict = {}
+    if lines and lines[0].startswith("# lindelta output manifest"):
+        for ln in lines[1:]:
+            if not ln or ln.startswith("#"):
+                continue
+            name, tab, by = ln.partition("\t")
+            out[name] = by if tab and by and by != "?" else None
+    else:
+        for ln in lines:
+            if ln:
+                out[ln] = None
+    return out
+
+
+def marker_names(directory) -> list:
+    """The file names the manifest of ``directory`` lists (see :func:`read_marker`)."""
+    return list(read_marker(directory))
+
+
+def _marker_text(entries: dict) -> str:
+    return _MARKER_HEAD + "\n" + "".join(f"{n}\t{b or '?'}\n" for n, b in entries.items())
 
 
 def _umask() -> int:
@@ -74,6 +188,7 @@ _TRACKED_LOCK = threading.Lock()
 # directory: it grows with the directories, not with the runs)
 _RUNS: dict = {}
 _STARTS = [0]
+_OPENED = [0]
 
 
 def _tracker(directory: Path):
@@ -363,10 +478,18 @@ class OutputDir:
         Allow writing into a directory that already holds lindelta results,
         or beside other files. Only files lindelta wrote are ever replaced;
         an output whose name is taken by a file lindelta did not write is
-        refused. Temporary files recorded by a killed lindelta run are removed.
+        refused. :meth:`finish` removes only the files of an earlier run of
+        the same command (``writer``) that this run did not write again.
+        Temporary files recorded by a killed lindelta run are removed.
     lock : DirLock, optional
         A lock on ``path`` already taken (by a caller that must look at the
         directory before deciding ``force``); default: take one now.
+    writer : str, optional
+        The command recorded as the writer of this run's files (default:
+        the one named by :func:`set_command`, "python" outside the CLI).
+    inputs : paths, optional
+        Files this run reads (besides those of :func:`protect_inputs`):
+        never written over or removed.
 
     Raises
     ------
@@ -375,11 +498,17 @@ class OutputDir:
         holding results or other files without ``force``.
     """
 
-    def __init__(self, path, force: bool = False, lock: DirLock | None = None):
+    def __init__(self, path, force: bool = False, lock: DirLock | None = None,
+                 writer: str | None = None, inputs=()):
         self.path = Path(path)
+        self.writer = str(writer) if writer else _COMMAND[0]
+        self._thread = threading.get_ident()
+        protect_inputs(*inputs)
         p = self.path
         if p.exists() and not p.is_dir():
             raise OutputError(f"output path {str(p)!r} exists and is not a directory")
+        #: the directory did not exist before this run (abort() removes it again)
+        self.created = not p.exists()
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -394,17 +523,51 @@ class OutputDir:
                 self._lock.release()
             raise
 
+    def _trusted(self, entries: dict) -> dict:
+        """The manifest entries that name a plain file in this directory
+        (after resolving symbolic links); the others are ignored with a
+        warning: the manifest is never trusted beyond the directory."""
+        real = os.path.realpath(self.path)
+        good, bad = {}, []
+        for name, by in entries.items():
+            why = _plain_name_problem(name) or (
+                "a lindelta-internal name" if name in _INTERNAL else None)
+            if why is None:
+                f = self.path / name
+                if f.is_symlink():
+                    why = "a symbolic link (lindelta writes none)"
+                elif os.path.dirname(os.path.realpath(f)) != real:
+                    why = "outside the directory"
+            if why is None:
+                good[name] = by
+            else:
+                bad.append((name, why))
+        if bad:
+            shown = "; ".join(f"{n!r} ({w})" for n, w in bad[:3])
+            warnings.warn(f"{str(self.path / MARKER)!r} lists {len(bad)} entr"
+                          f"{'y' if len(bad) == 1 else 'ies'} that {'is' if len(bad) == 1 else 'are'}"
+                          f" not a file lindelta wrote in this directory: {shown}"
+                          f"{'; ...' if len(bad) > 3 else ''}; ignored (never replaced or removed)",
+                          stacklevel=4)
+        return good
+
     def _open(self, force: bool) -> None:
         p = self.path
         existing = [x.name for x in p.iterdir() if x.name not in (LOCK, TEMPS)]
         marker = p / MARKER
-        self.written: list[str] = []
+        if marker.exists() and (marker.is_symlink() or not marker.is_file()):
+            raise OutputError(f"{str(marker)!r} is not a regular file; lindelta keeps its record "
+                              f"of the files it wrote there: move it away")
+        self._marker_existed = marker.exists()
+        #: name -> writer of the files lindelta wrote here (the manifest)
+        self.owners: dict = self._trusted(read_marker(p)) if marker.exists() else {}
+        self._orig_owners = dict(self.owners)
+        self._running_before = (p / RUNNING).exists()
         if marker.exists():
-            self.written = [ln for ln in marker.read_text().splitlines() if ln]
             # a run refused or interrupted before it wrote any output left only
             # its marks (RUNNING, the marker): with nothing else there, nothing
             # to protect, and the directory is reusable without --force
-            outputs = [n for n in self.written if n != RUNNING and (p / n).exists()]
+            outputs = [n for n in self.owners if n != RUNNING and (p / n).exists()]
             others = [n for n in existing if n not in (MARKER, RUNNING)]
             if not force and (outputs or others):
                 raise OutputError(
@@ -415,14 +578,15 @@ class OutputDir:
                 f"output directory {str(p)!r} is not empty ({len(existing)} entries, e.g. "
                 f"{sorted(existing)[0]!r}); choose an empty or new directory, or pass --force "
                 f"to write beside those files (lindelta never deletes files it did not write)")
-        # what this run writes; finish() removes lindelta's files of an earlier
-        # run that this one did not write again (so no stale output survives)
+        # what this run writes; finish() removes this command's files of an
+        # earlier run that this one did not write again (so no stale output survives)
         self.claimed: set = set()
+        self._before: dict = {}  # name -> the file's identity when claimed (abort())
         self._live_temps: dict = {}
         self._temps_fd = None
         self._remove_recorded_temps()
         # files that were here and that lindelta did not write: never replaced
-        self.foreign = {x.name for x in p.iterdir()} - set(self.written) - _INTERNAL
+        self.foreign = {x.name for x in p.iterdir()} - set(self.owners) - _INTERNAL
         self._temps_fd = os.open(p / TEMPS, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND
                                  | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0),
                                  0o644)
@@ -431,12 +595,22 @@ class OutputDir:
         self._temps_cell = [self._temps_fd]
         with _TRACKED_LOCK:
             _TRACKED[os.path.realpath(p)] = self._ref
+            _OPENED[0] += 1
+            self._serial = _OPENED[0]
         weakref.finalize(self, OutputDir._untrack, os.path.realpath(p), self._ref,
                          self._temps_cell)
         try:
-            atomic_write_text(marker, "\n".join(self.written) + ("\n" if self.written else ""))
+            self._write_marker()
         except OSError as exc:
             raise OutputError(f"output directory {str(p)!r} is not writable: {exc.strerror}") from None
+
+    @property
+    def written(self) -> list:
+        """The file names the manifest lists (any writer), in order."""
+        return list(self.owners)
+
+    def _write_marker(self) -> None:
+        atomic_write_text(self.path / MARKER, _marker_text(self.owners))
 
     @staticmethod
     def _untrack(key, ref, cell) -> None:
@@ -499,19 +673,41 @@ class OutputDir:
 
     # ----------------------------------------------------------------------- #
     def file(self, name: str) -> Path:
-        """Path of output ``name``, recorded as lindelta's own.
+        """Path of output ``name``, recorded as this command's own.
 
-        Raises OutputError if a file of that name was already in the directory
-        and lindelta did not write it (even with force)."""
-        if name in self.foreign or name in _INTERNAL:
+        Raises OutputError if ``name`` is not a plain file name (make one
+        with :func:`safe_name`), if a file of that name was already in the
+        directory and lindelta did not write it (even with force), or if it
+        is an input of the running command."""
+        why = _plain_name_problem(name)
+        if why is not None:
+            raise OutputError(f"output name {name!r} is {why}; lindelta writes only plain file "
+                              f"names inside {str(self.path)!r}")
+        if name in self.foreign or name in _INTERNAL or (self.path / name).is_symlink():
             raise OutputError(
                 f"refusing to overwrite {str(self.path / name)!r}: lindelta did not write it; "
                 f"move it away or choose another output directory")
-        self.claimed.add(name)
-        if name not in self.written:
-            self.written.append(name)
-            atomic_write_text(self.path / MARKER, "\n".join(self.written) + "\n")
+        if _is_input(self.path / name):
+            raise OutputError(
+                f"refusing to write {str(self.path / name)!r}: it is an input of this command "
+                f"(lindelta never writes over its own input); choose another --out")
+        if name not in self.claimed:
+            self.claimed.add(name)
+            self._before[name] = _identity(self.path / name)
+        # a RUNNING that another command left stays that command's (its run
+        # is incomplete whatever this one does)
+        by = self._running_owner() if name == RUNNING else self.writer
+        if self.owners.get(name, object()) != by or name not in self.owners:
+            self.owners[name] = by
+            self._write_marker()
         return self.path / name
+
+    def _running_owner(self) -> str:
+        """Who owns RUNNING: the command that left one (a manifest of
+        lindelta <= 0.1 did not say: this one), else this one."""
+        if self._running_before and self._orig_owners.get(RUNNING):
+            return self._orig_owners[RUNNING]
+        return self.writer
 
     def start(self) -> None:
         """Mark the directory as holding an incomplete run."""
@@ -522,21 +718,63 @@ class OutputDir:
                                                   False]
 
     def finish(self) -> None:
-        """Mark the run complete, remove lindelta's outputs of an earlier run
-        in this directory that this run did not write again, and release the
-        directory (:meth:`close`)."""
-        (self.path / RUNNING).unlink(missing_ok=True)
-        stale = [n for n in self.written if n not in self.claimed or n == RUNNING]
-        for name in stale:
-            if name != RUNNING:
-                (self.path / name).unlink(missing_ok=True)
-            self.written.remove(name)
-        atomic_write_text(self.path / MARKER, "\n".join(self.written) + ("\n" if self.written else ""))
+        """Mark the run complete, remove this command's outputs of an earlier
+        run in this directory that this run did not write again (never
+        another command's files, never an input), and release the directory
+        (:meth:`close`). A ``RUNNING`` that another command left (its run
+        is still incomplete) stays."""
+        if self._running_owner() == self.writer:
+            (self.path / RUNNING).unlink(missing_ok=True)
+            self.owners.pop(RUNNING, None)
+        for name, by in list(self.owners.items()):
+            if name == RUNNING or name in self.claimed or by != self.writer:
+                continue
+            f = self.path / name
+            if not _is_input(f):
+                f.unlink(missing_ok=True)
+                del self.owners[name]
+        self._write_marker()
         with _TRACKED_LOCK:  # complete only now that the earlier run's leftovers are gone
             run = _RUNS.get(os.path.realpath(self.path))
             if run is not None:
                 run[3] = True
         self.close()
+
+    def abort(self) -> bool:
+        """Release the directory after an error. If this run wrote none of
+        its outputs, leave the directory as it was found: the manifest
+        restored, no ``RUNNING`` of this run, and the directory removed if
+        this run created it and it is empty; returns True. Otherwise keep
+        ``RUNNING`` (the directory is incomplete), record only the outputs
+        really written, and return False. Idempotent."""
+        if getattr(self, "_temps_fd", None) is None:
+            return False
+        p = self.path
+        changed = [n for n in self.claimed
+                   if n != RUNNING and _identity(p / n) != self._before.get(n)]
+        if not changed:
+            if not self._running_before:
+                (p / RUNNING).unlink(missing_ok=True)
+            self.owners = dict(self._orig_owners)
+        else:
+            self.owners = {**self._orig_owners,
+                           **{n: self.writer for n in changed},
+                           **({RUNNING: self.owners.get(RUNNING, self.writer)}
+                              if (p / RUNNING).exists() else {})}
+        with contextlib.suppress(OSError):
+            if self.owners or self._marker_existed:
+                self._write_marker()
+            else:
+                (p / MARKER).unlink(missing_ok=True)
+        with _TRACKED_LOCK:
+            run = _RUNS.get(os.path.realpath(p))
+            if run is not None and not changed:
+                del _RUNS[os.path.realpath(p)]
+        self.close()
+        if not changed and self.created:
+            with contextlib.suppress(OSError):
+                p.rmdir()  # only if empty
+        return not changed
 
     def close(self) -> None:
         """Release the directory: stop recording temporaries (removing the
@@ -552,5 +790,41 @@ class OutputDir:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None:
+            self.abort()
+        else:
+            self.close()
+
+
+def _identity(path: Path):
+    """What tells whether a file was written since: None if it is missing."""
+    try:
+        st = os.stat(path, follow_symlinks=False)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def open_serial() -> int:
+    """How many OutputDirs this process has opened so far (pass it to
+    :func:`abort_open_outputs` to act on the later ones only)."""
+    with _TRACKED_LOCK:
+        return _OPENED[0]
+
+
+def open_outputs(after: int = 0) -> list:
+    """The OutputDirs of this thread that are open (not finished or
+    closed), of those opened after the ``after``-th (:func:`open_serial`)."""
+    with _TRACKED_LOCK:
+        refs = list(_TRACKED.values())
+    me = threading.get_ident()
+    return [od for od in (r() for r in refs)
+            if od is not None and od._thread == me and od._serial > after]
+
+
+def abort_open_outputs(after: int = 0) -> list:
+    """:meth:`OutputDir.abort` every open OutputDir of this thread opened
+    after the ``after``-th: what the CLI does when a command ends with an
+    error or a Ctrl-C. Returns the paths left as they were found."""
+    return [od.path for od in open_outputs(after) if od.abort()]

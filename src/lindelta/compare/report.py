@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..io import atomic_savefig, atomic_write_text
+from ..io import atomic_savefig, atomic_write_text, safe_name
 from .metrics import METRICS
 
 #: metrics drawn in the overview figure (those of them the spec asks for)
@@ -166,5 +166,5 @@ def traces(spec, records, out) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
         fig.subplots_adjust(left=0.11, right=0.98, bottom=0.12, top=0.92)
-        atomic_savefig(fig, out.file(f"traces_{s}.png"), dpi=100)
+        atomic_savefig(fig, out.file(f"traces_{safe_name(s)}.png"), dpi=100)
         plt.close(fig)

@@ -342,7 +342,9 @@ class MujocoPlant(Plant):
         try:
             self.model = m = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
-            raise ParameterError(f"MuJoCo cannot build this robot: {exc}") from None
+            why = " ".join(str(exc).replace("\\n", "\n").split())  # one line, MuJoCo's words
+            why = why[len("Error: "):] if why.startswith("Error: ") else why
+            raise ParameterError(f"MuJoCo cannot build this robot: {why}") from None
         self.data = d = mujoco.MjData(m)
 
         jid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731

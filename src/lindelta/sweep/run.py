@@ -14,7 +14,7 @@ import numpy as np
 
 from .._util import jsonable
 from ..errors import Interrupted, LindeltaError, OutputError, ParameterError, SimulationError
-from ..io import MARKER, DirLock, OutputDir, atomic_write_json
+from ..io import MARKER, DirLock, OutputDir, atomic_write_json, marker_names
 from .executors import (DEFAULT_WORKER_TIMEOUT, ExecutionError, LocalPool, make_executor,
                         run_journaled)
 from .journal import invocation_history, new_invocation, read_runs
@@ -147,7 +147,7 @@ def _claimed_before_start(p: Path) -> bool:
     else is there, and no run was saved."""
     from ..io import LOCK, RUNNING, TEMPS
 
-    written = set((p / MARKER).read_text().split())
+    written = set(marker_names(p))
     if not written <= set(OUTPUTS) | {"runs.jsonl", RUNNING}:
         return False
     if {x.name for x in p.iterdir()} - {MARKER, LOCK, TEMPS} - written:
@@ -171,7 +171,7 @@ def _open_dir(spec: SweepSpec, out_dir, force: bool):
         sj = p / "sweep.json"
         ours = p / MARKER
         old = None
-        if sj.exists() and ours.exists() and "sweep.json" in ours.read_text().split():
+        if sj.exists() and ours.exists() and "sweep.json" in marker_names(p):
             try:
                 old = json.loads(sj.read_text())
             except (OSError, ValueError):
