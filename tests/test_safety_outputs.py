@@ -1,0 +1,223 @@
+"""Output directories never lose data (issue 18): the manifest
+``.lindelta-output`` is trusted only inside ``--out``, names from input files
+never become paths unchecked, ``--force`` removes only the files the same
+command wrote (never another command's, never the command's own input), and
+a command refused after it claimed ``--out`` leaves the directory as it was."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from lindelta.cli import main
+
+from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
+
+MARKER = ".lindelta-output"
+
+
+def run(capsys, argv):
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def base(tmp_path):
+    p = tmp_path / "base.toml"
+    p.write_text(BASE)
+    return p
+
+
+def names(d: Path) -> set:
+    return {x.name for x in d.iterdir()}
+
+
+# --------------------------------------------------------------------------- #
+# the manifest is never trusted beyond --out
+
+def test_malicious_marker_deletes_nothing_outside_out(tmp_path, base, capsys):
+    outside = tmp_path / "victim.txt"
+    outside.write_text("keep me")
+    absolute = tmp_path / "abs_victim.txt"
+    absolute.write_text("keep me too")
+    out = tmp_path / "shared" / "out"
+    out.mkdir(parents=True)
+    (out / MARKER).write_text(f"results.json\n../../victim.txt\n{absolute}\n")
+    code, _, err = run(capsys, ["simulate", base, "--out", out, "--force"])
+    assert code == 0, err
+    assert outside.read_text() == "keep me"
+    assert absolute.read_text() == "keep me too"
+    assert "../../victim.txt" in err and "ignored" in err  # said, one line each
+    assert all(ln.startswith("lindelta: warning:") for ln in err.strip().splitlines())
+    # the untrusted entries are not carried into the new manifest
+    text = (out / MARKER).read_text()
+    assert "victim" not in text
+
+
+def test_marker_entry_that_is_a_symlink_out_is_not_followed(tmp_path, base, capsys):
+    target = tmp_path / "precious.png"
+    target.write_bytes(b"not a figure")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "trajectory.png").symlink_to(target)
+    (out / MARKER).write_text("trajectory.png\n")
+    code, _, err = run(capsys, ["simulate", base, "--out", out, "--force"])
+    assert code == 0, err
+    assert target.read_bytes() == b"not a figure"
+    assert (out / "trajectory.png").is_symlink()
+    assert "symbolic link" in err
+
+
+COMPARE = """
+[compare]
+window = 0.05
+
+[base.plant]
+type = "rigid-rod"
+
+[base.simulation]
+duration = 0.2
+
+[controllers.ctc]
+type = "ctc"
+kp = 1500.0
+kv = 200.0
+
+[scenarios."../../../evil"]
+description = "a name that is a path"
+"""
+
+
+def test_compare_scenario_named_like_a_path_stays_inside_out(tmp_path, capsys):
+    cfg = tmp_path / "cmp.toml"
+    cfg.write_text(COMPARE)
+    out = tmp_path / "a" / "b" / "c"
+    code, _, err = run(capsys, ["compare", cfg, "--out", out])
+    assert code == 0, err
+    # nothing written above --out
+    assert not list(tmp_path.rglob("*evil*.png")) or \
+        all(out in p.parents for p in tmp_path.rglob("*evil*.png"))
+    traces = [p for p in out.iterdir() if p.name.startswith("traces_")]
+    assert len(traces) == 1 and traces[0].name.startswith("traces_evil-"), traces
+    for line in (out / MARKER).read_text().splitlines()[1:]:
+        name = line.split("\t")[0]
+        assert "/" not in name and name not in ("", ".", ".."), line
+
+
+# --------------------------------------------------------------------------- #
+# --force never removes another command's files, nor the command's input
+
+def test_plot_into_the_runs_own_directory_keeps_the_run(tmp_path, base, capsys):
+    out = tmp_path / "run"
+    assert run(capsys, ["simulate", base, "--out", out])[0] == 0
+    before = (out / "results.json").read_bytes(), (out / "timeseries.csv").read_bytes()
+    code, stdout, err = run(capsys, ["plot", out, "--out", out, "--force"])
+    assert code == 0, err
+    assert "wrote 4 figures" in stdout
+    assert ((out / "results.json").read_bytes(), (out / "timeseries.csv").read_bytes()) == before
+    assert {"trajectory.png", "forces.png", "results.json", "timeseries.csv"} <= names(out)
+    # and the run can still be plotted again, and re-simulated over its figures
+    assert run(capsys, ["plot", out, "--out", out, "--force"])[0] == 0
+    assert run(capsys, ["simulate", base, "--out", out, "--force", "--plots"])[0] == 0
+    assert {"results.json", "timeseries.csv", "trajectory.png"} <= names(out)
+
+
+def test_same_command_still_removes_its_own_stale_outputs(tmp_path, base, capsys):
+    out = tmp_path / "run"
+    assert run(capsys, ["simulate", base, "--out", out, "--plots"])[0] == 0
+    assert "forces.png" in names(out)
+    assert run(capsys, ["simulate", base, "--out", out, "--force"])[0] == 0
+    assert "forces.png" not in names(out)  # simulate's own figure of the earlier run
+
+
+def test_calibrate_fit_into_the_plan_directory_keeps_its_measurements(tmp_path, base, capsys):
+    plan = tmp_path / "plan"
+    assert run(capsys, ["calibrate", "--plan", base, "--out", plan, "--poses", 25])[0] == 0
+    meas = plan / "plan_full.csv"
+    data = meas.read_bytes()
+    code, _, err = run(capsys, ["calibrate", meas, "--config", base, "--out", plan, "--force"])
+    assert code == 0, err
+    assert meas.read_bytes() == data  # the input
+    assert {"plan.json", "plan.md", "plan_probe.csv", "calibration.json"} <= names(plan)
+
+
+def test_identify_into_the_logs_directory_keeps_the_log(tmp_path, base, capsys):
+    out = tmp_path / "run"
+    assert run(capsys, ["simulate", base, "--out", out,
+                        "--set", "simulation.duration=3"])[0] == 0
+    log = out / "timeseries.csv"
+    data = log.read_bytes()
+    code, _, err = run(capsys, ["identify", log, "--robot", base, "--model", "lumped",
+                                "--out", out, "--force"])
+    assert code == 0, err
+    assert log.read_bytes() == data and (out / "results.json").exists()
+
+
+def test_simulate_of_an_excitation_keeps_the_excitation(tmp_path, base, capsys):
+    exc = tmp_path / "exc"
+    assert run(capsys, ["excite", base, "--out", exc, "--period", 1, "--periods", 1,
+                        "--starts", 1, "--iterations", 20])[0] == 0
+    exp = exc / "experiment.toml"
+    exp.write_text(exp.read_text() + "\n# edited by the user\n")
+    kept = {n: (exc / n).read_bytes() for n in names(exc) if not n.startswith(".")}
+    code, _, err = run(capsys, ["simulate", exp, "--set", "plant.type=rigid-rod",
+                                "--out", exc, "--force"])
+    assert code == 0, err
+    for n, data in kept.items():
+        assert (exc / n).read_bytes() == data, n
+    assert "results.json" in names(exc)
+
+
+def test_an_output_named_like_the_input_is_refused_before_the_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    cfg = out / "results.json"  # a config file that happens to carry an output's name
+    cfg.write_text(BASE)
+    (out / MARKER).write_text("results.json\n")  # ... and lindelta wrote it once
+    code, _, err = run(capsys, ["simulate", cfg, "--out", out, "--force"])
+    assert code == 2 and "input" in err, err
+    assert cfg.read_text() == BASE
+    assert "RUNNING" not in names(out)
+
+
+# --------------------------------------------------------------------------- #
+# refused after --out was claimed: the directory is left as it was
+
+def _assert_untouched(out: Path):
+    assert not out.exists(), sorted(names(out))
+
+
+def test_mujoco_refusing_the_model_leaves_no_claimed_directory(tmp_path, base, capsys):
+    out = tmp_path / "mj"
+    code, _, err = run(capsys, ["simulate", base, "--set", "plant.type=mujoco",
+                                "--set", "plant.ctrlrange=1e-300", "--out", out])
+    assert code == 2, err
+    assert "\\n" not in err and len(err.strip().splitlines()) == 1, err
+    _assert_untouched(out)
+
+
+def test_refused_run_into_an_earlier_run_keeps_it_as_it_was(tmp_path, base, capsys):
+    out = tmp_path / "run"
+    assert run(capsys, ["simulate", base, "--out", out])[0] == 0
+    before = {n: (out / n).read_bytes() for n in names(out)}
+    code, _, err = run(capsys, ["simulate", base, "--set", "plant.type=mujoco",
+                                "--set", "plant.ctrlrange=1e-300", "--out", out, "--force"])
+    assert code == 2, err
+    assert {n: (out / n).read_bytes() for n in names(out)} == before
+
+
+def test_cycle_with_a_payload_it_cannot_hold_leaves_no_claimed_directory(tmp_path, capsys):
+    src = Path(__file__).resolve().parents[1] / "examples" / "pick_and_place.toml"
+    text = "\n".join("payloads = [0.0, 500.0]" if ln.startswith("payloads") else ln
+                     for ln in src.read_text().splitlines())
+    cfg = tmp_path / "cycle.toml"
+    cfg.write_text(text)
+    out = tmp_path / "cyc"
+    code, _, err = run(capsys, ["cycle", cfg, "--out", out])
+    assert code == 2, err
+    _assert_untouched(out)
