@@ -544,8 +544,9 @@ class OutputDir:
                 bad.append((name, why))
         if bad:
             shown = "; ".join(f"{n!r} ({w})" for n, w in bad[:3])
+            one = len(bad) == 1
             warnings.warn(f"{str(self.path / MARKER)!r} lists {len(bad)} entr"
-                          f"{'y' if len(bad) == 1 else 'ies'} that {'is' if len(bad) == 1 else 'are'}"
+                          f"{'y that is' if one else 'ies that are'}"
                           f" not a file lindelta wrote in this directory: {shown}"
                           f"{'; ...' if len(bad) > 3 else ''}; ignored (never replaced or removed)",
                           stacklevel=4)

@@ -17,11 +17,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels as K
-from .errors import WorkspaceError
+from .errors import ParameterError, WorkspaceError
 from .params import RobotParams
 
 #: Default bound on cond(J) beyond which a point counts as near-singular.
 COND_MAX = 100.0
+
+
+def _robot(robot, what: str):
+    """``robot``'s packed parameters (``what``: "packed" or
+    "packed_workspace"), refusing anything but a RobotParams."""
+    if not isinstance(robot, RobotParams):
+        raise ParameterError(f"robot must be a lindelta.RobotParams (e.g. RobotParams.paper()), "
+                             f"got {type(robot).__name__}", keys="robot")
+    return getattr(robot, what)
 
 
 def _as_points(x, name: str) -> tuple[np.ndarray, bool]:
@@ -59,7 +68,7 @@ def inverse(robot: RobotParams, p) -> np.ndarray:
     """
     pts, single = _as_points(p, "p")
     _check_finite(pts, "p")
-    rp = robot.packed
+    rp = _robot(robot, "packed")
     out = np.empty_like(pts)
     for k in range(pts.shape[0]):
         q, st = K.ik(rp, pts[k])
@@ -88,7 +97,7 @@ def forward(robot: RobotParams, q) -> np.ndarray:
     """
     qs, single = _as_points(q, "q")
     _check_finite(qs, "q")
-    rp = robot.packed
+    rp = _robot(robot, "packed")
     out = np.empty_like(qs)
     for k in range(qs.shape[0]):
         p, st = K.fk(rp, qs[k])
@@ -108,7 +117,7 @@ def jacobian(robot: RobotParams, p) -> np.ndarray:
     """
     pts, single = _as_points(p, "p")
     q = inverse(robot, pts)
-    rp = robot.packed
+    rp = _robot(robot, "packed")
     out = np.empty((pts.shape[0], 3, 3))
     for k in range(pts.shape[0]):
         out[k], _ = K.jac(rp, pts[k], q[k])
@@ -132,7 +141,7 @@ def accel_bias(robot: RobotParams, p, pd) -> np.ndarray:
     if vel.shape != pts.shape:
         raise WorkspaceError(f"pd must have the shape of p {pts.shape}, got {vel.shape}")
     q = inverse(robot, pts)
-    rp = robot.packed
+    rp = _robot(robot, "packed")
     out = np.empty_like(pts)
     for k in range(pts.shape[0]):
         J, _ = K.jac(rp, pts[k], q[k])
@@ -163,7 +172,8 @@ def check_point(robot: RobotParams, p, cond_max: float = COND_MAX) -> WorkspaceC
     if not single:
         raise WorkspaceError(f"check_point takes one point of shape (3,), got {pts.shape}")
     p = pts[0]
-    code, i, j, val, cond = K.check_one(robot.packed_workspace, p, float(cond_max), 1e-12)
+    code, i, j, val, cond = K.check_one(_robot(robot, "packed_workspace"), p, float(cond_max),
+                                        1e-12)
     return WorkspaceCheck(code == K.PATH_OK, _reason(robot, p, code, i, j, val, cond, cond_max),
                           float(cond))
 
@@ -216,7 +226,7 @@ def _reason(robot: RobotParams, p, code, i, j, val, cond, cond_max) -> str:
 def in_workspace(robot: RobotParams, p, cond_max: float = COND_MAX) -> np.ndarray:
     """Boolean mask (or bool) of points that pass :func:`check_point` (compiled)."""
     pts, single = _as_points(p, "p")
-    codes, _ = K.classify_points(robot.packed_workspace, np.ascontiguousarray(pts),
+    codes, _ = K.classify_points(_robot(robot, "packed_workspace"), np.ascontiguousarray(pts),
                                  float(cond_max))
     ok = codes == K.PATH_OK
     return bool(ok[0]) if single else ok
@@ -227,7 +237,7 @@ def in_workspace(robot: RobotParams, p, cond_max: float = COND_MAX) -> np.ndarra
 
 def _rest_pose(robot: RobotParams):
     p0 = np.array([0.0, 0.0, 0.5 * (robot.z_min + robot.z_max)])
-    q0, _ = K.ik(robot.packed, p0)
+    q0, _ = K.ik(_robot(robot, "packed"), p0)
     return p0, q0
 
 
@@ -277,7 +287,7 @@ def joint_ranges(robot: RobotParams, slider_margin: float = 0.01):
         q_range[i] = lo, hi
     hinge = np.empty((3, 2, 2))
     for i in range(3):
-        inc0, _ = K.joint_angles(robot.packed, p0, q0, i)
+        inc0, _ = K.joint_angles(_robot(robot, "packed"), p0, q0, i)
         hinge[i, 0] = inc0 - inc_hi, inc0 - inc_lo
         hinge[i, 1] = -skew, skew
     return q_range, hinge, p0, q0
@@ -295,7 +305,7 @@ def _point_text(p) -> str:
 
 def check_points(robot: RobotParams, t, p, cond_max: float = COND_MAX) -> None:
     """:func:`check_trajectory` for already evaluated samples p (N, 3) at times t (N,)."""
-    k, _, _ = K.check_path(robot.packed_workspace, np.ascontiguousarray(p, dtype=float),
+    k, _, _ = K.check_path(_robot(robot, "packed_workspace"), np.ascontiguousarray(p, dtype=float),
                            float(cond_max),
                            1e-12)
     if k >= 0:

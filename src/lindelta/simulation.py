@@ -25,7 +25,13 @@ callable runs the very same loop as Python code (``run_ticks.py_func``),
 with identical results. The loop runs in chunks of ticks; between chunks it
 looks for Ctrl-C (the run then stops, "interrupted at t = ...", its samples
 kept and marked incomplete) and for failures an engine reports outside its
-step.
+step. A chunk is at most the plant's ``chunk_ticks`` and at most
+:data:`CHUNK_PHYSICS_STEPS` physics steps (one tick when a tick alone has
+more), so a small physics step cannot delay the answer to Ctrl-C by more
+than one chunk of bounded work. A run has at most :data:`MAX_PHYSICS_STEPS`
+physics steps (refused before it starts, with the count), and one that will
+take more than :data:`SLOW_RUN_S` s by the speed of its first chunk says so
+(a ``UserWarning`` with the estimate) before it goes on.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ from __future__ import annotations
 import math
 import signal
 import threading
+import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,7 +49,7 @@ from . import _kernels as K
 from . import status as S
 from ._jit import JIT_ENABLED, kernel, pointer, ready
 from .controllers.base import LAW_SIG, Controller, JointReference, as_force_limit
-from .errors import ParameterError, SimulationError
+from .errors import ParameterError, SimulationError, WorkspaceError
 from .kinematics import inverse
 from .plants.base import READ_SIG, STEP_SIG
 from .sensor import SensorModel, sense
@@ -49,7 +57,7 @@ from .trajectories import check_points, joint_reference_points
 
 __all__ = ["simulate", "SimResult", "SensorModel", "SimulationInterrupted", "run_ticks",
            "substeps", "start_state", "warm_up", "MAX_TICKS", "MAX_SUBSTEPS",
-           "DEFAULT_MAX_TRACKING_ERROR"]
+           "MAX_PHYSICS_STEPS", "CHUNK_PHYSICS_STEPS", "DEFAULT_MAX_TRACKING_ERROR"]
 
 
 class SimulationInterrupted(SimulationError):
@@ -109,6 +117,14 @@ class SimResult:
 #: Largest number of physics steps per control period, and of control periods
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
+#: Largest number of physics steps of one run (control periods x steps per
+#: period): about 25 min of the rigid-rod plant's RK4 at 1.5 us a step.
+MAX_PHYSICS_STEPS = 1e9
+#: Largest number of physics steps between two looks for Ctrl-C (a chunk
+#: has at least one control period, itself at most MAX_SUBSTEPS steps).
+CHUNK_PHYSICS_STEPS = 20_000
+#: A run expected (from its first chunk) to take longer than this, s, says so.
+SLOW_RUN_S = 30.0
 #: Memory a run needs per control period, bytes: its time series, sensor
 #: streams and references, and the outputs written from them (measured:
 #: 358 MB more peak RSS for 400,000 more periods of `lindelta simulate`).
@@ -174,10 +190,26 @@ def start_state(robot, start, q_ref0, qd_ref0):
             return q_ref0.copy(), qd_ref0.copy()
         raise ParameterError(f"start must be 'paper', 'reference' or a point [x, y, z] (m), "
                              f"got {start!r}")
-    p0 = np.asarray(start, dtype=float)
+    try:
+        p0 = np.asarray(start, dtype=float)
+    except (TypeError, ValueError):
+        p0 = np.full(1, np.nan)
     if p0.shape != (3,) or not np.isfinite(p0).all():
-        raise ParameterError(f"start point must be 3 finite numbers [x, y, z] in m, got {start!r}")
-    return inverse(robot, p0), np.zeros(3)
+        raise ParameterError(f"start point must be 3 finite numbers [x, y, z] in m, got {start!r}",
+                             keys="start")
+    shown = f"[{', '.join(f'{v:.6g}' for v in p0)}] m"
+    zr = robot.z_max - robot.z_min
+    lo, hi = robot.z_min - WORKSPACE_MARGIN * zr, robot.z_max + WORKSPACE_MARGIN * zr
+    if not lo <= p0[2] <= hi:  # the loop's own bound: the run would stop at t = 0
+        raise ParameterError(f"start point {shown} is outside the workspace: z = {p0[2]:.6g} m, "
+                             f"allowed {lo:.6g} to {hi:.6g} m (z_min to z_max with a "
+                             f"{WORKSPACE_MARGIN:.0%} margin)", keys="start")
+    try:
+        q0 = inverse(robot, p0)
+    except WorkspaceError as exc:
+        raise ParameterError(f"start point {shown} cannot be reached: {exc}",
+                             keys="start") from None
+    return q0, np.zeros(3)
 
 
 # --------------------------------------------------------------------------- #
@@ -315,9 +347,13 @@ def _python_law(controller):
     ``f = controller(t, q, qd, ref)``: runs in ``run_ticks.py_func``."""
     def law(t, q, qd, qr, qdr, qddr, params, state, f):
         try:
-            out = np.asarray(controller(t, q.copy(), qd.copy(),
-                                        JointReference(qr.copy(), qdr.copy(), qddr.copy())),
-                             dtype=float)
+            out = controller(t, q.copy(), qd.copy(),
+                             JointReference(qr.copy(), qdr.copy(), qddr.copy()))
+        except Exception as exc:  # the controller's own error: named in the message
+            law.raised = exc
+            return PY_BAD_SHAPE
+        try:
+            out = np.asarray(out, dtype=float)
         except (TypeError, ValueError):
             return PY_BAD_SHAPE
         if out.shape != (3,):
@@ -326,6 +362,7 @@ def _python_law(controller):
         f[:] = out
         return 0
     law.bad = None
+    law.raised = None
     return law
 
 
@@ -460,6 +497,13 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     if n_ticks < 1 or abs(n_ticks * period - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration {duration} s is not a whole number of control periods "
                              f"({period:.9g} s)", keys="duration")
+    if n_ticks * n_sub > MAX_PHYSICS_STEPS:
+        raise ParameterError(
+            f"a run of {duration:g} s at {float(control_rate):g} Hz with physics step "
+            f"{plant.physics_dt:.3g} s is {n_ticks:,} control periods x {n_sub:,} steps = "
+            f"{n_ticks * n_sub:.3g} physics steps; at most {MAX_PHYSICS_STEPS:.0e} are allowed "
+            f"(about 25 min on the rigid-rod plant): shorten the run or use a larger "
+            f"physics_dt", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
     # the engine's own actuator limit (MuJoCo's ctrlrange) applied by the loop too, so
@@ -534,11 +578,14 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     diag_log = np.full((n, max(1, len(diag_names))), np.nan)
     info = np.zeros(6)
     sprev = np.zeros(6)
-    chunk = max(1, int(plant.chunk_ticks))
+    # a chunk of bounded work: a look for Ctrl-C at least every
+    # CHUNK_PHYSICS_STEPS physics steps (or every tick, if one has more)
+    chunk = max(1, min(int(plant.chunk_ticks), CHUNK_PHYSICS_STEPS // n_sub))
     k, st, message = 0, S.OK, ""
     intr = _INTERRUPT
     if intr.hit:  # Ctrl-C while the run was being prepared
         st = S.INTERRUPTED
+    t_start, told = time.perf_counter(), False
     while k < n and st == S.OK:
         k1 = min(n, k + chunk)
         k_next, st = loop(law, cparams, cstate, read_fn, step_fn,
@@ -555,6 +602,16 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
         k = k_next
         if st == S.OK and intr.hit and k < n:
             st = S.INTERRUPTED
+        if not told and st == S.OK and k < n:
+            told = True
+            spent = time.perf_counter() - t_start
+            left = spent * (n - k) / max(k, 1)
+            if left > SLOW_RUN_S:
+                warnings.warn(
+                    f"this run is {n_ticks:,} control periods x {n_sub:,} physics steps = "
+                    f"{n_ticks * n_sub:.3g} steps: about {left + spent:.0f} s at the speed of "
+                    f"its first {k} periods (Ctrl-C stops it, keeping the samples so far)",
+                    stacklevel=3)
     for i, name in enumerate(diag_names):
         res.extra[name] = diag_log[:, i]
     res.meta["plant_summary"] = plant.summary({nm: diag_log[:k, i]
@@ -564,7 +621,12 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
         return res
     if not message:
         tk = t[min(k, n - 1)]
-        if st == S.LAW_FAILED and info[0] == PY_BAD_SHAPE:
+        raised = getattr(law, "raised", None)
+        if st == S.LAW_FAILED and info[0] == PY_BAD_SHAPE and raised is not None:
+            why = " ".join(str(raised).split())
+            message = (f"the controller raised {type(raised).__name__}"
+                       f"{': ' + why if why else ''} at t = {t[max(k - 1, 0)]:.6g} s; run stopped")
+        elif st == S.LAW_FAILED and info[0] == PY_BAD_SHAPE:
             bad = getattr(law, "bad", None)
             message = S.message(S.BAD_SHAPE, tk, got=(f"an array of shape {bad}" if bad
                                                       else "something that is not numbers"))
@@ -582,8 +644,8 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
         if on_failure == "raise":
             raise SimulationInterrupted(message, result=out)
         return out
-    if on_failure == "raise":
-        raise SimulationError(message, result=out)
+    if on_failure == "raise":  # a Python controller's own error is kept as the cause
+        raise SimulationError(message, result=out) from getattr(law, "raised", None)
     return out
 
 
