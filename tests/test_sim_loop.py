@@ -18,7 +18,7 @@ import pytest
 import lindelta as ld
 from lindelta import kinematics
 from lindelta.errors import LindeltaError, ParameterError, SimulationError
-from lindelta.simulation import MAX_PHYSICS_STEPS
+from lindelta import simulation as sim
 
 from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
@@ -64,7 +64,7 @@ def test_physics_step_count_is_bounded_before_the_run(robot, tmp_path):
     with pytest.raises(ParameterError, match="physics steps") as info:
         ld.simulate(plant, _ctc(robot), ld.Helix.paper(), 20.0)
     assert time.perf_counter() - t0 < 10
-    assert "2e+09" in str(info.value) and f"{MAX_PHYSICS_STEPS:.0e}" in str(info.value)
+    assert "2e+09" in str(info.value) and f"{sim.MAX_PHYSICS_STEPS:.0e}" in str(info.value)
 
 
 def test_ctrl_c_is_honoured_with_a_tiny_physics_step(tmp_path):
