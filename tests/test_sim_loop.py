@@ -18,7 +18,6 @@ import pytest
 import lindelta as ld
 from lindelta import kinematics
 from lindelta.errors import LindeltaError, ParameterError, SimulationError
-from lindelta import simulation as sim
 
 from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
@@ -57,14 +56,21 @@ def test_a_python_controller_that_raises_is_named_with_its_message(robot):
     assert isinstance(info.value.__cause__, RuntimeError)  # the traceback is kept
 
 
-def test_physics_step_count_is_bounded_before_the_run(robot, tmp_path):
-    # 20 s at 1 kHz with a 1e-8 s step: 2e9 RK4 steps (about 50 min)
-    plant = ld.RigidRodPlant(robot, physics_dt=1e-8)
-    t0 = time.perf_counter()
-    with pytest.raises(ParameterError, match="physics steps") as info:
-        ld.simulate(plant, _ctc(robot), ld.Helix.paper(), 20.0)
-    assert time.perf_counter() - t0 < 10
-    assert "2e+09" in str(info.value) and f"{sim.MAX_PHYSICS_STEPS:.0e}" in str(info.value)
+def test_physics_step_count_is_bounded_before_the_run(tmp_path):
+    """20 s at 1 kHz with a 1e-8 s step: 2e9 RK4 steps (about 50 min) are
+    refused at once, with the count, and nothing is written."""
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(BASE.replace('type = "rigid-rod"', 'type = "rigid-rod"\nphysics_dt = 1e-8')
+                   .replace("duration = 0.2", "duration = 20.0"))
+    out = tmp_path / "out"
+    try:
+        proc = subprocess.run([sys.executable, "-m", "lindelta", "simulate", str(cfg),
+                               "--out", str(out)], capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("a run of 2e9 physics steps was started instead of refused")
+    assert proc.returncode == 2, proc.stderr
+    assert "2e+09 physics steps" in proc.stderr and "1e+09" in proc.stderr, proc.stderr
+    assert not out.exists()
 
 
 def test_ctrl_c_is_honoured_with_a_tiny_physics_step(tmp_path):
