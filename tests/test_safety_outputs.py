@@ -221,3 +221,48 @@ def test_cycle_with_a_payload_it_cannot_hold_leaves_no_claimed_directory(tmp_pat
     code, _, err = run(capsys, ["cycle", cfg, "--out", out])
     assert code == 2, err
     _assert_untouched(out)
+
+
+# --------------------------------------------------------------------------- #
+# Ctrl-C: what the message tells the user to do is what works
+
+def test_ctrl_c_in_a_new_directory_is_redone_without_force(tmp_path, base, capsys,
+                                                           monkeypatch):
+    import lindelta.experiments.outputs as outputs
+
+    written = outputs.write_timeseries_csv
+
+    def ctrl_c_half_way(path, *args, **kwargs):
+        written(path, *args, **kwargs)  # the CSV is written, results.json is not
+        raise KeyboardInterrupt
+
+    out = tmp_path / "new"
+    with monkeypatch.context() as m:
+        m.setattr(outputs, "write_timeseries_csv", ctrl_c_half_way)
+        code, _, err = run(capsys, ["simulate", base, "--out", out])
+    assert code == 130
+    assert "--force" not in err and "run the same command again" in err, err
+    assert (out / "RUNNING").exists()
+    code, _, err = run(capsys, ["simulate", base, "--out", out])  # as the message says
+    assert code == 0, err
+    assert not (out / "RUNNING").exists()
+    # a directory that held an earlier complete run does need --force (it is said so)
+    with monkeypatch.context() as m:
+        m.setattr(outputs, "write_timeseries_csv", ctrl_c_half_way)
+        code, _, err = run(capsys, ["simulate", base, "--out", out, "--force"])
+    assert code == 130 and "with --force, to redo it" in err, err
+    assert run(capsys, ["simulate", base, "--out", out])[0] == 2
+
+
+def test_ctrl_c_before_anything_was_written_leaves_the_directory_as_it_was(
+        tmp_path, base, capsys, monkeypatch):
+    import lindelta.config as config
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "new"
+    monkeypatch.setattr(config, "run_experiment", ctrl_c)
+    code, _, err = run(capsys, ["simulate", base, "--out", out])
+    assert code == 130 and "nothing was written" in err, err
+    assert not out.exists()

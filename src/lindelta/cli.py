@@ -448,7 +448,7 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     of the runs started after the ``after``-th (this call's); or, when it
     came after every directory was finished, that they are complete."""
     from .errors import Interrupted
-    from .io import finished_outputs, unfinished_outputs
+    from .io import finished_outputs, fresh_run, unfinished_outputs
 
     seen, e = set(), exc
     while e is not None and id(e) not in seen:  # a second Ctrl-C hides the first
@@ -474,6 +474,11 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
         parts.append(f"{are(resumable)} left marked incomplete (the file RUNNING) with its "
                      f"finished runs saved: run the same command again, without --force, "
                      f"to resume")
+    fresh = [p for p in redo if fresh_run(p)]
+    redo = [p for p in redo if p not in fresh]
+    if fresh:  # nothing there but this run's files: no --force needed
+        parts.append(f"{are(fresh)} left marked incomplete (the file RUNNING) with only this "
+                     f"run's files: run the same command again to redo it there")
     if redo:
         parts.append(f"{are(redo)} left marked incomplete (the file RUNNING), and what is "
                      f"there may mix this run's files with an earlier run's: run the command "

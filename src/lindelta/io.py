@@ -440,6 +440,26 @@ class DirLock:
                 del _HELD[self._key]
 
 
+_FRESH = "in a directory it found new or empty, by: "
+
+
+def fresh_run(directory) -> str | None:
+    """The command whose interrupted run left ``directory`` marked
+    ``RUNNING`` after finding it new or empty (it may redo the run there
+    without ``force``), or None."""
+    f = Path(directory) / RUNNING
+    try:
+        if f.is_symlink() or not f.is_file():
+            return None
+        text = f.read_bytes()[:4096].decode("utf-8", "replace")
+    except OSError:
+        return None
+    for ln in text.splitlines():
+        if ln.startswith(_FRESH):
+            return ln[len(_FRESH):].strip() or None
+    return None
+
+
 def starts() -> int:
     """How many runs this process has started in output directories so far:
     pass it to :func:`unfinished_outputs` to ask about the later ones."""
@@ -509,6 +529,7 @@ class OutputDir:
             raise OutputError(f"output path {str(p)!r} exists and is not a directory")
         #: the directory did not exist before this run (abort() removes it again)
         self.created = not p.exists()
+        self._redo = False
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -555,6 +576,7 @@ class OutputDir:
     def _open(self, force: bool) -> None:
         p = self.path
         existing = [x.name for x in p.iterdir() if x.name not in (LOCK, TEMPS)]
+        self._found_empty = not existing
         marker = p / MARKER
         if marker.exists() and (marker.is_symlink() or not marker.is_file()):
             raise OutputError(f"{str(marker)!r} is not a regular file; lindelta keeps its record "
@@ -570,7 +592,12 @@ class OutputDir:
             # to protect, and the directory is reusable without --force
             outputs = [n for n in self.owners if n != RUNNING and (p / n).exists()]
             others = [n for n in existing if n not in (MARKER, RUNNING)]
-            if not force and (outputs or others):
+            # an interrupted run of this same command, in a directory that
+            # run found new or empty, left only its own files: redo it there
+            # without --force (nothing in it is anyone else's)
+            self._redo = fresh_run(p) == self.writer and \
+                all(self.owners.get(n) == self.writer for n in existing if n != MARKER)
+            if not force and (outputs or others) and not self._redo:
                 raise OutputError(
                     f"output directory {str(p)!r} already holds lindelta results; pass --force "
                     f"(force=True) to overwrite them, or choose another directory")
@@ -711,8 +738,12 @@ class OutputDir:
         return self.writer
 
     def start(self) -> None:
-        """Mark the directory as holding an incomplete run."""
-        atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n")
+        """Mark the directory as holding an incomplete run. ``RUNNING`` says
+        whether this run found the directory new or empty (then the same
+        command may redo an interrupted run there without ``force``)."""
+        fresh = self.created or self._redo or self._found_empty
+        atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n"
+                          + (f"{_FRESH}{self.writer}\n" if fresh else ""))
         with _TRACKED_LOCK:
             _STARTS[0] += 1
             _RUNS[os.path.realpath(self.path)] = [_STARTS[0], threading.get_ident(), self.path,
