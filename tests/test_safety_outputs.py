@@ -266,3 +266,60 @@ def test_ctrl_c_before_anything_was_written_leaves_the_directory_as_it_was(
     code, _, err = run(capsys, ["simulate", base, "--out", out])
     assert code == 130 and "nothing was written" in err, err
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------- #
+# stderr: lindelta's line, not numpy's warnings beside it
+
+@pytest.fixture
+def terminal_warnings(monkeypatch):
+    """Warnings shown as Python shows them on a terminal (pytest records them
+    instead): formatted onto stderr."""
+    import sys
+    import warnings
+
+    def to_stderr(message, category, filename, lineno, file=None, line=None):
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+    monkeypatch.setattr(warnings, "showwarning", to_stderr)
+
+def test_numpy_runtime_warnings_are_not_printed_beside_the_error(tmp_path, base, capsys,
+                                                                 monkeypatch, terminal_warnings):
+    import numpy as np
+
+    import lindelta.config as config
+    from lindelta.errors import SimulationError
+
+    def overflowing_run(exp):
+        np.exp(np.array([1e6]))          # RuntimeWarning: overflow encountered in exp
+        np.mean(np.array([]))            # RuntimeWarning: Mean of empty slice
+        raise SimulationError("the plant diverged at t = 0 s; run stopped")
+
+    monkeypatch.setattr(config, "run_experiment", overflowing_run)
+    code, _, err = run(capsys, ["simulate", base, "--out", tmp_path / "o"])
+    assert code == 1
+    assert err == "lindelta: error: the plant diverged at t = 0 s; run stopped\n", err
+
+
+def test_warnings_of_a_successful_command_are_one_line_each(tmp_path, base, capsys,
+                                                             monkeypatch, terminal_warnings):
+    import warnings
+
+    import numpy as np
+
+    import lindelta.config as config
+
+    real = config.run_experiment
+
+    def run_with_warnings(exp):
+        warnings.warn("a pick-and-place cycle was\nscaled to fit")
+        np.exp(np.array([1e6]))
+        return real(exp)
+
+    monkeypatch.setattr(config, "run_experiment", run_with_warnings)
+    code, _, err = run(capsys, ["simulate", base, "--out", tmp_path / "o"])
+    assert code == 0, err
+    lines = err.strip().splitlines()
+    assert lines == ["lindelta: warning: a pick-and-place cycle was scaled to fit",
+                     lines[1]] and lines[1].startswith("lindelta: warning: 1 floating-point "
+                                                       "warning from numpy"), err

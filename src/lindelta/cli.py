@@ -513,10 +513,30 @@ def _input_files(args) -> list:
     return out
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning on the command line: one line ``lindelta: warning: ...``."""
-    text = " ".join(str(message).split())
-    print(f"lindelta: warning: {text}", file=sys.stderr, flush=True)
+class _Warnings:
+    """How the command line shows warnings: lindelta's own (UserWarning) at
+    once, one line ``lindelta: warning: ...`` each; numpy's floating-point
+    RuntimeWarnings (an overflow inside a run that then stops, a mean over
+    no samples) held back: after an error they are dropped, since the
+    error's one line says what went wrong; after success they are
+    summarised in one line."""
+
+    def __init__(self):
+        self.numeric: list = []
+
+    def show(self, message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())
+        if issubclass(category, RuntimeWarning):
+            self.numeric.append(f"{text} ({Path(str(filename)).name}:{lineno})")
+            return
+        print(f"lindelta: warning: {text}", file=sys.stderr, flush=True)
+
+    def summary(self, code: int) -> None:
+        if code == EXIT_OK and self.numeric:
+            n = len(self.numeric)
+            print(f"lindelta: warning: {n} floating-point warning{'s' if n > 1 else ''} from "
+                  f"numpy during the command (first: {self.numeric[0]})", file=sys.stderr,
+                  flush=True)
 
 
 def _released_text(restored) -> str:
@@ -538,13 +558,16 @@ def main(argv=None) -> int:
     from .io import abort_open_outputs, clear_inputs, open_serial, set_command, starts
 
     first, opened = starts(), open_serial()
+    shown = _Warnings()
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
+        warnings.showwarning = shown.show
         try:
-            return _main(argv, first, opened, abort_open_outputs)
+            code = _main(argv, first, opened, abort_open_outputs)
         finally:
             set_command(None)
             clear_inputs()
+    shown.summary(code)
+    return code
 
 
 def _main(argv, first, opened, abort) -> int:
