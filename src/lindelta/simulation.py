@@ -118,7 +118,8 @@ class SimResult:
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
 #: Largest number of physics steps of one run (control periods x steps per
-#: period): about 25 min of the rigid-rod plant's RK4 at 1.5 us a step.
+#: period). The rigid-rod plant's RK4 step took 1.5 us (issue 18: 1e8 steps
+#: in 145 s) to 7.6 us (2026-12-21, 2 cores under a load of 5.7): 25 min to 2 h.
 MAX_PHYSICS_STEPS = 1e9
 #: Largest number of physics steps between two looks for Ctrl-C (a chunk
 #: has at least one control period, itself at most MAX_SUBSTEPS steps).
@@ -501,9 +502,8 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
         raise ParameterError(
             f"a run of {duration:g} s at {float(control_rate):g} Hz with physics step "
             f"{plant.physics_dt:.3g} s is {n_ticks:,} control periods x {n_sub:,} steps = "
-            f"{n_ticks * n_sub:.3g} physics steps; at most {MAX_PHYSICS_STEPS:.0e} are allowed "
-            f"(about 25 min on the rigid-rod plant): shorten the run or use a larger "
-            f"physics_dt", keys="duration")
+            f"{n_ticks * n_sub:.3g} physics steps; at most {MAX_PHYSICS_STEPS:.0e} are allowed: "
+            f"shorten the run or use a larger physics_dt", keys="duration")
     sensor = sensor or SensorModel()
     fmax_act = as_force_limit(force_limit)
     # the engine's own actuator limit (MuJoCo's ctrlrange) applied by the loop too, so
