@@ -323,3 +323,51 @@ def test_warnings_of_a_successful_command_are_one_line_each(tmp_path, base, caps
     assert lines == ["lindelta: warning: a pick-and-place cycle was scaled to fit",
                      lines[1]] and lines[1].startswith("lindelta: warning: 1 floating-point "
                                                        "warning from numpy"), err
+
+
+# --------------------------------------------------------------------------- #
+# the library: OutputDir and safe_name
+
+@pytest.mark.parametrize("name", ["../../../evil", "/etc/passwd", "a/b", "..", ".", "",
+                                  "x\ny", "C:\\temp\\x", ".hidden", "ok-name_1.5+2"])
+def test_safe_name_is_a_plain_name_and_keeps_names_apart(name):
+    from lindelta.io import safe_name
+
+    s = safe_name(name)
+    assert s and "/" not in s and "\\" not in s and not s.startswith(".")
+    assert all(c.isalnum() or c in "._+-" for c in s), s
+    if name == "ok-name_1.5+2":
+        assert s == name  # a plain name is kept as it is
+    assert safe_name("a/b") != safe_name("a_b")  # two names never give one file
+
+
+@pytest.mark.parametrize("name", ["../x.png", "/tmp/x.png", "a/b.png", "..", ""])
+def test_outputdir_refuses_a_name_with_a_directory_part(tmp_path, name):
+    from lindelta.errors import OutputError
+    from lindelta.io import OutputDir
+
+    out = OutputDir(tmp_path / "o")
+    with pytest.raises(OutputError, match="plain file name|empty name"):
+        out.file(name)
+    out.abort()
+    assert not (tmp_path / "o").exists()
+
+
+def test_outputdir_never_writes_or_removes_its_inputs(tmp_path):
+    from lindelta.errors import OutputError
+    from lindelta.io import OutputDir, atomic_write_text
+
+    d = tmp_path / "o"
+    first = OutputDir(d, writer="cmd")
+    first.start()
+    atomic_write_text(first.file("a.csv"), "measured\n")
+    atomic_write_text(first.file("b.txt"), "b\n")
+    first.finish()
+    second = OutputDir(d, force=True, writer="cmd", inputs=[d / "a.csv"])
+    with pytest.raises(OutputError, match="input"):
+        second.file("a.csv")
+    second.start()
+    atomic_write_text(second.file("c.txt"), "c\n")
+    second.finish()
+    assert (d / "a.csv").read_text() == "measured\n"  # its input, kept
+    assert not (d / "b.txt").exists()                 # its own stale output, removed

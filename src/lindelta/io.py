@@ -104,12 +104,17 @@ def clear_inputs() -> None:
     _INPUTS.clear()
 
 
-def _is_input(path: Path) -> bool:
+def _file_key(path):
     try:
         st = os.stat(path)
-    except OSError:
-        return False
-    return (st.st_dev, st.st_ino) in _INPUTS
+    except (OSError, TypeError, ValueError):
+        return None
+    return (st.st_dev, st.st_ino) if stat.S_ISREG(st.st_mode) else None
+
+
+def _is_input(path: Path, own=()) -> bool:
+    key = _file_key(path)
+    return key is not None and (key in _INPUTS or key in own)
 
 
 def safe_name(text) -> str:
@@ -523,7 +528,7 @@ class OutputDir:
         self.path = Path(path)
         self.writer = str(writer) if writer else _COMMAND[0]
         self._thread = threading.get_ident()
-        protect_inputs(*inputs)
+        self._inputs = {k for k in (_file_key(i) for i in inputs) if k is not None}
         p = self.path
         if p.exists() and not p.is_dir():
             raise OutputError(f"output path {str(p)!r} exists and is not a directory")
@@ -715,7 +720,7 @@ class OutputDir:
             raise OutputError(
                 f"refusing to overwrite {str(self.path / name)!r}: lindelta did not write it; "
                 f"move it away or choose another output directory")
-        if _is_input(self.path / name):
+        if _is_input(self.path / name, self._inputs):
             raise OutputError(
                 f"refusing to write {str(self.path / name)!r}: it is an input of this command "
                 f"(lindelta never writes over its own input); choose another --out")
@@ -762,7 +767,7 @@ class OutputDir:
             if name == RUNNING or name in self.claimed or by != self.writer:
                 continue
             f = self.path / name
-            if not _is_input(f):
+            if not _is_input(f, self._inputs):
                 f.unlink(missing_ok=True)
                 del self.owners[name]
         self._write_marker()
