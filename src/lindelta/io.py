@@ -747,8 +747,10 @@ class OutputDir:
         whether this run found the directory new or empty (then the same
         command may redo an interrupted run there without ``force``)."""
         fresh = self.created or self._redo or self._found_empty
-        atomic_write_text(self.file(RUNNING), "lindelta run in progress or interrupted\n"
-                          + (f"{_FRESH}{self.writer}\n" if fresh else ""))
+        running = self.file(RUNNING)
+        if self._running_owner() == self.writer:  # another command's RUNNING stays as it is
+            atomic_write_text(running, "lindelta run in progress or interrupted\n"
+                              + (f"{_FRESH}{self.writer}\n" if fresh else ""))
         with _TRACKED_LOCK:
             _STARTS[0] += 1
             _RUNS[os.path.realpath(self.path)] = [_STARTS[0], threading.get_ident(), self.path,
