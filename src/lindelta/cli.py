@@ -448,7 +448,7 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     of the runs started after the ``after``-th (this call's); or, when it
     came after every directory was finished, that they are complete."""
     from .errors import Interrupted
-    from .io import finished_outputs, unfinished_outputs
+    from .io import finished_outputs, fresh_run, unfinished_outputs
 
     seen, e = set(), exc
     while e is not None and id(e) not in seen:  # a second Ctrl-C hides the first
@@ -474,6 +474,11 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
         parts.append(f"{are(resumable)} left marked incomplete (the file RUNNING) with its "
                      f"finished runs saved: run the same command again, without --force, "
                      f"to resume")
+    fresh = [p for p in redo if fresh_run(p)]
+    redo = [p for p in redo if p not in fresh]
+    if fresh:  # nothing there but this run's files: no --force needed
+        parts.append(f"{are(fresh)} left marked incomplete (the file RUNNING) with only this "
+                     f"run's files: run the same command again to redo it there")
     if redo:
         parts.append(f"{are(redo)} left marked incomplete (the file RUNNING), and what is "
                      f"there may mix this run's files with an earlier run's: run the command "
@@ -481,37 +486,131 @@ def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
     return "interrupted before its results were all written: " + "; ".join(parts)
 
 
+#: argparse destinations that name outputs, not inputs
+_OUTPUT_ARGS = frozenset({"out", "func", "command"})
+
+
+def _writer(args) -> str:
+    """The command recorded as the writer of an output directory's files:
+    the subcommand (calibrate's plan and fit are two commands: a fit never
+    removes the plan it measured)."""
+    name = str(getattr(args, "command", "") or "")
+    if name == "calibrate" and getattr(args, "plan", None):
+        return "calibrate --plan"
+    return name
+
+
+def _input_files(args) -> list:
+    """The files a command line names as inputs (a config, a log, the
+    measurements): every argument but ``--out`` that is an existing file."""
+    out = []
+    for key, value in vars(args).items():
+        if key in _OUTPUT_ARGS:
+            continue
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            if isinstance(v, (str, os.PathLike)) and str(v) and os.path.isfile(v):
+                out.append(v)
+    return out
+
+
+class _Warnings:
+    """How the command line shows warnings: lindelta's own (UserWarning) at
+    once, one line ``lindelta: warning: ...`` each; numpy's floating-point
+    RuntimeWarnings (an overflow inside a run that then stops, a mean over
+    no samples) held back: after an error they are dropped, since the
+    error's one line says what went wrong; after success they are
+    summarised in one line."""
+
+    def __init__(self):
+        self.numeric: list = []
+
+    def show(self, message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())
+        if issubclass(category, RuntimeWarning):
+            self.numeric.append(f"{text} ({Path(str(filename)).name}:{lineno})")
+            return
+        print(f"lindelta: warning: {text}", file=sys.stderr, flush=True)
+
+    def summary(self, code: int) -> None:
+        if code == EXIT_OK and self.numeric:
+            n = len(self.numeric)
+            print(f"lindelta: warning: {n} floating-point warning{'s' if n > 1 else ''} from "
+                  f"numpy during the command (first: {self.numeric[0]})", file=sys.stderr,
+                  flush=True)
+
+
+def _released_text(restored) -> str:
+    """What a Ctrl-C or an error left of the directories it had claimed and
+    not written to: nothing."""
+    return (f"; {' and '.join(map(str, restored))} "
+            f"{'is' if len(restored) == 1 else 'are'} as before (nothing was written)"
+            if restored else "")
+
+
 def main(argv=None) -> int:
     """Entry point of the ``lindelta`` console script; returns the exit status.
 
-    argparse usage errors exit with status 2 (SystemExit)."""
-    from .io import starts
+    argparse usage errors exit with status 2. A command that ends with an
+    error or a Ctrl-C before it wrote an output leaves its output directory
+    as it found it (:meth:`lindelta.io.OutputDir.abort`)."""
+    import warnings
 
-    first = starts()
+    from .io import abort_open_outputs, clear_inputs, open_serial, set_command, starts
+
+    first, opened = starts(), open_serial()
+    shown = _Warnings()
+    with warnings.catch_warnings():
+        warnings.showwarning = shown.show
+        try:
+            code = _main(argv, first, opened, abort_open_outputs)
+        finally:
+            set_command(None)
+            clear_inputs()
+    shown.summary(code)
+    return code
+
+
+def _main(argv, first, opened, abort) -> int:
+    from .io import protect_inputs, set_command
+
     try:  # building the parser imports the plug-ins (MuJoCo): Ctrl-C may come then too
         args = build_parser().parse_args(argv)
+        set_command(_writer(args))
+        protect_inputs(*_input_files(args))
         return args.func(args)
     except KeyboardInterrupt as exc:
-        print(f"lindelta: {_interrupted_text(exc, first)}", file=sys.stderr, flush=True)
+        restored = abort(opened)
+        text = _interrupted_text(exc, first)
+        if text == "interrupted" and restored:
+            text += " before it wrote any result" + _released_text(restored)
+        print(f"lindelta: {text}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     except SimulationInterrupted as exc:
+        abort(opened)
         _err(exc)
         return EXIT_INTERRUPTED
     except SimulationError as exc:
+        abort(opened)
         _err(exc)
         return EXIT_FAILED_RUN
     except LindeltaError as exc:
+        abort(opened)
         _err(exc)
         return EXIT_BAD_INPUT
     except OSError as exc:
+        abort(opened)
         # a path the user gave cannot be read or written (permissions, missing
         # directories, full disk): say which and why, without a traceback
         _err(_os_message(exc))
         return EXIT_BAD_INPUT
     except ModuleNotFoundError as exc:
+        abort(opened)
         if exc.name and exc.name.startswith("lindelta."):
             _err(f"this part of lindelta is not installed: module {exc.name} is missing")
             return EXIT_BAD_INPUT
+        raise
+    except BaseException:
+        abort(opened)
         raise
 
 
