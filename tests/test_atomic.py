@@ -374,3 +374,23 @@ def test_a_directory_claimed_by_a_run_that_wrote_nothing_is_reusable(tmp_path):
     o.finish()
     with pytest.raises(OutputError, match="already holds lindelta results"):
         OutputDir(p)
+
+
+def test_every_json_file_lindelta_writes_is_strict(tmp_path):
+    """atomic_write_json (tune.json, compare.json, sweep.json, cycle.json,
+    workspace.json) wrote bare NaN and Infinity, which strict JSON readers
+    refuse: a non-finite number is null, numpy numbers are plain ones."""
+    import json
+
+    import numpy as np
+
+    from lindelta.io import atomic_write_json
+
+    def refuse(name):
+        raise ValueError(f"bare {name} in the file")
+
+    p = atomic_write_json(tmp_path / "x.json",
+                          {"nan": float("nan"), "inf": np.float64(np.inf),
+                           "arr": np.array([1.0, -np.inf]), "n": np.int64(3)})
+    doc = json.loads(p.read_text(), parse_constant=refuse)
+    assert doc == {"nan": None, "inf": None, "arr": [1.0, None], "n": 3}

@@ -244,8 +244,19 @@ def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def strict_json(obj) -> str:
+    """``obj`` as strict JSON text (RFC 8259: no bare NaN or Infinity, which
+    most JSON readers refuse): numpy values become Python ones and a
+    non-finite number becomes null; the writer's report says what a null
+    stands for."""
+    from ._util import jsonable
+
+    return json.dumps(jsonable(obj, nonfinite="none"), indent=2, allow_nan=False) + "\n"
+
+
 def atomic_write_json(path, obj) -> Path:
-    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+    """Write ``obj`` as strict JSON (:func:`strict_json`), atomically."""
+    return atomic_write_text(path, strict_json(obj))
 
 
 @contextlib.contextmanager

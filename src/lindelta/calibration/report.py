@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._util import jsonable, read_toml
+from .._util import read_toml
 from ..errors import ConfigError, ParameterError
-from ..io import atomic_savefig, atomic_write_text
+from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..params import RobotParams
 from ..geometry import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
 
@@ -18,8 +18,7 @@ from ..geometry import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
 def write_json(path, obj) -> Path:
     """``obj`` as strict JSON (RFC 8259: no NaN or Infinity; a non-finite
     number becomes null, and the report says what it stands for)."""
-    return atomic_write_text(Path(path), json.dumps(jsonable(obj, nonfinite="none"), indent=2,
-                                                    allow_nan=False) + "\n")
+    return atomic_write_json(Path(path), obj)
 
 
 def _toml_value(v) -> str:

@@ -34,9 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._util import jsonable
 from ..errors import OutputError
-from ..io import atomic_write_text
+from ..io import atomic_write_text, strict_json
 from ..simulation import SimResult
 
 FORMAT = "lindelta-results"
@@ -131,7 +130,7 @@ def results_document(kind: str, runs: dict, plant: str, complete: bool, status: 
 
 def dumps(doc: dict) -> str:
     """``doc`` as strict JSON text: NaN and infinities become null."""
-    return json.dumps(jsonable(doc, nonfinite="none"), indent=2, allow_nan=False) + "\n"
+    return strict_json(doc)
 
 
 def write_results(path, doc: dict) -> Path:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..io import strict_json
+
 
 def _positive(text: str) -> float:
     try:
@@ -129,14 +131,6 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run_identify)
 
 
-def strict_json(doc) -> str:
-    """JSON text without NaN or Infinity (RFC 8259): a non-finite number is
-    written as null."""
-    import json
-
-    from .._util import jsonable
-
-    return json.dumps(jsonable(doc, nonfinite="none"), indent=2, allow_nan=False) + "\n"
 
 
 def run(args) -> int:
