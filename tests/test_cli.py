@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from lindelta import __version__
-from lindelta.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -21,14 +20,7 @@ FAST = ["--set", "plant.type=rigid-rod", "--set", "simulation.duration=0.2"]
 from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
 
-def run(capsys, argv):
-    """main(argv) -> (exit status, stdout, stderr); argparse exits are caught."""
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from cli_common import run  # noqa: E402
 
 
 def assert_one_line_error(code, err, *words):

@@ -8,19 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from lindelta.cli import main
 from lindelta.identification import estimation as S
 from lindelta import regressor as R
 from identification_common import PAPER, PRINTER, noisy_log, simulated_run
 
 
-def run(capsys, argv):
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from cli_common import run  # noqa: E402
 
 
 def test_identify_requires_the_robot(tmp_path, capsys):

@@ -7,7 +7,6 @@ import tomllib
 import numpy as np
 import pytest
 
-from lindelta.cli import main
 from lindelta.config import load_robot
 from lindelta.experiments.outputs import write_timeseries_csv
 from lindelta.identification import estimation as S
@@ -15,13 +14,7 @@ from lindelta.identification import excitation as E
 from identification_common import PRINTER, noisy_log, simulated_run
 
 
-def run(capsys, argv):
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from cli_common import run  # noqa: E402
 
 
 def one_line_error(code, err, *words):

@@ -8,18 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from lindelta.cli import main
 from lindelta.identification import estimation as S
 from identification_common import PRINTER, noisy_log, simulated_run
 
 
-def run(capsys, argv):
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from cli_common import run  # noqa: E402
 
 
 def refused(code, err, *words):

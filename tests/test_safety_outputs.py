@@ -10,20 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from lindelta.cli import main
 
 from conftest import MINIMAL_EXPERIMENT as BASE  # noqa: E402
 
 MARKER = ".lindelta-output"
 
 
-def run(capsys, argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from cli_common import run  # noqa: E402
 
 
 @pytest.fixture
