@@ -117,9 +117,9 @@ BAD = {
         BASE + "\n[controller.model_robot]\nm_load = -1\n",
         ["[controller.model_robot] m_load", ">= 0"]),
     "w above 1": (
-        BASE.replace("kv = 200.0", "kv = 200.0\nw = 1.5"), ["[controller] w", "[0.0, 1.0]"]),
+        BASE.replace("kv = 200.0", "kv = 200.0\nw = 1.5"), ["[controller] w", "must be in [0, 1]"]),
     "w below 0": (
-        BASE.replace("kv = 200.0", "kv = 200.0\nw = -0.1"), ["[controller] w", "[0.0, 1.0]"]),
+        BASE.replace("kv = 200.0", "kv = 200.0\nw = -0.1"), ["[controller] w", "must be in [0, 1]"]),
     "w with the rigid-rod model": (
         BASE.replace("kv = 200.0", "kv = 200.0\nmodel = 'rigid-rod'\nw = 0.5"),
         ["[controller] w", "mass-split"]),
@@ -166,7 +166,7 @@ BAD = {
         BASE.replace('type = "rigid-rod"', 'type = "rigid-rod"\nviscous = [1, -1, 1]'),
         ["[plant] viscous", "element 1", ">= 0"]),
     "sensor dropout of 1": (
-        BASE + "\n[sensor]\ndropout = 1.0\n", ["[sensor] dropout", "[0.0, 1.0)"]),
+        BASE + "\n[sensor]\ndropout = 1.0\n", ["[sensor] dropout", "must be in [0, 1)"]),
     "start not a point": (
         BASE.replace("duration = 0.2", "duration = 0.2\nstart = 'home'"),
         ["[simulation] start", "'paper'", "'reference'"]),

@@ -158,3 +158,16 @@ def test_typos_in_planning_tables_are_flagged_by_every_command(tmp_path, table, 
         with pytest.raises(ConfigError, match=rf"\[{table}\] {line.split()[0]}: unknown key; did "
                                               rf"you mean '{key}'\?"):
             load(p)
+
+
+@pytest.mark.parametrize("plant, key, value, allowed", [
+    ("mujoco", "slider_margin", 5.0, "must be in [0, 1], got 5"),          # nonneg, hi
+    ("mujoco", "hinge_margin_deg", -1.0, "must be in [0, 45], got -1"),
+])
+def test_a_bounded_number_names_its_whole_range(plant, key, value, allowed):
+    """The campaign met "must be in [None, 1.0]": a number bounded above
+    and >= 0 printed its missing lower bound as None."""
+    text = EXPERIMENT.replace('type = "rigid-rod"', f'type = "{plant}"\n{key} = {value}')
+    with pytest.raises(ConfigError) as info:
+        Experiment.from_dict(tomllib.loads(text))
+    assert allowed in str(info.value) and "None" not in str(info.value)

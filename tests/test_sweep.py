@@ -382,7 +382,7 @@ BAD = [
     (RANDOM.format(n=3, seed=1).replace("low = 0.0, high = 1.0", "low = 1.0, high = 1.0"),
      r"robot\.m_load.*low must be < high"),
     (RANDOM.format(n=6, seed=1).replace("{values = [0.3, 0.5, 0.7]}", "{low = 0.5, high = 1.5}"),
-     r"run \d+ .*controller\.w = 1\.\d+.*\[controller\] w: must be in \[0\.0, 1\.0\]"),
+     r"run \d+ .*controller\.w = 1\.\d+.*\[controller\] w: must be in \[0, 1\]"),
     (GRID.replace("[sweep.grid]", "[sweep.random]"), r"\[sweep\] random: applies only to mode"),
     (GRID.split("[sweep.grid]")[0], r"\[sweep\.grid\]: missing required table"),
 ]

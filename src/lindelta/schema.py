@@ -60,17 +60,25 @@ def finite_real(v, what="a number") -> float:
 
 def real(positive=False, nonneg=False, lo=None, hi=None, hi_open=False):
     """A finite real number (TOML integer or float), optionally bounded."""
+    low = 0.0 if positive or nonneg else lo
+    left = "(" if positive else "["
+    right = ")" if hi_open else "]"
+    if low is not None and hi is not None:
+        span = f"in {left}{low:g}, {hi:g}{right}"
+    elif low is not None:
+        span = f"{'>' if positive else '>='} {low:g}"
+    elif hi is not None:
+        span = f"{'<' if hi_open else '<='} {hi:g}"
+    else:
+        span = ""
+
     def check(v):
         x = finite_real(v)
-        if positive and x <= 0:
-            raise Invalid(f"must be > 0, got {show(v)}")
-        if nonneg and x < 0:
-            raise Invalid(f"must be >= 0, got {show(v)}")
-        if lo is not None and x < lo or hi is not None and (x >= hi if hi_open else x > hi):
-            raise Invalid(f"must be in [{lo}, {hi}{')' if hi_open else ']'}, got {show(v)}")
+        if (positive and x <= 0 or nonneg and x < 0 or lo is not None and x < lo
+                or hi is not None and (x >= hi if hi_open else x > hi)):
+            raise Invalid(f"must be {span}, got {show(v)}")
         return x
-    check.kind = ("number > 0" if positive else "number >= 0" if nonneg else
-                  f"number in [{lo}, {hi}{')' if hi_open else ']'}" if lo is not None else "number")
+    check.kind = f"number {span}" if span else "number"
     return check
 
 
