@@ -27,8 +27,12 @@ import lindelta as ld
 from lindelta.geometry import GeometryErrors
 from lindelta.calibration.study import study
 
+# A printer-sized delta described as a printer is (docs/conventions.md,
+# "Describing a printer"): the effector hangs below the carriages, so Z
+# points down and gravity is +Z. Calibration is kinematic: the study's
+# numbers do not depend on the gravity (measured: identical for +Z and -Z).
 PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
+                         m_s=0.15, m_l=0.02, gravity=(0, 0, 9.81), rod_radius=0.003,
                          parallelogram_width=0.04)
 ROBOTS = (("printer", PRINTER), ("paper", ld.RobotParams()))
 COLS = (("nominal_grid_rms", "uncalibrated, 3-D"), ("full_grid_rms", "full fit, 3-D"),
