@@ -578,40 +578,40 @@ def _main(argv, first, opened, abort) -> int:
         set_command(_writer(args))
         protect_inputs(*_input_files(args))
         return args.func(args)
-    except KeyboardInterrupt as exc:
+    except BaseException as exc:  # whatever ends the command: release what it claimed
         restored = abort(opened)
+        return _exit_status(exc, first, restored)
+
+
+def _exit_status(exc: BaseException, first: int, restored) -> int:
+    """The one line and the exit status of a command that ended with ``exc``
+    (its outputs already released); an exception lindelta does not know is
+    raised again."""
+    if isinstance(exc, KeyboardInterrupt):
         text = _interrupted_text(exc, first)
         if text == "interrupted" and restored:
             text += " before it wrote any result" + _released_text(restored)
         print(f"lindelta: {text}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
-    except SimulationInterrupted as exc:
-        abort(opened)
+    if isinstance(exc, SimulationInterrupted):
         _err(exc)
         return EXIT_INTERRUPTED
-    except SimulationError as exc:
-        abort(opened)
+    if isinstance(exc, SimulationError):
         _err(exc)
         return EXIT_FAILED_RUN
-    except LindeltaError as exc:
-        abort(opened)
+    if isinstance(exc, LindeltaError):
         _err(exc)
         return EXIT_BAD_INPUT
-    except OSError as exc:
-        abort(opened)
+    if isinstance(exc, OSError):
         # a path the user gave cannot be read or written (permissions, missing
         # directories, full disk): say which and why, without a traceback
         _err(_os_message(exc))
         return EXIT_BAD_INPUT
-    except ModuleNotFoundError as exc:
-        abort(opened)
-        if exc.name and exc.name.startswith("lindelta."):
-            _err(f"this part of lindelta is not installed: module {exc.name} is missing")
-            return EXIT_BAD_INPUT
-        raise
-    except BaseException:
-        abort(opened)
-        raise
+    if (isinstance(exc, ModuleNotFoundError) and exc.name
+            and exc.name.startswith("lindelta.")):
+        _err(f"this part of lindelta is not installed: module {exc.name} is missing")
+        return EXIT_BAD_INPUT
+    raise exc
 
 
 if __name__ == "__main__":  # pragma: no cover
