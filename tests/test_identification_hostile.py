@@ -183,7 +183,7 @@ def test_messages_name_plain_numbers(tmp_path, printer_log):
 def test_report_is_strict_json(capsys, tmp_path, robot_toml, printer_log):
     """report.json has no bare NaN or Infinity: a figure that is undefined is
     null (before: NaN where the peak force was 0)."""
-    from lindelta.identification.cli import strict_json
+    from lindelta.io import strict_json
 
     assert json.loads(strict_json({"a": float("nan"), "b": [float("inf"), 1.0]})) == \
         {"a": None, "b": [None, 1.0]}

@@ -32,6 +32,7 @@ import numpy as np
 
 from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
+from .trajectories.motion_kinds import MM_LENGTH_RODS
 
 __all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
 
@@ -49,8 +50,8 @@ MAX_SPEED = 50.0
 MAX_FORCE = 1e5
 #: a cycle length ([cycle] span, height_up, height_down) beyond this many rod
 #: lengths cannot fit any workspace (its reach is at most 2 L across) and is
-#: taken for millimetres
-MAX_LENGTH_IN_RODS = 10.0
+#: taken for millimetres: the same rule as a pick_place trajectory's lengths
+MAX_LENGTH_IN_RODS = MM_LENGTH_RODS
 #: the longest cycle ``lindelta cycle`` computes, s: its limiting case is
 #: written as a time series at SAMPLE_RATE (and played on MuJoCo at 1 kHz
 #: with --verify); a longer one is refused before any work with the estimate
@@ -462,7 +463,7 @@ def run(args) -> int:
                           f"; lindelta computes cycles up to {MAX_CYCLE_S:g} s: raise the limits",
                           source=str(args.config), table="actuators")
     cyc = PickPlaceCycle(limiting["moves"][0].path, spec["dwell"], timed=limiting["moves"])
-    t = np.linspace(0.0, cyc.duration, max(int(cyc.duration * 2000), 200) + 1)
+    t = np.linspace(0.0, cyc.duration, max(int(cyc.duration * SAMPLE_RATE), 200) + 1)
     q, qd, qdd, f = forces_along(limiting["robot"], cyc, t)
 
     class _Run:

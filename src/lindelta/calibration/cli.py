@@ -106,11 +106,10 @@ DEFAULT_POSES = {"full": 40, "probe": 30}
 
 
 def _run_plan(args) -> int:
-    from ..io import OutputDir, atomic_write_text
+    from ..io import OutputDir, atomic_write_json, atomic_write_text
     from .data import write_csv
     from .estimate import expand_groups
     from .plan import candidates, plan
-    from .report import write_json
 
     robot = _robot(args.plan)
     zb = _check_common(args, robot)
@@ -158,7 +157,7 @@ def _run_plan(args) -> int:
         for k in range(len(ident.null_directions)):
             md.append(f"- unidentifiable direction {k + 1}: {ident.describe_null(k)}")
         md.append("")
-    write_json(out.file("plan.json"), summary)
+    atomic_write_json(out.file("plan.json"), summary)
     atomic_write_text(out.file("plan.md"), "\n".join(md) + "\n")
     out.finish()
     print("\n".join(md))
@@ -176,8 +175,9 @@ def _run_fit(args) -> int:
     from .data import read_measurements, write_csv
     from .estimate import expand_groups, fit
     from .firmware import check_q_home, klipper_export
+    from ..io import atomic_write_json
     from .report import (report_dict, report_markdown, residual_map, write_geometry_toml,
-                         write_json, write_robot_toml)
+                         write_robot_toml)
 
     robot = _robot(args.config)
     zb = _check_common(args, robot)
@@ -222,7 +222,7 @@ def _run_fit(args) -> int:
                        "outputs": "lindelta"},
              "firmware_6_parameter_fit": export["fw6"],
              "klipper_export": export["json"], "warnings": warnings}
-    write_json(out.file("calibration.json"), report_dict(res, extra))
+    atomic_write_json(out.file("calibration.json"), report_dict(res, extra))
     lines = ["## Firmware 6-parameter model on the same data", "",
              f"Residual RMS after its fit: {export['fw6']['residual_rms_after_m'] * 1e6:.2f} um "
              f"(full model: {res.rms_after * 1e6:.2f} um).", "",

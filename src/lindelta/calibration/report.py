@@ -10,15 +10,9 @@ import numpy as np
 
 from .._util import read_toml
 from ..errors import ConfigError, ParameterError
-from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+from ..io import atomic_savefig, atomic_write_text
 from ..params import RobotParams
 from ..geometry import GROUPS, NAMES, Geometry, GeometryErrors, param_kind
-
-
-def write_json(path, obj) -> Path:
-    """``obj`` as strict JSON (RFC 8259: no NaN or Infinity; a non-finite
-    number becomes null, and the report says what it stands for)."""
-    return atomic_write_json(Path(path), obj)
 
 
 def _toml_value(v) -> str:
@@ -204,5 +198,5 @@ def residual_map(path, meas, result, title: str = "") -> Path:
     return out
 
 
-__all__ = ["write_json", "equivalent_robot", "write_robot_toml", "write_geometry_toml", "load_geometry",
+__all__ = ["equivalent_robot", "write_robot_toml", "write_geometry_toml", "load_geometry",
            "report_dict", "report_markdown", "residual_map", "GROUPS"]

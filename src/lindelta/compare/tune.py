@@ -342,14 +342,14 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     ctl = {**spec["controller"], **best}
     lines = [f"# best gains found by lindelta tune ({spec['source']}): {o['metric']} = "
              f"{best_v:.6g} {METRICS[o['metric']][0]}"]
-    lines += [f"# {_bound_note(k, side, best, bnds)}" for k, side in on_bound.items()]
+    notes = [_bound_note(k, side, best, bnds) for k, side in on_bound.items()]
+    lines += [f"# {note}" for note in notes]
     lines.append("[controller]")
     for k, v in ctl.items():
         lines.append(f"{k} = {json.dumps(v)}")
     atomic_write_text(out.file("best.toml"), "\n".join(lines) + "\n")
     summary.update(status="complete", best=best, best_value=best_v, on_bound=on_bound,
-                   on_bound_notes=[_bound_note(k, side, best, bnds)
-                                   for k, side in on_bound.items()],
+                   on_bound_notes=notes,
                    converged=bool(result.success), message=str(result.message),
                    wall_s=time.perf_counter() - t0)
     atomic_write_json(out.file("tune.json"), summary)

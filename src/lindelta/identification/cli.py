@@ -11,8 +11,6 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..io import strict_json
-
 
 def _positive(text: str) -> float:
     try:
@@ -142,7 +140,7 @@ def run_excite(args) -> int:
     from ..trajectories import Helix
     from ..config import load_robot
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_text
+    from ..io import OutputDir, atomic_write_json, atomic_write_text
     from . import excitation as E
 
     robot = load_robot(args.config)
@@ -183,7 +181,7 @@ def run_excite(args) -> int:
         "optimizer": d.optimizer, "robot": robot.to_dict(), "config": str(args.config),
         "provenance": provenance(),
     }
-    atomic_write_text(names["excitation.json"], strict_json(doc))
+    atomic_write_json(names["excitation.json"], doc)
     _plot_excitation(robot, d, duration, names["excitation.png"])
     atomic_write_text(names["experiment.toml"], _experiment_toml(robot, d, duration, args))
     out.finish()
@@ -269,7 +267,7 @@ def run_identify(args) -> int:
     from ..config import load_robot
     from ..errors import ConfigError
     from ..experiments.outputs import provenance
-    from ..io import OutputDir, atomic_write_text
+    from ..io import OutputDir, atomic_write_json, atomic_write_text
     from . import estimation as S
 
     if not args.robot:
@@ -292,7 +290,7 @@ def run_identify(args) -> int:
     doc["robot_file"] = args.robot
     doc["identified_robot"] = ident.robot.to_dict()
     doc["provenance"] = provenance()
-    atomic_write_text(files["report.json"], strict_json(doc))
+    atomic_write_json(files["report.json"], doc)
     S.plot_forces(ident, files["forces.png"])
     out.finish()
     masses = ", ".join(f"{n} = {v:.5g} +- {s:.2g} {u}" for n, v, s, u in

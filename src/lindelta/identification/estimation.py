@@ -439,7 +439,7 @@ def poorly_excited(W: np.ndarray, names, cond_max: float, tol: float = 0.2):
     return out
 
 
-def hac_covariance(A, r, sample, bandwidth=None, prewhiten=False):
+def hac_covariance(A, r, sample, bandwidth=None):
     """Newey-West (Bartlett kernel) covariance of least squares on A (m, n)
     with residuals r (m,), robust to residuals correlated in time.
 
@@ -453,15 +453,11 @@ def hac_covariance(A, r, sample, bandwidth=None, prewhiten=False):
 
     computed as ``C^T C / (L + 1)`` with C the moving sums of L + 1
     consecutive scores (the zero-padded series; the same sum, O(m n^2)).
-    With ``prewhiten`` (Andrews and Monahan 1992) the scores are first
-    whitened by a VAR(1), ``u_k = g_k - B g_(k-1)``, S is computed from u and
-    recoloured, ``S = (I - B)^-1 S_u (I - B)^-T``: the kernel estimate alone
-    is biased low when the correlation is strong (a filtered residual).
     The covariance of the estimate is ``(A^T A)^-1 S (A^T A)^-1`` times
     m / (m - n). For white residuals it estimates ``s^2 (A^T A)^-1``.
 
     The bandwidth L is Andrews' (1991) plug-in for the Bartlett kernel from
-    an AR(1) fit of each (whitened) score component:
+    an AR(1) fit of each score component (``bandwidth`` overrides it):
     ``L = 1.1447 (alpha N)^(1/3)``, ``alpha = sum 4 rho^2 sigma^4 /
     ((1 - rho)^6 (1 + rho)^2) / sum sigma^4 / (1 - rho)^4``, with rho capped
     at 0.97 and L at N / 4.
@@ -473,16 +469,6 @@ def hac_covariance(A, r, sample, bandwidth=None, prewhiten=False):
     N = int(sample.max()) - k0 + 1
     G = np.zeros((N, n))
     np.add.at(G, sample - k0, A * r[:, None])
-    Binv = None
-    if prewhiten and N > 10 * n:
-        g0, g1 = G[:-1], G[1:]
-        B = np.linalg.lstsq(g0, g1, rcond=None)[0].T          # g1 ~ g0 B^T
-        # keep the VAR stable (eigenvalues inside 0.97), as Andrews and Monahan do
-        sv = np.linalg.svd(B, compute_uv=False)[0]
-        if sv > 0.97:
-            B *= 0.97 / sv
-        G = np.vstack([G[:1], g1 - g0 @ B.T])
-        Binv = np.linalg.inv(np.eye(n) - B)
     if bandwidth is None:
         g0, g1 = G[:-1], G[1:]
         den = np.einsum("ij,ij->j", g0, g0)
@@ -497,8 +483,6 @@ def hac_covariance(A, r, sample, bandwidth=None, prewhiten=False):
     np.cumsum(np.vstack([np.zeros((L, n)), G, np.zeros((L, n))]), axis=0, out=P[1:])
     C = P[L + 1:] - P[:-(L + 1)]
     S = C.T @ C / (L + 1)
-    if Binv is not None:
-        S = Binv @ S @ Binv.T
     Ginv = np.linalg.inv(A.T @ A)
     cov = Ginv @ S @ Ginv * (m / max(1, m - n))
     return 0.5 * (cov + cov.T), L

@@ -333,13 +333,12 @@ def tangent_jumps(path, grid):
     return out
 
 
-def _force_scale(tp, f, f_max) -> float:
+def _force_scale(G, f, f_max) -> float:
     """The largest lam <= 1 for which G + lam (f - G) lies within +-f_max at
     every checked sample (rows of f (N, 3) with their gravity load G at the
-    same path positions, ``tp.check_G``): a uniform slow-down of the timing
+    same path positions, G (N, 3)): a uniform slow-down of the timing
     by 1 / sqrt(lam) scales f - G by lam exactly (f - G is linear in sdd and
     sd^2)."""
-    G = tp.check_G
     lam = 1.0
     over = np.abs(f) > f_max[None, :]
     if over.any():
@@ -454,8 +453,8 @@ def time_optimal(robot: RobotParams, path, f_max, v_max, model=None, n_grid: int
     t_chk = (tp.t_grid[:-1][None, :] + fr[:, None] * dt[None, :]).ravel()
     q_c = forces_along(robot, tp, t_chk, model)
     s_c = tp.path_state(t_chk)[0]
-    tp.check_G = path_dynamics(model, *joint_path(robot, path, s_c))[2]
-    lam = _force_scale(tp, q_c[3], f_max * (1.0 - CHECK_MARGIN))
+    G_c = path_dynamics(model, *joint_path(robot, path, s_c))[2]
+    lam = _force_scale(G_c, q_c[3], f_max * (1.0 - CHECK_MARGIN))
     v_use = (np.abs(q_c[1]) / (v_max * (1.0 - CHECK_MARGIN))).max()   # qd: sqrt(lam)
     if v_use > 1.0:
         lam = min(lam, 1.0 / v_use ** 2)
