@@ -125,8 +125,11 @@ def classify_exit(rc, err, tb, warns, allowed=(0, 1, 2)):
         if not errs:
             return outcome("unclean", f"exit {rc} without a 'lindelta: error:' line",
                            stderr=err[-1500:])
-        others = [ln for ln in lines if ln not in errs and not ln.startswith("usage:")
-                  and not ln.startswith(" ")]
+        # argparse's usage block (wrapped over several lines) precedes its error line
+        usage = set()
+        if lines and lines[0].startswith("usage:") and errs:
+            usage = set(lines[:lines.index(errs[0])])
+        others = [ln for ln in lines if ln not in errs and ln not in usage]
         if len(errs) != 1 or others:
             return outcome("unclean", f"exit {rc}: more than one line on stderr",
                            stderr=err[-1500:])

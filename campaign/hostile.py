@@ -33,12 +33,15 @@ sys.path.insert(0, str(HERE))
 
 from common import FAILURES, outcome  # noqa: E402
 
-IN_PROCESS = ("fuzz", "plant", "physical", "sweep-files", "api")
+IN_PROCESS = ("fuzz", "plant", "physical", "sweep-files", "api", "commands")
 SUBPROCESS = ("interrupted-sweeps", "ctrl-c", "concurrent", "dask")
 ORDER = IN_PROCESS + SUBPROCESS
 
 
 def family_table(name):
+    if name == "commands":
+        import subcommands
+        return subcommands.FAMILIES[name]
     if name in IN_PROCESS:
         import inproc
         return inproc.FAMILIES[name]
