@@ -1,15 +1,19 @@
 """The comparison metrics of one run (``lindelta compare``, ``lindelta tune``).
 
-All errors are the platform's, e = p_ref - p (m), over the control samples.
-A settling window [0, window) can be left out of the error metrics (the
-start from rest off the reference is then not counted).
+Each is a value of :func:`lindelta.experiments.metrics.metrics` (the one
+metrics function), under the name compare has always used. All errors are
+the platform's, e = p_ref - p (m), over the control samples, measured with
+the Euclidean norm |e|. A settling window [0, window) can be left out of the
+RMSE and the largest error (the start from rest off the reference is then
+not counted); the other metrics are over the whole run.
 
 * ``rmse_x``, ``rmse_y``, ``rmse_z`` (m): sqrt(mean(e_i^2)) after the window;
-  ``rmse`` (m): sqrt(mean(|e|^2)), the three together;
+  ``rmse`` (m): the RMS of |e| after the window, sqrt(rmse_x^2 + rmse_y^2 + rmse_z^2);
 * ``max_error`` (m): max |e| after the window;
 * ``ise`` (m^2 s): the integral of |e|^2 over the whole run (trapezoid);
 * ``peak_force`` (N): max |f_i| over the run; ``rms_force`` (N):
-  sqrt(mean(f_i^2)) over the run and the three actuators;
+  sqrt(mean(f_i^2)) over the run and the three actuators (the last,
+  never applied, sample left out of both);
 * ``settling_time`` (s): the first time after which |e| stays at or below
   ``settle_tol`` (m) to the end (NaN if it never does);
 * ``force_tv`` (N/s): the force's total variation per second,
@@ -18,11 +22,9 @@ start from rest off the reference is then not counted).
 
 from __future__ import annotations
 
-import math
+from ..experiments.metrics import DEFAULT_SETTLE_TOL, metrics
 
-import numpy as np
-
-#: metric -> (unit, meaning, lower is better)
+#: metric -> (unit, meaning)
 METRICS = {
     "rmse": ("m", "RMSE of |p_ref - p| after the window"),
     "rmse_x": ("m", "RMSE in X after the window"),
@@ -36,44 +38,41 @@ METRICS = {
     "force_tv": ("N/s", "force total variation per second (chattering)"),
 }
 
+#: compare's name -> the key of :func:`~lindelta.experiments.metrics.metrics`
+#: (a pair: a component of it), and whether it is measured after the window
+NAMES = {
+    "rmse_x": (("rmse_m", "x"), True),
+    "rmse_y": (("rmse_m", "y"), True),
+    "rmse_z": (("rmse_m", "z"), True),
+    "rmse": ("rmse_norm_m", True),
+    "max_error": ("max_error_m", True),
+    "ise": ("ise_m2_s", False),
+    "peak_force": ("peak_force_n", False),
+    "rms_force": ("rms_force_n", False),
+    "settling_time": ("settling_time_s", False),
+    "force_tv": ("force_tv_n_s", False),
+}
+
+
+def _get(m: dict, key):
+    return m[key[0]][key[1]] if isinstance(key, tuple) else m[key]
+
+
+def compare_metrics(result, window: float = 0.0, settle_tol: float = DEFAULT_SETTLE_TOL) -> dict:
+    """The metrics of :data:`METRICS` for one SimResult (see the module
+    docstring): :func:`~lindelta.experiments.metrics.metrics` over the whole
+    run, and over t >= ``window`` for the RMSE and the largest error."""
+    whole = metrics(result, norm="2", settle_tol=settle_tol)
+    after = whole if window <= 0.0 else metrics(result, window=(window, None), norm="2",
+                                                 settle_tol=settle_tol)
+    out = {name: float(_get(after if windowed else whole, key))
+           for name, (key, windowed) in NAMES.items()}
+    return {name: out[name] for name in ("rmse_x", "rmse_y", "rmse_z", "rmse", "max_error",
+                                         "ise", "peak_force", "rms_force", "settling_time",
+                                         "force_tv")}
+
 
 def force_tv_per_s(result) -> float:
     """Total variation of the applied force per second, N/s (the last,
-    unapplied sample left out)."""
-    f = np.asarray(result.f, float)[:-1]
-    t = np.asarray(result.t, float)[:-1]
-    if f.shape[0] < 2:
-        return math.nan
-    dur = t[-1] - t[0]
-    return float(np.abs(np.diff(f, axis=0)).sum() / dur) if dur > 0 else math.nan
-
-
-def compare_metrics(result, window: float = 0.0, settle_tol: float = 1e-3) -> dict:
-    """The metrics of :data:`METRICS` for one SimResult (see the module docstring)."""
-    t = np.asarray(result.t, float)
-    e = np.asarray(result.p_ref, float) - np.asarray(result.p, float)
-    en = np.linalg.norm(e, axis=1)
-    after = t >= window
-    out = {}
-    if after.any() and np.isfinite(e[after]).all():
-        ea = e[after]
-        for i, ax in enumerate("xyz"):
-            out[f"rmse_{ax}"] = float(np.sqrt(np.mean(ea[:, i] ** 2)))
-        out["rmse"] = float(np.sqrt(np.mean(np.sum(ea ** 2, axis=1))))
-        out["max_error"] = float(en[after].max())
-    else:
-        for k in ("rmse_x", "rmse_y", "rmse_z", "rmse", "max_error"):
-            out[k] = math.nan
-    out["ise"] = float(np.trapezoid(en ** 2, t)) if t.size > 1 else math.nan
-    f = np.asarray(result.f, float)[:-1] if len(result.f) > 1 else np.asarray(result.f, float)
-    out["peak_force"] = float(np.abs(f).max()) if f.size else math.nan
-    out["rms_force"] = float(np.sqrt(np.mean(f ** 2))) if f.size else math.nan
-    bad = np.nonzero(~(en <= settle_tol))[0]
-    if bad.size == 0:
-        out["settling_time"] = float(t[0])
-    elif bad[-1] == t.size - 1:
-        out["settling_time"] = math.nan
-    else:
-        out["settling_time"] = float(t[bad[-1] + 1])
-    out["force_tv"] = force_tv_per_s(result)
-    return out
+    unapplied sample left out): ``force_tv`` of :func:`compare_metrics`."""
+    return metrics(result)["force_tv_n_s"]

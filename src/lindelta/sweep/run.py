@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,14 +40,11 @@ def _worker_init() -> None:
 
 
 def sweep_metrics(result) -> dict:
-    """:func:`~lindelta.experiments.metrics.run_metrics` plus ``rmse_norm_m``:
-    the RMSE of the 3-D position error |p_ref - p| = sqrt(rx^2 + ry^2 + rz^2), m."""
-    from ..experiments.metrics import run_metrics
+    """The metrics of a sweep's run: :func:`~lindelta.experiments.metrics.run_metrics`
+    plus ``rmse_norm_m``, the RMSE of the 3-D position error |p_ref - p|, m."""
+    from ..experiments.metrics import SWEEP_KEYS, run_metrics
 
-    m = run_metrics(result)
-    r = m["rmse_m"]
-    m["rmse_norm_m"] = float(math.sqrt(r["x"] ** 2 + r["y"] ** 2 + r["z"] ** 2))
-    return m
+    return run_metrics(result, extra=SWEEP_KEYS)
 
 
 def run_one(base, item) -> dict:
