@@ -22,7 +22,7 @@ LAYERS = [
     {"controllers", "trajectories", "sensor", "motion"},
     {"plants"},
     {"simulation"},
-    {"config", "experiments", "sweep"},
+    {"config", "experiments", "sweep", "sizing"},
 ]
 #: anything not named above (analyses, viz, calibration, ...) sits here,
 #: above only the CLI

@@ -741,7 +741,15 @@ def run_experiment(experiment: Experiment, on_failure: str = "raise"):
     A run that stops early raises SimulationError carrying the partial result
     (``on_failure="raise"``) or returns it marked incomplete (``"return"``).
     """
+    from .errors import SimulationError
     from .simulation import simulate
 
     plant, controller, trajectory, kwargs = build(experiment)
-    return simulate(plant, controller, trajectory, on_failure=on_failure, **kwargs)
+    try:
+        result = simulate(plant, controller, trajectory, on_failure=on_failure, **kwargs)
+    except SimulationError as exc:  # the partial result knows its experiment too
+        if exc.result is not None:
+            exc.result.experiment = experiment
+        raise
+    result.experiment = experiment  # SimResult.save records its resolved configuration
+    return result

@@ -79,6 +79,12 @@ class SimResult:
     extra : dict of (N,) arrays (plant diagnostics, e.g. constraint residual)
     complete : bool, False if the run stopped early (``message`` says why)
     meta : dict describing the run (plant, controller, timing)
+    experiment : the :class:`lindelta.config.Experiment` the run came from
+        (set by ``config.run_experiment``), or None; :meth:`save` records its
+        resolved configuration
+
+    A result writes itself (:meth:`save`: the directory ``lindelta simulate``
+    writes) and draws its figures (:meth:`plot`).
     """
 
     t: np.ndarray
@@ -94,6 +100,61 @@ class SimResult:
     complete: bool = True
     message: str = ""
     meta: dict = field(default_factory=dict)
+    experiment: object = field(default=None, repr=False, compare=False)
+
+    def save(self, directory, *, force: bool = False, plots: bool = False, zoom=None,
+             experiment=None, name: str | None = None, wall_time_s: float | None = None):
+        """Write the run as ``lindelta simulate`` does: ``timeseries.csv``,
+        ``results.json`` (with the resolved configuration of the run's
+        experiment, when it came from one) and, with ``plots``, the figures
+        of :meth:`plot` as PNG files.
+
+        Parameters
+        ----------
+        directory : str or Path
+            An output directory (:class:`lindelta.io.OutputDir`: new or
+            empty; one holding lindelta results is refused unless ``force``,
+            and a file lindelta did not write is never replaced).
+        force : bool
+        plots : bool
+            Also write ``trajectory.png``, ``joint_errors.png``,
+            ``task_errors.png`` and ``forces.png``.
+        zoom : (t0, t1) s, None (the last 90 % of the run) or False (no zoom column)
+        experiment : Experiment, optional
+            The run's experiment (default: :attr:`experiment`).
+        name : str, optional
+            The run's name in results.json (default: its controller type).
+        wall_time_s : float, optional
+            Wall time of the simulation, s (null when not given).
+
+        Returns
+        -------
+        dict, the results.json document written.
+        """
+        return _outputs("results").save(self, directory, force=force, plots=plots, zoom=zoom,
+                                        experiment=experiment, name=name,
+                                        wall_time_s=wall_time_s)
+
+    def plot(self, zoom=None, *, out=None, force: bool = False, experiment=None,
+             name: str | None = None) -> dict:
+        """The figures of the run (those ``lindelta simulate --plots`` writes).
+
+        Parameters
+        ----------
+        zoom : (t0, t1) s, None (the last 90 % of the run) or False (no zoom column)
+        out : str or Path, optional
+            Also write them there as PNG files (an output directory, as for
+            :meth:`save`); nothing is written without it.
+        force : bool
+        experiment, name : as for :meth:`save` (titles and legends)
+
+        Returns
+        -------
+        dict name -> matplotlib Figure: "trajectory", "joint_errors",
+        "task_errors", "forces".
+        """
+        return _outputs("plots").plot_result(self, zoom=zoom, out=out, force=force,
+                                             experiment=experiment, name=name)
 
     @property
     def joint_error(self) -> np.ndarray:
@@ -110,7 +171,23 @@ class SimResult:
         cut = {k: getattr(self, k)[:n] for k in
                ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "p", "p_ref", "f")}
         return SimResult(**cut, extra={k: v[:n] for k, v in self.extra.items()},
-                         complete=self.complete, message=self.message, meta=dict(self.meta))
+                         complete=self.complete, message=self.message, meta=dict(self.meta),
+                         experiment=self.experiment)
+
+
+#: The modules that write (``results``) and draw (``plots``) a SimResult.
+#: They sit a layer below this one (docs/architecture.md) and build on it,
+#: so they are imported by name when a result is first saved or drawn: the
+#: import graph keeps pointing one way, and importing lindelta imports
+#: neither them nor matplotlib.
+OUTPUT_MODULES = {"results": "lindelta.experiments.results",
+                  "plots": "lindelta.experiments.plots"}
+
+
+def _outputs(which: str):
+    import importlib
+
+    return importlib.import_module(OUTPUT_MODULES[which])
 
 
 # --------------------------------------------------------------------------- #

@@ -583,6 +583,51 @@ def draw_all(runs, info: PlotInfo, path_of, zoom=None, title_prefix=None) -> lis
     return written
 
 
+def figures(runs, info: PlotInfo, zoom=None, title_prefix=None) -> dict:
+    """Every figure of :data:`FIGURES`, each its own Figure (nothing written).
+
+    Parameters are those of :func:`draw_all`. Returns dict name -> Figure.
+    """
+    return {name: func(runs, info, zoom=zoom, title_prefix=(title_prefix or {}).get(name, ""))
+            for name, func in FIGURES.items()}
+
+
+def plot_info(described: dict) -> PlotInfo:
+    """The :class:`PlotInfo` of one run from
+    :func:`lindelta.experiments.results.describe`."""
+    info = PlotInfo.from_configs({described["name"]: described["config"]})
+    info.gravity = tuple(described["robot"].gravity)
+    if not info.plant:
+        info.plant = described["plant"]
+    return info
+
+
+def plot_result(result, zoom=None, out=None, force: bool = False, experiment=None,
+                name=None) -> dict:
+    """:meth:`lindelta.simulation.SimResult.plot`: the figures of one run,
+    dict name -> Figure; with ``out``, also written there as PNG files (an
+    :class:`~lindelta.io.OutputDir`, as ``lindelta plot`` writes them)."""
+    from .results import describe
+
+    d = describe(result, experiment, name)
+    runs, info = {d["name"]: result}, plot_info(d)
+    figs = figures(runs, info, zoom=zoom)
+    if out is not None:
+        from ..io import OutputDir
+
+        od = OutputDir(out, force=force)
+        try:
+            paths = {n: od.file(f"{n}.png") for n in FIGURE_NAMES}
+            od.start()
+            for n, fig in figs.items():
+                save(fig, paths[n])
+            od.finish()
+        except BaseException:
+            od.abort()
+            raise
+    return figs
+
+
 def plot_run(result_dir, out_dir=None, zoom=None, force: bool = False) -> list:
     """Draw the figures of a result directory (``lindelta plot``).
 

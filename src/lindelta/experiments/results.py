@@ -139,6 +139,165 @@ def write_results(path, doc: dict) -> Path:
 
 
 # --------------------------------------------------------------------------- #
+# a run written as a directory (SimResult.save and lindelta simulate)
+
+#: the files of a saved run (the figures' are :data:`lindelta.experiments.plots.FIGURE_NAMES`)
+TIMESERIES, RESULTS = "timeseries.csv", "results.json"
+
+
+@dataclass
+class RunOrigin:
+    """What results.json recorded of where a loaded run came from: it stands
+    for the run's :class:`~lindelta.config.Experiment` when the run is saved
+    or drawn again.
+
+    Attributes
+    ----------
+    resolved : dict
+        The run's ``config`` (resolved configuration).
+    source : str
+    warnings : tuple of str
+    robot : RobotParams
+    entry : dict
+        The run's entry (its recorded metrics, sizing and wall time are
+        written again as they are: the time series CSV keeps 12 digits).
+    """
+
+    resolved: dict
+    source: str
+    warnings: tuple
+    robot: object
+    entry: dict
+
+
+def _controller_name(meta: dict) -> str:
+    """The registry name of the controller a result's meta describes ("run"
+    for a controller that is not a registered class)."""
+    from ..controllers import CONTROLLERS
+
+    head = str(meta.get("controller") or "").split("(", 1)[0]
+    for key, cls in CONTROLLERS.items():
+        if cls.__name__ == head:
+            return key
+    return "run"
+
+
+def describe(result, experiment=None, name: str | None = None) -> dict:
+    """What results.json and the figures say about ``result``: "name",
+    "config", "plant", "source", "warnings", "robot", "entry" (the recorded
+    entry of a loaded run, else None).
+
+    ``experiment`` (default: ``result.experiment``) is an Experiment or a
+    :class:`RunOrigin`. Without one (a result of ``simulate()`` in Python)
+    the configuration is what the result's meta records: the plant's type
+    and robot, the trajectory and the controller's type, not a
+    configuration that reruns the run (the controller's gains are not in
+    it).
+    """
+    from ..params import RobotParams
+
+    exp = experiment if experiment is not None else getattr(result, "experiment", None)
+    meta = dict(getattr(result, "meta", None) or {})
+    if exp is not None:
+        config = exp.resolved
+        robot = exp.robot
+        source, warnings = str(exp.source), list(exp.warnings)
+        entry = getattr(exp, "entry", None)
+    else:
+        plant = meta.get("plant") if isinstance(meta.get("plant"), dict) else {}
+        rob = plant.get("robot") if isinstance(plant.get("robot"), dict) else {}
+        names = set(RobotParams.field_names())
+        robot = RobotParams(**{k: v for k, v in rob.items() if k in names}) if rob \
+            else RobotParams.paper()
+        traj = meta.get("trajectory")
+        config = {"robot": robot.to_dict(), "plant": {"type": str(plant.get("name") or "?")},
+                  "trajectory": traj if isinstance(traj, dict) else {"type": str(traj or "?")},
+                  "controller": {"type": name or _controller_name(meta)}}
+        source, warnings, entry = "python", [], None
+    if name is None:
+        name = str((config.get("controller") or {}).get("type") or _controller_name(meta))
+    plant_type = str((config.get("plant") or {}).get("type") or "?")
+    return {"name": name, "config": config, "plant": plant_type, "source": source,
+            "warnings": warnings, "robot": robot, "entry": entry}
+
+
+def run_files(out, plots: bool = False) -> dict:
+    """Claim the files of a saved run in ``out`` (an
+    :class:`~lindelta.io.OutputDir`): "timeseries", "results" and, with
+    ``plots``, each figure name -> its path. A name taken by a file lindelta
+    did not write is refused here, before anything runs."""
+    paths = {"timeseries": out.file(TIMESERIES), "results": out.file(RESULTS)}
+    if plots:
+        from .plots import FIGURE_NAMES
+
+        paths.update({n: out.file(f"{n}.png") for n in FIGURE_NAMES})
+    return paths
+
+
+def save_run(result, out, *, experiment=None, name: str | None = None,
+             wall_time_s: float | None = None, plots: bool = False, zoom=None) -> dict:
+    """Write one run into ``out`` (an open :class:`~lindelta.io.OutputDir`;
+    the caller starts and finishes it): ``timeseries.csv``, the figures
+    (with ``plots``) and ``results.json`` last. ``lindelta simulate`` and
+    :meth:`lindelta.simulation.SimResult.save` both write through it.
+
+    Returns the results.json document.
+    """
+    from .outputs import write_timeseries_csv
+
+    d = describe(result, experiment, name)
+    paths = run_files(out, plots)
+    recorded = d["entry"] or {}
+    wall = wall_time_s if wall_time_s is not None else recorded.get("wall_time_s")
+    metrics = recorded.get("metrics") if isinstance(recorded.get("metrics"), dict) else None
+    entry = run_entry(result, d["config"], paths["timeseries"].name, wall, metrics=metrics)
+    entry["sizing"] = recorded["sizing"] if "sizing" in recorded else _sizing(result, d["robot"])
+    doc = results_document("simulate", {d["name"]: entry}, d["plant"], bool(result.complete),
+                           message=result.message or "", source=d["source"],
+                           warnings=list(d["warnings"]))
+    write_timeseries_csv(paths["timeseries"], result, run=d["name"], plant=d["plant"])
+    if plots:
+        from . import plots as _plots
+
+        _plots.draw_all({d["name"]: result}, _plots.plot_info(d), paths.__getitem__, zoom=zoom)
+    write_results(paths["results"], doc)
+    return doc
+
+
+def _sizing(result, robot) -> dict:
+    """The actuator requirements of the run (peak and RMS force, speed,
+    power), or {"error": why} for a run they cannot be computed from."""
+    from ..errors import LindeltaError
+    from ..sizing import sizing
+
+    try:
+        return sizing(result, robot=robot)
+    except LindeltaError as exc:  # e.g. a run that stopped before two samples
+        return {"error": str(exc)}
+
+
+def save(result, directory, *, force: bool = False, plots: bool = False, zoom=None,
+         experiment=None, name: str | None = None, wall_time_s: float | None = None) -> dict:
+    """:meth:`lindelta.simulation.SimResult.save`: ``result`` written into
+    a new :class:`~lindelta.io.OutputDir` at ``directory`` by
+    :func:`save_run`. On an error the directory is left as it was found
+    when nothing was written yet (:meth:`~lindelta.io.OutputDir.abort`)."""
+    from ..io import OutputDir
+
+    out = OutputDir(directory, force=force)
+    try:
+        run_files(out, plots)
+        out.start()
+        doc = save_run(result, out, experiment=experiment, name=name, wall_time_s=wall_time_s,
+                       plots=plots, zoom=zoom)
+        out.finish()
+    except BaseException:
+        out.abort()
+        raise
+    return doc
+
+
+# --------------------------------------------------------------------------- #
 # reading
 
 def _num(x) -> float:
@@ -149,8 +308,11 @@ def _num(x) -> float:
 @dataclass
 class RunSeries(SimResult):
     """The samples of one run read back from its CSV: the fields of
-    :class:`~lindelta.simulation.SimResult` (declared there once), with
-    ``meta`` empty (the run's settings are in its results.json entry)."""
+    :class:`~lindelta.simulation.SimResult` (declared there once), ``meta``
+    the entry's ``simulation`` and ``experiment`` a :class:`RunOrigin`, so
+    that it saves (:meth:`~lindelta.simulation.SimResult.save`, its recorded
+    metrics kept) and draws itself (:meth:`~lindelta.simulation.SimResult.plot`)
+    as the run it was read from."""
 
 
 @dataclass
@@ -170,6 +332,7 @@ class Run:
     name: str
     entry: dict
     directory: Path
+    document: dict | None = None
 
     @property
     def complete(self) -> bool:
@@ -249,8 +412,14 @@ class Run:
         fixed = {"t_s"} | {stem.format(i=i + 1, ax=ax) + "_" + unit
                            for _, stem, unit in COLUMNS for i, ax in enumerate("xyz")}
         extra = {k: v for k, v in ts.items() if k not in fixed and not k.startswith("_")}
+        sim = self.entry.get("simulation")
+        doc = self.document or {}
+        origin = RunOrigin(resolved=self.config, source=str(doc.get("source") or self.directory),
+                           warnings=tuple(doc.get("warnings") or ()), robot=self.robot,
+                           entry=self.entry)
         return RunSeries(t=ts["t_s"], extra=extra, complete=self.complete,
-                         message=self.message, **arrays)
+                         message=self.message, meta=dict(sim) if isinstance(sim, dict) else {},
+                         experiment=origin, **arrays)
 
 
 def controller_words(config: dict, name: str = "") -> str:
@@ -437,7 +606,7 @@ def load_run(result_dir) -> RunDir:
         raise OutputError(f"{str(path)!r} has format_version {version}; this lindelta reads up "
                           f"to {FORMAT_VERSION}: upgrade lindelta to read it")
     runs = doc.get("runs") if isinstance(doc.get("runs"), dict) else {}
-    return RunDir(path=d, doc=doc, runs={str(k): Run(str(k), v, d) for k, v in runs.items()
+    return RunDir(path=d, doc=doc, runs={str(k): Run(str(k), v, d, doc) for k, v in runs.items()
                                          if isinstance(v, dict)})
 
 
