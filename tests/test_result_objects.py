@@ -217,11 +217,13 @@ def test_a_loaded_run_saves_and_draws_itself(tmp_path, capsys, robot):
     assert b["runs"][name]["wall_time_s"] == a["runs"][name]["wall_time_s"]
     assert (tmp_path / "b" / "timeseries.csv").read_bytes() == \
         (tmp_path / "a" / "timeseries.csv").read_bytes()
-    # the metrics of the samples read back (12 digits) are the recorded ones
+    # the metrics of the samples read back are the recorded ones but for the
+    # CSV's 12 digits: at most 5e-13 m on each position (under 1 m) and its
+    # reference, so at most 1e-12 m on each error and on its RMS
     again = ld.experiments.metrics.run_metrics(series)
     for ax in "xyz":
         assert again["rmse_m"][ax] == pytest.approx(a["runs"][name]["metrics"]["rmse_m"][ax],
-                                                    rel=1e-10)
+                                                    rel=0, abs=1e-12)
     # and it draws what `lindelta plot` draws of the directory (the same samples)
     assert run(capsys, ["plot", tmp_path / "a", "--out", tmp_path / "figs"])[0] == 0
     drawn = _files(tmp_path / "figs")

@@ -1,9 +1,14 @@
 """Experiments: the paper's runs, their metrics, figures and result files.
 
-* :mod:`.metrics`: :func:`run_metrics` (Table III's RMSE and more), ``PAPER_TABLE3``;
+* :mod:`.metrics`: the one metrics function ``metrics.metrics`` (window and
+  norm as arguments) and :func:`run_metrics`, results.json's selection of it
+  (Table III's RMSE and more), ``PAPER_TABLE3``;
 * :mod:`.outputs`: :func:`provenance`, time series CSV writer and reader;
-* :mod:`.results`: the one results.json layout, its writer and its loader :func:`load_run`;
-* :mod:`.plots`: the figures of any run (reproduce writes them as the paper's Figures 4-7);
+* :mod:`.results`: the one results.json layout, the writer of a run's
+  directory (``save_run``, behind ``SimResult.save`` and ``lindelta
+  simulate``) and its loader :func:`load_run`;
+* :mod:`.plots`: the figures of any run (``SimResult.plot``; reproduce writes
+  them as the paper's Figures 4-7);
 * :mod:`.reproduce`: :func:`reproduce` (``lindelta reproduce``) and :func:`format_table`.
 """
 
