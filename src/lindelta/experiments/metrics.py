@@ -212,13 +212,9 @@ def _total_variation(t: np.ndarray, f: np.ndarray) -> float:
     return float(np.abs(np.diff(f, axis=0)).sum() / dur) if dur > 0 else math.nan
 
 
-def _is_canonical_only(key: str) -> bool:
-    return key in _CANONICAL_ONLY
-
-
 #: keys of :func:`metrics` that results.json does not record (compare's and
 #: the sweep's: they ask for them by name)
-_CANONICAL_ONLY = frozenset({"rmse_norm_m", "max_error_m", "ise_m2_s", "settling_time_s",
+NOT_IN_RESULTS = frozenset({"rmse_norm_m", "max_error_m", "ise_m2_s", "settling_time_s",
                              "peak_force_n", "rms_force_n", "force_tv_n_s"})
 
 
@@ -227,7 +223,7 @@ def run_metrics(result, extra=()) -> dict:
     keys of :data:`CORE_KEYS` and the plant's ``max_<diagnostic>``), plus the
     keys named in ``extra`` (a sweep adds :data:`SWEEP_KEYS`)."""
     m = metrics(result)
-    out = {k: v for k, v in m.items() if not _is_canonical_only(k)}
+    out = {k: v for k, v in m.items() if k not in NOT_IN_RESULTS}
     for k in extra:
         out[k] = m[k]
     return out
