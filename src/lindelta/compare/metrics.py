@@ -62,9 +62,15 @@ def compare_metrics(result, window: float = 0.0, settle_tol: float = DEFAULT_SET
     """The metrics of :data:`METRICS` for one SimResult (see the module
     docstring): :func:`~lindelta.experiments.metrics.metrics` over the whole
     run, and over t >= ``window`` for the RMSE and the largest error."""
-    whole = metrics(result, norm="2", settle_tol=settle_tol)
-    after = whole if window <= 0.0 else metrics(result, window=(window, None), norm="2",
-                                                 settle_tol=settle_tol)
+    keys = {w: tuple(dict.fromkeys(k[0] if isinstance(k, tuple) else k
+                                   for k, windowed in NAMES.values() if windowed == w))
+            for w in (True, False)}
+    if window <= 0.0:
+        whole = after = metrics(result, norm="2", settle_tol=settle_tol,
+                                keys=keys[True] + keys[False])
+    else:
+        whole = metrics(result, norm="2", settle_tol=settle_tol, keys=keys[False])
+        after = metrics(result, window=(window, None), norm="2", keys=keys[True])
     out = {name: float(_get(after if windowed else whole, key))
            for name, (key, windowed) in NAMES.items()}
     return {name: out[name] for name in ("rmse_x", "rmse_y", "rmse_z", "rmse", "max_error",
@@ -75,4 +81,4 @@ def compare_metrics(result, window: float = 0.0, settle_tol: float = DEFAULT_SET
 def force_tv_per_s(result) -> float:
     """Total variation of the applied force per second, N/s (the last,
     unapplied sample left out): ``force_tv`` of :func:`compare_metrics`."""
-    return metrics(result)["force_tv_n_s"]
+    return metrics(result, keys=("force_tv_n_s",))["force_tv_n_s"]
