@@ -12,7 +12,7 @@ import pytest
 
 import lindelta as ld
 from lindelta.compare.metrics import compare_metrics, force_tv_per_s
-from lindelta.experiments.metrics import metrics, run_metrics
+from lindelta.experiments.metrics import ALL_KEYS, metrics, run_metrics
 from lindelta.plants import make_plant
 from lindelta.sweep.run import sweep_metrics
 
@@ -231,3 +231,14 @@ def test_bad_window_and_norm_are_refused():
         metrics(res, window=(1.0, 0.5))
     with pytest.raises(ValueError, match="window must be None or"):
         metrics(res, window=3.0)
+
+
+def test_keys_select_without_changing_a_value(runs):
+    res = runs["pid"]
+    everything = metrics(res)
+    some = metrics(res, keys=("force_tv_n_s", "rmse_m", "diagnostics"))
+    assert list(some) == ["rmse_m", "force_tv_n_s"] + [k for k in everything
+                                                       if k not in ALL_KEYS]
+    assert all(_same(some[k], everything[k]) for k in some)
+    with pytest.raises(ValueError, match="no metric 'rmse'"):
+        metrics(res, keys=("rmse",))
