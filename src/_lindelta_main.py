@@ -1,15 +1,16 @@
 """The ``lindelta`` console script's entry point, outside the package.
 
-Importing :mod:`lindelta` loads numpy, numba and the plug-ins, which takes a
-second or two; a Ctrl-C in that time would end in a KeyboardInterrupt
-traceback before :func:`lindelta.cli.main` could catch it, and MuJoCo's
-import starts a short-lived Python subprocess (GLFW's library probe) that a
-terminal's Ctrl-C, sent to the whole process group, would make print one of
-its own. So SIGINT is blocked while lindelta and its plug-ins import (a
-blocked signal stays blocked in the children started meanwhile) and
-unblocked afterwards, when a Ctrl-C that came in the meantime is delivered
-here: the CLI's one line "lindelta: interrupted", exit status 130. Once
-the command has returned, SIGINT is ignored: its exit status stands.
+Importing :mod:`lindelta.cli` is cheap (the package's names are imported on
+first use): each command imports what it uses when it starts, inside
+:func:`lindelta.cli.main`, where a Ctrl-C is a KeyboardInterrupt that the
+CLI turns into its one line "lindelta: interrupted", exit status 130; the
+one import that starts a child process (MuJoCo's, whose GLFW probe would
+print a traceback of its own on a terminal's Ctrl-C) blocks SIGINT itself
+(:mod:`lindelta.plants.mujoco`). Here SIGINT is blocked while the command
+line module imports, before it could catch a Ctrl-C, and unblocked
+afterwards, when a Ctrl-C that came in the meantime is delivered: the same
+line, the same status. Once the command has returned, SIGINT is ignored:
+its exit status stands.
 """
 
 # First, with the C module alone: ``signal`` itself imports enum and
@@ -27,7 +28,6 @@ def main() -> int:
     try:
         try:
             from lindelta.cli import main as cli_main
-            from lindelta.plants import mujoco as _mujoco  # noqa: F401  (imports MuJoCo)
         finally:
             if _BLOCKED:
                 _signal.pthread_sigmask(_signal.SIG_SETMASK, _OLD_MASK)  # a pending Ctrl-C lands here

@@ -15,7 +15,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "lindelta"
 #: the layers of docs/architecture.md, top (0) to bottom; a module may import
 #: from its own layer and the layers above it
 LAYERS = [
-    {"errors", "_util", "_jit", "_ffi", "status", "io"},
+    {"errors", "_util", "_jit", "_ffi", "status", "io", "plugins", "_lazy"},
     {"params"},
     {"_kernels", "kinematics", "dynamics", "geometry", "regressor"},
     {"schema"},

@@ -18,6 +18,12 @@ Subcommands::
     lindelta compare CONFIG.toml --out DIR [--workers N] [--force]
     lindelta tune CONFIG.toml --out DIR [--workers N] [--force]
     lindelta --version
+    lindelta --plugin MODULE_OR_FILE ... COMMAND ...   (plug-ins: docs/plugins.md)
+
+Each subcommand is one module (:data:`COMMANDS`) with ``add_parser(sub)``
+and the function that runs it; only the module of the command that runs is
+imported, when argparse reaches its name, so ``lindelta --help`` and
+``lindelta COMMAND --help`` load no numerical library.
 
 Exit status: 0 success; 1 a simulation stopped early (partial results saved,
 marked incomplete); 2 bad input (one line ``lindelta: error: ...`` on stderr,
@@ -27,26 +33,44 @@ never a traceback); 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import math
+import importlib
 import os
 import sys
-import tomllib
 from pathlib import Path
 
-from . import __version__
-from .errors import ConfigError, LindeltaError, OutputError, SimulationError
-from .simulation import SimulationInterrupted
+from .commands import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_INTERRUPTED, EXIT_OK
+from .commands import error_line as _err
+from .errors import LindeltaError, OutputError, SimulationError
 
-EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-class _UserPathError(Exception):
-    """An OSError on a path the user gave, already worded for the terminal."""
-
-
-def _err(msg: str) -> None:
-    line = " ".join(str(msg).split())  # always one line
-    print(f"lindelta: error: {line}", file=sys.stderr, flush=True)
+#: every subcommand: name -> (the module that defines its options and runs
+#: it, its line in ``lindelta --help``)
+COMMANDS = {
+    "reproduce": ("lindelta.commands.reproduce",
+                  "run the paper's CTC and PID experiments, write Table III, Figures 4-7 and "
+                  "the time series"),
+    "simulate": ("lindelta.commands.simulate", "run one experiment described in a TOML file"),
+    "plot": ("lindelta.commands.plot", "draw the figures of a result directory (any run)"),
+    "export-mjcf": ("lindelta.commands.export_mjcf",
+                    "write the generated MuJoCo model (MJCF XML)"),
+    "animate": ("lindelta.commands.animate", "draw a result as an animated GIF"),
+    "view": ("lindelta.commands.view", "replay a result in MuJoCo's interactive viewer"),
+    "sweep": ("lindelta.commands.sweep",
+              "run many experiments: a base config and the values to vary"),
+    "calibrate": ("lindelta.calibration.cli",
+                  "geometric calibration: plan measurement poses (--plan) or fit measurements "
+                  "(tower angles, radii, offsets, rail tilts, rod lengths)"),
+    "workspace": ("lindelta.commands.workspace", "workspace numbers, maps and figures of a robot"),
+    "cycle": ("lindelta.commands.cycle", "minimum pick-and-place cycle time against payload"),
+    "excite": ("lindelta.identification.cli",
+               "design an exciting trajectory for identification (Fourier series optimised "
+               "for the regressor's condition number)"),
+    "identify": ("lindelta.identification.cli",
+                 "identify masses and rail friction from a log (t, q1..q3, f1..f3)"),
+    "compare": ("lindelta.commands.compare",
+                "run controllers side by side on scenarios and rank them by metric"),
+    "tune": ("lindelta.commands.tune",
+             "tune one controller's gains on a scenario (differential evolution)"),
+}
 
 
 def _os_message(exc: OSError) -> str:
@@ -55,390 +79,98 @@ def _os_message(exc: OSError) -> str:
     return f"{name}: {why}" if name else why
 
 
-# --------------------------------------------------------------------------- #
-def _parse_set(items) -> dict:
-    """``--set table.key=VALUE`` pairs; VALUE is read as a TOML value
-    (number, string in quotes, list, true/false), or as a bare string."""
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. --set controller.kp=2000")
-        key, _, text = item.partition("=")
-        key, text = key.strip(), text.strip()
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        out[key] = value
-    return out
+class _Version(argparse.Action):
+    """``--version``: the installed version (read only when asked for)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0,
+                         help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        print(f"lindelta {__version__}", flush=True)
+        parser.exit()
 
 
-def _cmd_reproduce(args) -> int:
-    from .experiments.reproduce import table_results, format_table, reproduce
+class _Into:
+    """What a command module's ``add_parser(sub)`` is given: ``sub.add_parser(
+    name, **kwargs)`` builds the real sub-parser of ``name`` in place of the
+    placeholder that lists it (its line of help is :data:`COMMANDS`')."""
 
-    results = reproduce(args.out, plant=args.plant, force=args.force)
-    print(format_table(table_results(results)))
-    return EXIT_OK
+    def __init__(self, action):
+        self.action = action
 
-
-def _cmd_simulate(args) -> int:
-    import time
-
-    from .config import load_experiment, run_experiment
-    from .experiments.outputs import write_timeseries_csv
-    from .experiments.results import results_document, run_entry, write_results
-    from .io import OutputDir
-
-    exp = load_experiment(args.config)
-    if args.set:
-        exp = exp.with_overrides(_parse_set(args.set))
-    if args.zoom is not None and not args.plots:
-        raise ConfigError("--zoom applies to the figures: pass --plots with it")
-    zoom = _parse_zoom(args.zoom)
-    for note in exp.warnings:  # e.g. a pick-and-place cycle scaled to fit (results.json too)
-        print(f"lindelta: warning: {note}", file=sys.stderr, flush=True)
-    out = OutputDir(args.out, force=args.force)  # after validation: bad input writes nothing
-    # claim the output names now: a name taken by a file lindelta did not write
-    # is refused before the simulation runs, not after it
-    csv_path, json_path = out.file("timeseries.csv"), out.file("results.json")
-    if args.plots:
-        from .experiments.plots import FIGURE_NAMES
-
-        fig_paths = {n: out.file(f"{n}.png") for n in FIGURE_NAMES}
-    out.start()
-    failure, interrupted = None, False
-    t0 = time.perf_counter()
-    try:
-        result = run_experiment(exp)
-    except SimulationError as exc:
-        if exc.result is None:
-            raise
-        failure, result = str(exc), exc.result
-        interrupted = isinstance(exc, SimulationInterrupted)
-    wall = time.perf_counter() - t0
-    res = exp.resolved
-    name = str(res["controller"]["type"])
-    doc = results_document("simulate", {name: run_entry(result, res, csv_path.name, wall)},
-                           res["plant"]["type"], bool(result.complete),
-                           message=result.message or "", source=exp.source,
-                           warnings=list(exp.warnings))
-    try:  # actuator requirements of the run (issue 11): peak/RMS force, speed, power
-        from .sizing import sizing
-        doc["runs"][name]["sizing"] = sizing(result, robot=exp.robot)
-    except LindeltaError as exc:  # e.g. a run that stopped before two samples
-        doc["runs"][name]["sizing"] = {"error": str(exc)}
-    write_timeseries_csv(csv_path, result, run=name, plant=res["plant"]["type"])
-    if args.plots:
-        from .experiments import plots
-
-        plots.draw_all({name: result}, plots.PlotInfo.from_configs({name: res}),
-                       fig_paths.__getitem__, zoom=zoom)
-    write_results(json_path, doc)
-    out.finish()
-    if failure:
-        _err(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
-             f"(\"complete\": false in results.json)")
-        return EXIT_INTERRUPTED if interrupted else EXIT_FAILED_RUN
-    m = doc["runs"][name]["metrics"].get("rmse_m", {})
-    if isinstance(m, dict) and m:
-        shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()
-                          if isinstance(v, (int, float)) and math.isfinite(v))
-        print(f"{exp.source}: {res['controller']['type']} on {res['plant']['type']}, "
-              f"task-space RMSE {shown}; results in {args.out}")
-    else:
-        print(f"results in {args.out}")
-    return EXIT_OK
+    def add_parser(self, name, **kwargs):
+        self.action.module_help[name] = kwargs.pop("help", None)  # (tests: the same line)
+        kwargs.pop("aliases", None)
+        kwargs.setdefault("prog", f"{self.action._prog_prefix} {name}")
+        parser = self.action._parser_class(**kwargs)
+        self.action._name_parser_map[name] = parser
+        self.action.built.add(name)
+        return parser
 
 
-def _parse_zoom(text):
-    """``--zoom T0,T1`` (s) as a (t0, t1) pair; None when not given."""
-    if text is None:
-        return None
-    parts = [p.strip() for p in str(text).split(",")]
-    try:
-        t0, t1 = (float(p) for p in parts)
-    except ValueError:
-        raise ConfigError(f"--zoom {text!r}: expected two times in seconds, T0,T1 "
-                          f"(e.g. --zoom 1,10)") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ConfigError(f"--zoom {text!r}: expected finite times with T0 < T1 (s)")
-    return t0, t1
+def _asks_help(args) -> bool:
+    for a in args:
+        if a == "--":
+            return False
+        if a in ("-h", "--help"):
+            return True
+    return False
 
 
-def _cmd_plot(args) -> int:
-    from .experiments.plots import plot_run
+class _Commands(argparse._SubParsersAction):
+    """The sub-parsers, each built when argparse reaches its command's name:
+    the plug-ins (``--plugin`` and the installed ones) are loaded first,
+    unless help is asked for, so that the command's choices (plant names)
+    include theirs; then the command's module adds its options."""
 
-    zoom = _parse_zoom(args.zoom)
-    written = plot_run(args.dir, args.out, zoom=zoom, force=args.force)
-    print(f"wrote {len(written)} figures to {written[0].parent if written else args.out}")
-    return EXIT_OK
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.built: set = set()
+        self.module_help: dict = {}
 
+    def __call__(self, parser, namespace, values, option_string=None):
+        name = values[0]
+        if name in COMMANDS and name not in self.built:
+            if not _asks_help(values[1:]):
+                from . import plugins
 
-#: What a single-file output of lindelta looks like, for ``--force``: a test
-#: on the first bytes of an existing file and what the test looks for.
-_HEAD_BYTES = 4096
-_MJCF_MARK = "<!-- generated by lindelta"  # build_mjcf's second line
-
-
-def _is_lindelta_mjcf(head: bytes) -> bool:
-    """An MJCF file written by lindelta's export: ``<mujoco`` first (after an
-    optional BOM or XML declaration) and build_mjcf's "generated by lindelta"
-    comment in the first lines."""
-    text = head.decode("utf-8", errors="replace").lstrip("\ufeff \t\r\n")
-    if text.startswith("<?xml"):
-        text = text.partition("?>")[2].lstrip()
-    return text.startswith("<mujoco") and _MJCF_MARK in text
-
-
-def _is_gif(head: bytes) -> bool:
-    """A GIF written by 'lindelta animate' (GIF signature and lindelta's comment)."""
-    from .viz.animate import GIF_MARK
-
-    return head[:6] in (b"GIF87a", b"GIF89a") and GIF_MARK in head
-
-
-_KINDS = {"mjcf": (_is_lindelta_mjcf, "an MJCF model written by 'lindelta export-mjcf' "
-                                      f"(no {_MJCF_MARK!r} header)"),
-          "gif": (_is_gif, "a GIF written by 'lindelta animate' (no GIF signature with "
-                           "lindelta's comment)")}
-
-
-def _refuse_existing_file(path: Path, force: bool, kind: str, what: str = "output file") -> None:
-    """Refuse to write ``path`` over a file lindelta did not write.
-
-    Without ``force`` any existing file is refused. With ``force`` an existing
-    regular file is replaced only if it looks like the same kind of output
-    (``kind``: "mjcf", a model written by lindelta's export; "gif", a GIF);
-    anything else (another file, a symbolic link, a directory, a device) is
-    refused with a message saying which file and why."""
-    looks_like, not_what = _KINDS[kind]
-    if path.is_symlink():
-        raise OutputError(f"{what} {str(path)!r} is a symbolic link; lindelta does not replace "
-                          f"it (remove it or choose another --out)")
-    if path.exists() and path.is_dir():
-        raise OutputError(f"{what} {str(path)!r} is a directory")
-    if path.exists() and not force:
-        raise OutputError(f"{what} {str(path)!r} already exists; pass --force to overwrite it")
-    if path.exists():
-        if not path.is_file():
-            raise OutputError(f"refusing to overwrite {str(path)!r}: not a regular file")
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(_HEAD_BYTES)
-        except OSError as exc:
-            raise OutputError(f"refusing to overwrite {str(path)!r}: cannot read it to check "
-                              f"that lindelta wrote it ({exc.strerror or exc})") from None
-        if not looks_like(head):
-            raise OutputError(f"refusing to overwrite {str(path)!r} even with --force: it is not "
-                              f"{not_what}, so lindelta did not write it; move it away or "
-                              f"choose another --out")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write {str(path)!r}: directory {str(parent)!r} is not writable")
-
-
-def _cmd_export_mjcf(args) -> int:
-    from .params import RobotParams
-
-    out = Path(args.out)
-    robot = RobotParams.paper()
-    if args.config:
-        from .config import load_robot
-
-        robot = load_robot(args.config)
-    _refuse_existing_file(out, args.force, "mjcf")
-    from .plants.mujoco import export_mjcf
-
-    export_mjcf(robot, out)
-    print(f"wrote {out}")
-    return EXIT_OK
-
-
-def _result_dir(path: str) -> Path:
-    """The directory of a run with a time series (read and checked by the
-    loader, whose messages name what the directory is instead)."""
-    from .experiments.results import load_run
-
-    rd = load_run(path)
-    if rd.kind == "sweep":
-        raise OutputError(f"{path!r} is a sweep: it keeps metrics, not time series; to see one "
-                          f"of its runs, run that run's 'config' (a line of runs.jsonl) with "
-                          f"'lindelta simulate'")
-    return rd.path
-
-
-def _cmd_animate(args) -> int:
-    out = Path(args.out)
-    if out.suffix.lower() != ".gif":
-        raise OutputError(f"--out {args.out!r}: animate writes an animated GIF; the file name "
-                          f"must end in .gif (got {out.suffix or 'no suffix'!r})")
-    rd = _result_dir(args.dir)
-    _refuse_existing_file(out, args.force, "gif")
-    from .viz.animate import animate
-
-    kwargs = {}
-    if args.run is not None:
-        kwargs["run"] = args.run
-    if args.fps is not None:
-        kwargs["fps"] = args.fps
-    animate(rd, out, **kwargs)
-    print(f"wrote {out}")
-    return EXIT_OK
-
-
-def _cmd_view(args) -> int:
-    rd = _result_dir(args.dir)
-    from .viz.viewer import view
-
-    view(rd)
-    # MuJoCo's passive viewer can crash (SIGSEGV) while the interpreter tears
-    # down after the window has closed (seen here on Xvfb with software
-    # OpenGL; google-deepmind/mujoco#1265). The replay is over and nothing is
-    # left to write, so end the process at once rather than report a crash.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(EXIT_OK)
-
-
-def _cmd_sweep(args) -> int:
-    try:
-        from .sweep import run_sweep
-    except ModuleNotFoundError as exc:
-        if exc.name in ("lindelta.sweep",):
-            raise LindeltaError("'lindelta sweep' is not available in this version of lindelta "
-                                "(the module lindelta.sweep is not installed)") from None
-        raise
-    p = Path(args.sweep)
-    if not p.is_file():
-        raise ConfigError(f"{args.sweep}: sweep file does not exist" if not p.exists()
-                          else f"{args.sweep}: is not a file")
-    summary = run_sweep(p, args.out, workers=args.workers, scheduler=args.scheduler,
-                        force=args.force, worker_timeout=args.worker_timeout)
-    fields = ("n_runs", "n_resumed", "n_computed", "n_complete", "n_failed", "wall_s")
-    if all(hasattr(summary, f) for f in fields):
-        print(f"{summary.n_runs} runs ({summary.n_resumed} already done, {summary.n_computed} "
-              f"computed now): {summary.n_complete} complete, {summary.n_failed} stopped early "
-              f"or refused; {summary.wall_s:.1f} s; results in {args.out}")
-    return EXIT_OK
-
-
-# --------------------------------------------------------------------------- #
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
-    return v
+                plugins.load_all(getattr(namespace, "plugin", None) or (), what="--plugin")
+                plugins.load_installed()
+            importlib.import_module(COMMANDS[name][0]).add_parser(_Into(self))
+        super().__call__(parser, namespace, values, option_string)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser. Each subcommand's options are added when
+    its name is parsed (:class:`_Commands`); :func:`command_parser` builds one
+    at once."""
     ap = argparse.ArgumentParser(
         prog="lindelta",
         description="Model, simulate and control prismatic-input (linear) delta robots.",
         epilog="Exit status: 0 ok, 1 a run stopped early (partial results saved), "
                "2 bad input, 130 interrupted.")
-    ap.add_argument("--version", action="version", version=f"lindelta {__version__}")
-    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    ap.add_argument("--version", action=_Version)
+    ap.add_argument("--plugin", action="append", default=None, metavar="MODULE_OR_FILE",
+                    help="load this plug-in before the command: a module name (my_pkg.pd) or "
+                         "a .py file that defines controllers, plants or trajectories "
+                         "(repeatable; docs/plugins.md)")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", action=_Commands)
     sub.required = True
-
-    p = sub.add_parser("reproduce", help="run the paper's CTC and PID experiments, write "
-                                         "Table III, Figures 4-7 and the time series")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--plant", choices=_plant_names(), default="mujoco",
-                   help="simulated plant (default: mujoco)")
-    p.add_argument("--force", action="store_true",
-                   help="overwrite lindelta's own results in DIR (never other files)")
-    p.set_defaults(func=_cmd_reproduce)
-
-    p = sub.add_parser("simulate", help="run one experiment described in a TOML file")
-    p.add_argument("config", metavar="CONFIG.toml")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override one config value, e.g. --set plant.type=rigid-rod "
-                        "--set simulation.duration=2 (repeatable; VALUE is a TOML value)")
-    p.add_argument("--force", action="store_true",
-                   help="overwrite lindelta's own results in DIR (never other files)")
-    p.add_argument("--plots", action="store_true",
-                   help="also draw the run's figures into DIR (as 'lindelta plot' does)")
-    p.add_argument("--zoom", metavar="T0,T1", default=None,
-                   help="with --plots: the time window (s) of the figures' zoom column")
-    p.set_defaults(func=_cmd_simulate)
-
-    p = sub.add_parser("plot", help="draw the figures of a result directory (any run)")
-    p.add_argument("dir", metavar="DIR", help="a result directory")
-    p.add_argument("--out", metavar="OUTDIR", default=None,
-                   help="where to write the figures (default: DIR/figures)")
-    p.add_argument("--zoom", metavar="T0,T1", default=None,
-                   help="time window (s) of the zoom column (default: the last 90%% of the run)")
-    p.add_argument("--force", action="store_true",
-                   help="overwrite figures lindelta wrote there before (never other files)")
-    p.set_defaults(func=_cmd_plot)
-
-    p = sub.add_parser("export-mjcf", help="write the generated MuJoCo model (MJCF XML)")
-    p.add_argument("--out", required=True, metavar="robot.xml")
-    p.add_argument("--config", metavar="CONFIG.toml",
-                   help="take the robot from this file's [robot] table (a robot-only file "
-                        "is enough; default Table I)")
-    p.add_argument("--force", action="store_true",
-                   help="replace an existing file written by 'lindelta export-mjcf' (never "
-                        "another file)")
-    p.set_defaults(func=_cmd_export_mjcf)
-
-    p = sub.add_parser("animate", help="draw a result as an animated GIF")
-    p.add_argument("dir", metavar="DIR", help="a result directory")
-    p.add_argument("--out", required=True, metavar="anim.gif")
-    p.add_argument("--run", default=None, metavar="NAME",
-                   help="which run of the directory (ctc or pid of a 'reproduce' directory; "
-                        "default: the first)")
-    p.add_argument("--fps", type=_positive_int, default=None, help="frames per second")
-    p.add_argument("--force", action="store_true",
-                   help="replace an existing GIF (never a file of another kind)")
-    p.set_defaults(func=_cmd_animate)
-
-    p = sub.add_parser("view", help="replay a result in MuJoCo's interactive viewer")
-    p.add_argument("dir", metavar="DIR", help="a result directory")
-    p.set_defaults(func=_cmd_view)
-
-    p = sub.add_parser("sweep", help="run many experiments: a base config and the values "
-                                     "to vary")
-    p.add_argument("sweep", metavar="SWEEP.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=_positive_int, default=None,
-                   help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask cluster at this scheduler address")
-    p.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
-                   help="with --scheduler: how long to wait for a Dask worker (default 60)")
-    p.add_argument("--force", action="store_true",
-                   help="write into a directory that holds another sweep's results")
-    p.set_defaults(func=_cmd_sweep)
-
-    from .calibration.cli import add_parser as _add_calibrate  # lindelta calibrate
-
-    _add_calibrate(sub)
-    # workspace analysis and pick-and-place cycle time (lindelta.workspace, lindelta.cycle)
-    from . import cycle as _cycle, workspace as _workspace
-    _workspace.add_parser(sub)
-    _cycle.add_parser(sub)
-
-    from .identification import cli as _ident_cli  # excite, identify (issue 10)
-
-    _ident_cli.add_parser(sub)
-    from .compare import run as _compare, tune as _tune  # controller bench (issue 9)
-    _compare.add_parser(sub)
-    _tune.add_parser(sub)
+    for name, (_, summary) in COMMANDS.items():
+        sub.add_parser(name, help=summary)
     return ap
 
 
-def _plant_names():
-    """The registered plants (the CLI's choices come from the registry)."""
-    from .plants import PLANTS
-    from .plants import mujoco  # noqa: F401  (registers itself)
-    return sorted(PLANTS)
+def command_parser(ap: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+    """The full sub-parser of command ``name`` of ``ap`` (built now if it was not)."""
+    action = next(a for a in ap._actions if isinstance(a, _Commands))
+    if name not in action.built:
+        importlib.import_module(COMMANDS[name][0]).add_parser(_Into(action))
+    return action.choices[name]
 
 
 def _interrupted_text(exc: KeyboardInterrupt, after: int) -> str:
@@ -573,7 +305,7 @@ def main(argv=None) -> int:
 def _main(argv, first, opened, abort) -> int:
     from .io import protect_inputs, set_command
 
-    try:  # building the parser imports the plug-ins (MuJoCo): Ctrl-C may come then too
+    try:  # parsing loads the plug-ins and the command's module: Ctrl-C may come then too
         args = build_parser().parse_args(argv)
         set_command(_writer(args))
         protect_inputs(*_input_files(args))
@@ -593,7 +325,8 @@ def _exit_status(exc: BaseException, first: int, restored) -> int:
             text += " before it wrote any result" + _released_text(restored)
         print(f"lindelta: {text}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
-    if isinstance(exc, SimulationInterrupted):
+    sim = sys.modules.get("lindelta.simulation")  # (no run can have stopped without it)
+    if sim is not None and isinstance(exc, sim.SimulationInterrupted):
         _err(exc)
         return EXIT_INTERRUPTED
     if isinstance(exc, SimulationError):

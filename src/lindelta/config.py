@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from . import plugins
 from ._util import nearest as _nearest, read_toml, show as _show, suggest as _suggest
 from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
@@ -79,7 +80,6 @@ def _registry_schema() -> dict:
     from the registered classes (each declares its own fields)."""
     from .controllers import CONTROLLERS
     from .plants import COMMON, PLANTS
-    from .plants import mujoco as _mujoco  # noqa: F401  (registers the MuJoCo plant)
     from .sensor import SensorModel
     from .simulation import simulate
     from .trajectories import TRAJECTORIES
@@ -146,7 +146,7 @@ class _Schema(dict):
 
     def _get(self):
         if self._version != REGISTRY_VERSION[0] or self._value is None:
-            value = _registry_schema()  # may register the MuJoCo plant: read the count after
+            value = _registry_schema()  # imports the plug-ins it names: read the count after
             self._value, self._version = value, REGISTRY_VERSION[0]
         return self._value
 
@@ -635,7 +635,9 @@ def load_experiment(path) -> Experiment:
     column, or any bad value, naming the file and key).
     """
     p = Path(path)
-    return Experiment.from_dict(read_toml(p, "config"), source=str(p))
+    doc = read_toml(p, "config")
+    plugins.load_document(doc, p)  # its plug-ins, before the tables that name them
+    return Experiment.from_dict(doc, source=str(p))
 
 
 def load_robot(path) -> RobotParams:
@@ -665,6 +667,7 @@ def load_robot(path) -> RobotParams:
     """
     p = Path(path)
     data = read_toml(p, "config")
+    plugins.load_document(data, p)
     ctx = _Ctx(str(p))
     _check_top(ctx, data)
     return _robot_table(ctx, data.get("robot"))

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import plugins
 from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
 from .trajectories.motion_kinds import MM_LENGTH_RODS
@@ -113,6 +114,7 @@ def read_robot_file(path):
 
     p = Path(path)
     data = read_toml(p, "config")
+    plugins.load_document(data, p)
     src = str(p)
     if isinstance(data, dict) and "controller" in data:
         from .config import load_robot
@@ -353,23 +355,6 @@ def _table_md(rows, spec, robot) -> str:
     if g.get("warning"):
         lines += ["", f"Note: {g['warning']}."]
     return "\n".join(lines) + "\n"
-
-
-def add_parser(subparsers):
-    p = subparsers.add_parser(
-        "cycle", help="minimum pick-and-place cycle time against payload",
-        description="Minimum cycle time and picks per minute of the pick-and-place cycle "
-                    "against payload, under the actuators' force and speed limits.")
-    p.add_argument("config", help="TOML file: [robot], [actuators], [cycle], optional "
-                                  "[transmission]")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--verify", action="store_true",
-                   help="also play the cycle of every payload on the MuJoCo plant under CTC and "
-                        "report its peak force and tracking error (exit status 1 and "
-                        "\"complete\": false if one is outside the documented tolerance)")
-    p.add_argument("--force", action="store_true", help="overwrite earlier lindelta results")
-    p.set_defaults(func=run)
-    return p
 
 
 def _plots(rows, limiting, path_payload, path_forces, t, f, qd, spec):

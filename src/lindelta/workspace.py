@@ -805,36 +805,6 @@ def _plot_3d(maps: WorkspaceMaps, path):
 # command line
 
 
-def _count(text: str) -> int:
-    """A whole number written as 200000 or 2e5 (``--points``)."""
-    import argparse
-
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not math.isfinite(v) or v != int(v):
-        raise argparse.ArgumentTypeError(f"must be a whole number such as 200000 or 2e5, got "
-                                         f"{text!r}")
-    return int(v)
-
-
-def add_parser(subparsers):
-    """The ``lindelta workspace CONFIG --out DIR`` sub-command."""
-    p = subparsers.add_parser(
-        "workspace", help="workspace numbers, maps and figures of a robot",
-        description="Reachable volume, largest inscribed vertical cylinder, extent, maps of "
-                    "cond(J) and of the force and velocity capability, figures.")
-    p.add_argument("config", help="TOML file with a [robot] table (a cycle or an experiment "
-                                  "file works)")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--points", type=_count, default=1_000_000,
-                   help="grid size, a whole number (1000 to 2e7; default 1e6)")
-    p.add_argument("--force", action="store_true", help="overwrite earlier lindelta results")
-    p.set_defaults(func=run)
-    return p
-
-
 def run(args) -> int:
     """Run ``lindelta workspace``; returns the exit status."""
     from . import __version__

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import plugins
 from ..errors import Interrupted, OutputError
 from ..io import MARKER, OutputDir, atomic_write_json
 from .metrics import compare_metrics
@@ -121,7 +122,8 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
                            "description": spec.description, "options": spec.options,
                            "plant": spec.plant_type, "controllers": list(spec.controllers),
                            "scenarios": {k: v.get("description", "")
-                                         for k, v in spec.scenarios.items()}})
+                                         for k, v in spec.scenarios.items()},
+                           "plugins": plugins.record()})
         journal = out.file("runs.jsonl")
         n_done = len(read_journal(journal)) if resumed else 0
         if not resumed:
@@ -146,25 +148,7 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
 
 # --------------------------------------------------------------------------- #
 # the command line
-def add_parser(subparsers):
-    p = subparsers.add_parser("compare", help="run controllers side by side on scenarios "
-                                              "and rank them by metric")
-    p.add_argument("config", metavar="CONFIG.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: all cores; 0: this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask cluster at this scheduler address (tcp://host:port)")
-    p.add_argument("--force", action="store_true",
-                   help="start over in a directory that holds another comparison")
-    p.set_defaults(func=run)
-    return p
-
-
 def run(args) -> int:
-    from ..errors import ConfigError
-    if args.workers is not None and args.workers < 0:
-        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     res = run_compare(args.config, args.out, workers=args.workers, force=args.force,
                       scheduler=args.scheduler)
     spec = res["spec"]

@@ -52,6 +52,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import plugins
 from .._util import read_toml, show, suggest
 from ..errors import ConfigError, LindeltaError
 from ..schema import Field, Invalid, Schema, integer, real, text, vec3
@@ -209,6 +210,7 @@ def load_compare(path) -> CompareSpec:
 
     p = Path(path)
     d = read_toml(p, "compare")
+    plugins.load_document(d, p)
     src = str(p)
     allowed = ("description", "compare", "base", "controllers", "scenarios")
     for k in d:

@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import plugins
 from .._util import read_toml, show, suggest
 from ..errors import ConfigError, LindeltaError, SimulationError
 from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
@@ -108,6 +109,7 @@ def load_tune(path) -> dict:
 
     p = Path(path)
     d = read_toml(p, "tune")
+    plugins.load_document(d, p)
     src = str(p)
     allowed = ("description", "tune", "base", "scenario")
     for k in d:
@@ -318,7 +320,8 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     summary = {"format": 1, "source": spec["source"], "optimiser":
                "scipy.optimize.differential_evolution", "options": o, "bounds": bnds,
                "metric": o["metric"], "n_trials": len(trials), "n_failed": n_failed,
-               "generations": int(result.nit), "executor": executor}
+               "generations": int(result.nit), "executor": executor,
+               "plugins": plugins.record()}
     if not valid:
         # no candidate gave a value: nothing to call best, no best.toml (finish()
         # removes one an earlier tune wrote here)
@@ -408,24 +411,7 @@ def _plot(trials, metric, spec, out):
 
 
 # --------------------------------------------------------------------------- #
-def add_parser(subparsers):
-    p = subparsers.add_parser("tune", help="tune one controller's gains on a scenario "
-                                           "(differential evolution)")
-    p.add_argument("config", metavar="CONFIG.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: all cores; 0: this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask cluster at this scheduler address (tcp://host:port; "
-                        'needs pip install "lindelta[cluster]")')
-    p.add_argument("--force", action="store_true", help="write into a non-empty directory")
-    p.set_defaults(func=run)
-    return p
-
-
 def run(args) -> int:
-    if args.workers is not None and args.workers < 0:
-        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     s = run_tune(args.config, args.out, workers=args.workers, force=args.force,
                  scheduler=args.scheduler)
     best = ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items())

@@ -34,6 +34,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from .. import plugins
 from .._jit import JIT_ENABLED, kernel, ready
 from ..errors import ParameterError
 from ..schema import Field, Invalid, Schema, gain, optional, registered, scalar_or_vec3
@@ -110,8 +111,9 @@ def f64(x):
 FORCE_LIMIT = Field(optional(scalar_or_vec3(positive=True)), None, "N",
                     "clip the controller's command to +-limit")
 
-#: name -> Controller subclass, filled by defining the classes
-CONTROLLERS: dict = {}
+#: name -> Controller subclass, filled by defining the classes (the built-ins
+#: are declared by name in lindelta.controllers and imported on first use)
+CONTROLLERS = plugins.registry("controller")
 
 
 class Controller:
@@ -134,14 +136,9 @@ class Controller:
             return
         if not isinstance(name, str) or not name:
             raise TypeError(f"{cls.__qualname__}.name must be a non-empty string")
-        old = CONTROLLERS.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
-                                                                      cls.__qualname__):
-            raise TypeError(f"controller name {name!r} is taken by {old.__module__}."
-                            f"{old.__qualname__}")
         if cls.__dict__.get("law") is None:
             raise TypeError(f"controller {cls.__qualname__} declares no law")
-        CONTROLLERS[name] = cls
+        CONTROLLERS.register(cls)
         registered()
 
     # -- what a subclass provides ------------------------------------------ #

@@ -22,6 +22,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from .. import plugins
 from ..errors import OutputError
 from ..io import atomic_write_text
 
@@ -52,7 +53,8 @@ def provenance() -> dict:
     -------
     dict with "lindelta", "python", "numpy", "numba", "mujoco", "matplotlib"
     (version strings, None when not installed), "platform", "machine",
-    "processor_count" and "created_utc" (ISO 8601).
+    "processor_count", "created_utc" (ISO 8601) and "plugins" (the plug-ins
+    loaded: module, file, sha256 of the file; :func:`lindelta.plugins.record`).
     """
     import os
 
@@ -68,6 +70,7 @@ def provenance() -> dict:
         "machine": platform.machine(),
         "processor_count": os.cpu_count(),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "plugins": plugins.record(),
     }
 
 

@@ -63,8 +63,6 @@ OUTPUT_FILES = ("results.json", "table3_rmse.md",
 
 def plant_label(name) -> str:
     """The registered plant's ``label`` ("MuJoCo multibody"), or the name."""
-    if name == "mujoco" and name not in PLANTS:
-        from ..plants import mujoco  # noqa: F401  (registers itself)
     cls = PLANTS.get(name)
     return cls.label if cls is not None else str(name)
 

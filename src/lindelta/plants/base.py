@@ -39,7 +39,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .. import status as S
+from .. import plugins, status as S
 from .._jit import JIT_ENABLED, ready
 from ..errors import ParameterError, WorkspaceError
 from ..params import RobotParams
@@ -55,8 +55,9 @@ if JIT_ENABLED:
 else:  # pragma: no cover
     READ_SIG = STEP_SIG = None
 
-#: name -> Plant subclass
-PLANTS: dict = {}
+#: name -> Plant subclass (the built-ins are declared by name in
+#: lindelta.plants and imported on first use: MuJoCo when "mujoco" is asked for)
+PLANTS = plugins.registry("plant")
 
 #: the options every plant has
 COMMON = Schema(
@@ -93,11 +94,7 @@ class Plant:
         name = cls.__dict__.get("name")
         if name is None:
             return
-        old = PLANTS.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
-                                                                      cls.__qualname__):
-            raise TypeError(f"plant name {name!r} is taken by {old.__module__}.{old.__qualname__}")
-        PLANTS[name] = cls
+        PLANTS.register(cls)
         registered()
         if cls.__dict__.get("label") is None:
             cls.label = name
@@ -191,8 +188,6 @@ class Plant:
 
 def make_plant(name: str, robot, **options) -> Plant:
     """Plant by name (``PLANTS``), e.g. ``"rigid-rod"`` or ``"mujoco"``."""
-    if name not in PLANTS and name == "mujoco":
-        from . import mujoco  # noqa: F401  (registers itself)
     cls = PLANTS.get(name)
     if cls is None:
         from .._util import suggest

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 
 import numpy as np
 
@@ -36,14 +37,28 @@ from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Invalid, Schema, array, choice, optional, real
 from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
-from .mjcf import (DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames, build_mjcf,  # noqa: F401
-                   build_spec, export_mjcf, spec_xml)
-from .mjcf import slider_ranges  # noqa: F401  (public: the joint ranges of the model)
 
-try:  # MuJoCo is a hard dependency, but keep the import error readable
-    import mujoco
-except ImportError as exc:  # pragma: no cover
-    raise LindeltaError(f"the MuJoCo plant needs the 'mujoco' package: {exc}") from exc
+# MuJoCo's import starts a short-lived Python subprocess (GLFW's library
+# probe), which a terminal's Ctrl-C, sent to the whole process group, would
+# make print a traceback of its own. So SIGINT is blocked while MuJoCo
+# imports (a blocked signal stays blocked in the children started meanwhile)
+# and unblocked afterwards, when a Ctrl-C that came in the meantime is
+# delivered here, as a KeyboardInterrupt of this import: the command line's
+# one line "lindelta: interrupted", exit status 130.
+_MASK = hasattr(signal, "pthread_sigmask")
+_OLD_MASK = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if _MASK else None
+try:
+    from .mjcf import (DEFAULT_SOLIMP, _hinge_angles, _rod_rest_frames,  # noqa: F401
+                       build_mjcf, build_spec, export_mjcf, spec_xml)
+    from .mjcf import slider_ranges  # noqa: F401  (public: the joint ranges of the model)
+
+    try:  # MuJoCo is a hard dependency, but keep the import error readable
+        import mujoco
+    except ImportError as exc:  # pragma: no cover
+        raise LindeltaError(f"the MuJoCo plant needs the 'mujoco' package: {exc}") from exc
+finally:
+    if _MASK:
+        signal.pthread_sigmask(signal.SIG_SETMASK, _OLD_MASK)  # a pending Ctrl-C lands here
 
 
 _C_ADDR = None

@@ -501,8 +501,10 @@ def stream_batches(fn, jobs, executor, batch_size: int | None = None,
 
     bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", disable=not progress,
                desc=desc, dynamic_ncols=True, leave=True)
-    try:
-        for b, results in executor.map_batches(fn, batches()):
+    from .. import plugins
+
+    try:  # the workers load this process's plug-ins before the first job
+        for b, results in executor.map_batches(plugins.carry(fn), batches()):
             yield b, results
             bar.update(len(b))
     finally:

@@ -47,6 +47,7 @@ from typing import Iterator
 
 import numpy as np
 
+from .. import plugins
 from .._util import is_real as _is_real, jsonable, nearest, read_toml, show as _show, suggest
 from ..errors import ConfigError
 
@@ -559,6 +560,7 @@ def load_sweep(path, validate_runs: bool = True) -> SweepSpec:
     """Read and validate a sweep TOML file (see the module docstring)."""
     p = Path(path)
     data = read_toml(p, "sweep")
+    plugins.load_document(data, p)
     return sweep_from_dict(data, source=str(p), base_dir=p.parent, validate_runs=validate_runs)
 
 

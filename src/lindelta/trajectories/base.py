@@ -30,10 +30,12 @@ from .. import _kernels as K
 from ..errors import ParameterError, WorkspaceError
 from ..kinematics import COND_MAX, check_point, check_points  # noqa: F401
 from ..params import RobotParams
+from .. import plugins
 from ..schema import Configurable, Schema, registered
 
-#: name -> Trajectory subclass, filled by defining the classes
-TRAJECTORIES: dict = {}
+#: name -> Trajectory subclass, filled by defining the classes (the built-ins
+#: are declared by name in lindelta.trajectories and imported on first use)
+TRAJECTORIES = plugins.registry("trajectory")
 
 
 def _point_text(p) -> str:
@@ -55,12 +57,7 @@ class Trajectory(Configurable):
         name = cls.__dict__.get("name")
         if name is None:
             return
-        old = TRAJECTORIES.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
-                                                                      cls.__qualname__):
-            raise TypeError(f"trajectory name {name!r} is taken by {old.__module__}."
-                            f"{old.__qualname__}")
-        TRAJECTORIES[name] = cls
+        TRAJECTORIES.register(cls)
         registered()
 
     def evaluate(self, t):  # pragma: no cover - abstract
