@@ -1,5 +1,6 @@
 """The README's Python example runs as written, and its commands exist."""
 
+import argparse
 import re
 from pathlib import Path
 
@@ -24,7 +25,7 @@ def test_readme_python_example_runs(capsys):
 
 def test_readme_commands_are_real_subcommands():
     parser = build_parser()
-    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     for cmd in re.findall(r"^    lindelta ([a-z-]+)", README, flags=re.M):
         assert cmd in sub.choices, cmd
 

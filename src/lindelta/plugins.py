@@ -99,6 +99,17 @@ class Registry(Mapping):
             self._entries[name] = cls
             _note_module(cls.__module__)
 
+    def clear(self) -> None:
+        """Forget every entry (with :meth:`update`: put back a saved state, e.g.
+        ``old = dict(reg)`` ... ``reg.clear(); reg.update(old)`` in a test)."""
+        with _LOCK:
+            self._entries.clear()
+
+    def update(self, entries) -> None:
+        """Set entries ``name -> class`` (or ``name -> module``) as given."""
+        with _LOCK:
+            self._entries.update(dict(entries))
+
     # -- reading it ---------------------------------------------------------- #
     def declared(self) -> list:
         """The names known now, without importing anything (for ``--help``)."""
