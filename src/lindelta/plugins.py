@@ -41,7 +41,7 @@ from pathlib import Path
 from .errors import LindeltaError
 
 __all__ = ["Registry", "PluginError", "registry", "load", "load_all", "load_document",
-           "load_installed", "record", "specs", "carry", "ENTRY_POINT_GROUP"]
+           "load_installed", "record", "specs", "carry", "carry_jobs", "ENTRY_POINT_GROUP"]
 
 #: the entry-point group of installed plug-ins
 ENTRY_POINT_GROUP = "lindelta.plugins"
@@ -349,41 +349,71 @@ def _in_worker(items) -> None:
                           f"cannot load the run's plug-ins: {exc}") from None
 
 
-def _restore(items, inner: bytes):
-    """Unpickling a :class:`Carried`: load the plug-ins first, then the job
-    function (whose arguments may be instances of the plug-ins' classes). A
-    failure is kept and raised when the function is called: an exception
-    while a worker unpickles its task would end the worker without a word."""
-    import pickle
-
-    try:
-        _in_worker(items)
-    except PluginError as exc:
-        return Carried(None, items, error=str(exc))
-    return Carried(pickle.loads(inner), items)
-
-
 class Carried:
-    """A job function with the plug-ins it needs. Unpickled in a worker, it
-    loads them before the function (and the jobs sent after it) are
-    unpickled, so the worker knows the plug-ins' classes before its first job;
-    a plug-in the worker cannot load is a PluginError naming the worker,
-    raised by the first call (and so by the command in the parent)."""
+    """A job function with the plug-ins it needs, for a worker.
 
-    def __init__(self, fn, items, error: str | None = None):
+    Pickled, it is the plug-ins' list and the function's own pickle; in the
+    worker the first call loads the plug-ins, then unpickles the function
+    (which may hold instances of the plug-ins' classes) and calls it. Nothing
+    is loaded or unpickled on the way (a Dask scheduler unpickles the tasks it
+    forwards), and a plug-in the worker cannot load is a PluginError naming
+    the worker, raised by the call, so by the command in the parent (an
+    exception while a local worker unpickles its task would end the worker
+    without a word)."""
+
+    def __init__(self, fn, items, blob: bytes | None = None):
         self.fn = fn
         self.items = tuple(items)
-        self.error = error
+        self.blob = blob
 
     def __reduce__(self):
         import pickle
 
-        return _restore, (self.items, pickle.dumps(self.fn))
+        blob = self.blob if self.fn is None else pickle.dumps(self.fn)
+        return Carried, (None, self.items, blob)
 
     def __call__(self, *args, **kwargs):
-        if self.error is not None:
-            raise PluginError(self.error)
+        if self.fn is None:
+            import pickle
+
+            _in_worker(self.items)
+            self.fn = pickle.loads(self.blob)
         return self.fn(*args, **kwargs)
+
+
+class CarriedJobs:
+    """A batch of jobs with the plug-ins they need, for a worker: the same
+    as :class:`Carried`, for the jobs (a job may hold an instance of a
+    plug-in's class); iterating it in the worker loads the plug-ins, then
+    unpickles the jobs. In this process it is the list it was given."""
+
+    def __init__(self, jobs, items, blob: bytes | None = None):
+        self.jobs = jobs
+        self.items = tuple(items)
+        self.blob = blob
+
+    def __reduce__(self):
+        import pickle
+
+        blob = self.blob if self.jobs is None else pickle.dumps(list(self.jobs))
+        return CarriedJobs, (None, self.items, blob)
+
+    def _list(self) -> list:
+        if self.jobs is None:
+            import pickle
+
+            _in_worker(self.items)
+            self.jobs = pickle.loads(self.blob)
+        return self.jobs
+
+    def __iter__(self):
+        return iter(self._list())
+
+    def __len__(self):
+        return len(self._list())
+
+    def __getitem__(self, i):
+        return self._list()[i]
 
 
 def carry(fn):
@@ -393,3 +423,10 @@ def carry(fn):
     if not items or isinstance(fn, Carried):
         return fn
     return Carried(fn, items)
+
+
+def carry_jobs(jobs: list):
+    """A batch of jobs (a list) with the plug-ins of this process, to be
+    sent to workers (:class:`CarriedJobs`); the list itself when there are none."""
+    items = specs()
+    return CarriedJobs(jobs, items) if items else jobs

@@ -504,7 +504,8 @@ def stream_batches(fn, jobs, executor, batch_size: int | None = None,
     from .. import plugins
 
     try:  # the workers load this process's plug-ins before the first job
-        for b, results in executor.map_batches(plugins.carry(fn), batches()):
+        for b, results in executor.map_batches(plugins.carry(fn),
+                                               map(plugins.carry_jobs, batches())):
             yield b, results
             bar.update(len(b))
     finally:
