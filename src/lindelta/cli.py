@@ -40,7 +40,7 @@ from pathlib import Path
 
 from .commands import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_INTERRUPTED, EXIT_OK
 from .commands import error_line as _err
-from .errors import LindeltaError, OutputError, SimulationError
+from .errors import LindeltaError, SimulationError
 
 #: every subcommand: name -> (the module that defines its options and runs
 #: it, its line in ``lindelta --help``)

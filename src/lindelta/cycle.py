@@ -35,7 +35,7 @@ from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
 from .params import RobotParams
 from .trajectories.motion_kinds import MM_LENGTH_RODS
 
-__all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
+__all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "run"]
 
 #: tables a cycle file may hold
 _TABLES = {"robot", "actuators", "cycle", "transmission"}

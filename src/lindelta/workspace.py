@@ -32,7 +32,7 @@ from .kinematics import COND_MAX, _reason, _rest_pose, check_point, joint_ranges
 from .params import PACK_FIELDS, RobotParams
 
 __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analyse",
-           "WorkspaceMaps", "plot", "add_parser", "run"]
+           "WorkspaceMaps", "plot", "run"]
 
 
 # --------------------------------------------------------------------------- #
