@@ -137,3 +137,27 @@ def test_no_import_circles():
                                           ("lindelta.cli", ANALYSES + 1)])
 def test_the_layer_map_is_the_drawing(mod, expected):
     assert layer(mod) == expected
+
+
+def test_no_import_circles_between_modules_even_inside_a_package():
+    """The same, module by module (a package is its ``__init__``): e.g.
+    plants.base and plants.mujoco import each other in neither direction."""
+    g = graph()
+    seen, stack, cycles = set(), [], []
+
+    def visit(n):
+        if n in stack:
+            cycles.append(stack[stack.index(n):] + [n])
+            return
+        if n in seen:
+            return
+        seen.add(n)
+        stack.append(n)
+        for m in sorted(g.get(n, ())):
+            if m in g:
+                visit(m)
+        stack.pop()
+
+    for n in sorted(g):
+        visit(n)
+    assert not cycles, cycles
