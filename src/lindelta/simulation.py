@@ -153,8 +153,8 @@ class SimResult:
         dict name -> matplotlib Figure: "trajectory", "joint_errors",
         "task_errors", "forces".
         """
-        return _outputs("plots").plot_result(self, zoom=zoom, out=out, force=force,
-                                             experiment=experiment, name=name)
+        return _outputs("results").plot_result(self, zoom=zoom, out=out, force=force,
+                                               experiment=experiment, name=name)
 
     @property
     def joint_error(self) -> np.ndarray:

@@ -20,7 +20,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..experiments.plots import plot_run
+    from ..experiments.results import plot_run
 
     zoom = parse_zoom(args.zoom)
     written = plot_run(args.dir, args.out, zoom=zoom, force=args.force)

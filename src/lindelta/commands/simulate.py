@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import sys
 
-from ..errors import ConfigError, LindeltaError, SimulationError
+from ..errors import ConfigError, SimulationError
 from . import EXIT_FAILED_RUN, EXIT_INTERRUPTED, EXIT_OK, error_line
 from ._args import parse_set, parse_zoom
 
@@ -31,8 +31,7 @@ def run(args) -> int:
     import time
 
     from ..config import load_experiment, run_experiment
-    from ..experiments.outputs import write_timeseries_csv
-    from ..experiments.results import results_document, run_entry, write_results
+    from ..experiments.results import run_files, save_run
     from ..io import OutputDir
     from ..simulation import SimulationInterrupted
 
@@ -47,11 +46,7 @@ def run(args) -> int:
     out = OutputDir(args.out, force=args.force)  # after validation: bad input writes nothing
     # claim the output names now: a name taken by a file lindelta did not write
     # is refused before the simulation runs, not after it
-    csv_path, json_path = out.file("timeseries.csv"), out.file("results.json")
-    if args.plots:
-        from ..experiments.plots import FIGURE_NAMES
-
-        fig_paths = {n: out.file(f"{n}.png") for n in FIGURE_NAMES}
+    run_files(out, plots=args.plots)
     out.start()
     failure, interrupted = None, False
     t0 = time.perf_counter()
@@ -63,29 +58,14 @@ def run(args) -> int:
         failure, result = str(exc), exc.result
         interrupted = isinstance(exc, SimulationInterrupted)
     wall = time.perf_counter() - t0
-    res = exp.resolved
-    name = str(res["controller"]["type"])
-    doc = results_document("simulate", {name: run_entry(result, res, csv_path.name, wall)},
-                           res["plant"]["type"], bool(result.complete),
-                           message=result.message or "", source=exp.source,
-                           warnings=list(exp.warnings))
-    try:  # actuator requirements of the run (issue 11): peak/RMS force, speed, power
-        from ..sizing import sizing
-        doc["runs"][name]["sizing"] = sizing(result, robot=exp.robot)
-    except LindeltaError as exc:  # e.g. a run that stopped before two samples
-        doc["runs"][name]["sizing"] = {"error": str(exc)}
-    write_timeseries_csv(csv_path, result, run=name, plant=res["plant"]["type"])
-    if args.plots:
-        from ..experiments import plots
-
-        plots.draw_all({name: result}, plots.PlotInfo.from_configs({name: res}),
-                       fig_paths.__getitem__, zoom=zoom)
-    write_results(json_path, doc)
+    doc = save_run(result, out, experiment=exp, wall_time_s=wall, plots=args.plots, zoom=zoom)
     out.finish()
     if failure:
         error_line(f"{failure}; the samples up to then are saved in {args.out} marked incomplete "
              f"(\"complete\": false in results.json)")
         return EXIT_INTERRUPTED if interrupted else EXIT_FAILED_RUN
+    res = exp.resolved
+    name = next(iter(doc["runs"]))
     m = doc["runs"][name]["metrics"].get("rmse_m", {})
     if isinstance(m, dict) and m:
         shown = ", ".join(f"{k} {v * 1e3:.4g} mm" for k, v in m.items()

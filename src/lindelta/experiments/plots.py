@@ -84,7 +84,7 @@ class PlotInfo:
     def from_configs(cls, configs: dict) -> "PlotInfo":
         """From resolved run configurations ``{name: Experiment.resolved}``."""
         from ..params import RobotParams
-        from .results import controller_words
+        from .words import controller_words
 
         plants, trajs, legends, ctrls, grav = [], [], {}, {}, None
         for name, cfg in configs.items():
@@ -240,7 +240,7 @@ def _subtitle(info, runs) -> str:
         parts.append(f"{info.trajectory} trajectory")
     if info.plant:
         parts.append(f"{info.plant} plant")
-    from .results import gravity_words
+    from .words import gravity_words
 
     parts.append(f"gravity along {gravity_words(info.gravity)}")
     ctrls = [info.controllers[n] for n, _ in _order(runs) if n in info.controllers]
@@ -343,7 +343,7 @@ def fig_trajectory(runs, info: PlotInfo | None = None, zoom=None, title_prefix: 
         ax3.view_init(elev=22, azim=-60 if vert == "z" else -130, **kw)
         if invert:
             getattr(ax3, f"invert_{vert}axis")()
-        from .results import gravity_words
+        from .words import gravity_words
 
         ax3.set_title(f"3-D, up = against gravity (g along {gravity_words(info.gravity)})", y=1.0)
         for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
@@ -600,82 +600,3 @@ def plot_info(described: dict) -> PlotInfo:
     if not info.plant:
         info.plant = described["plant"]
     return info
-
-
-def plot_result(result, zoom=None, out=None, force: bool = False, experiment=None,
-                name=None) -> dict:
-    """:meth:`lindelta.simulation.SimResult.plot`: the figures of one run,
-    dict name -> Figure; with ``out``, also written there as PNG files (an
-    :class:`~lindelta.io.OutputDir`, as ``lindelta plot`` writes them)."""
-    from .results import describe
-
-    d = describe(result, experiment, name)
-    runs, info = {d["name"]: result}, plot_info(d)
-    figs = figures(runs, info, zoom=zoom)
-    if out is not None:
-        from ..io import OutputDir
-
-        od = OutputDir(out, force=force)
-        try:
-            paths = {n: od.file(f"{n}.png") for n in FIGURE_NAMES}
-            od.start()
-            for n, fig in figs.items():
-                save(fig, paths[n])
-            od.finish()
-        except BaseException:
-            od.abort()
-            raise
-    return figs
-
-
-def plot_run(result_dir, out_dir=None, zoom=None, force: bool = False) -> list:
-    """Draw the figures of a result directory (``lindelta plot``).
-
-    Parameters
-    ----------
-    result_dir : str or Path
-        Written by ``lindelta simulate`` or ``lindelta reproduce`` (read
-        with :func:`lindelta.experiments.results.load_run`; a sweep's
-        directory, which keeps no time series, is refused with the way out).
-    out_dir : str or Path, optional
-        Where to write ``trajectory.png``, ``joint_errors.png``,
-        ``task_errors.png`` and ``forces.png`` (default: ``result_dir/figures``);
-        an :class:`~lindelta.io.OutputDir` (refused if it holds results,
-        unless ``force``).
-    zoom : (t0, t1) s, None (the last 90 % of the runs) or False (no zoom column)
-    force : bool
-
-    Returns
-    -------
-    list of the paths written.
-
-    Raises
-    ------
-    OutputError
-        Not a result directory, a run whose time series is missing or
-        damaged, or an output directory lindelta may not write.
-    """
-    from pathlib import Path
-
-    from ..io import OutputDir
-    from .results import load_run
-
-    rd = load_run(result_dir)
-    if rd.kind == "sweep":
-        from ..errors import OutputError
-
-        raise OutputError(f"{str(rd.path)!r} is a sweep: it keeps metrics, not time series "
-                          f"(its figure is heatmap_rmse.png); to plot one of its runs, run that "
-                          f"run's 'config' (a line of runs.jsonl) with 'lindelta simulate "
-                          f"--plots'")
-    if not rd.runs:
-        from ..errors import OutputError
-
-        raise OutputError(f"{str(rd.path)!r}: results.json records no run to plot")
-    series = {name: run.load() for name, run in rd.runs.items()}
-    out = OutputDir(Path(out_dir) if out_dir is not None else rd.path / "figures", force=force)
-    paths = {n: out.file(f"{n}.png") for n in FIGURE_NAMES}
-    out.start()
-    written = draw_all(series, PlotInfo.from_run_dir(rd), paths.__getitem__, zoom=zoom)
-    out.finish()
-    return written

@@ -32,11 +32,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from ..errors import OutputError
 from ..io import atomic_write_text, strict_json
 from ..simulation import SimResult
+from .words import controller_words, gravity_words
 
 FORMAT = "lindelta-results"
 #: Version of the layout written by :func:`results_document`. 1 is the name
@@ -422,30 +422,6 @@ class Run:
                          experiment=origin, **arrays)
 
 
-def controller_words(config: dict, name: str = "") -> str:
-    """The controller of a resolved configuration in words, e.g. "CTC
-    (mass-split model, w = 0.5)" or "PID"."""
-    c = (config or {}).get("controller") or {}
-    words = str(c.get("type") or name).upper()
-    if c.get("model"):
-        w = c.get("w")
-        real = isinstance(w, (int, float)) and not isinstance(w, bool)
-        words += f" ({c['model']} model" + (f", w = {w:g})" if real else ")")
-    return words
-
-
-def gravity_words(g) -> str:
-    """Gravity direction in words: "-Y" when g lies along a base axis, "none"
-    when g = 0, else the unit vector."""
-    g = np.asarray(g, dtype=float)
-    n = float(np.linalg.norm(g))
-    if n == 0:
-        return "none"
-    u = g / n
-    k = int(np.argmax(np.abs(u)))
-    if abs(abs(u[k]) - 1.0) < 1e-9:
-        return ("-" if u[k] < 0 else "+") + "XYZ"[k]
-    return "(" + ", ".join(f"{v:.2f}" for v in u) + ")"
 
 
 @dataclass
@@ -650,3 +626,83 @@ def _load_sweep(d: Path) -> RunDir:
                                           f"{n_runs} runs complete",
            "plant": base_plant, "runs": {k: r.entry for k, r in runs.items()}, "sweep": sweep}
     return RunDir(path=d, doc=doc, runs=runs)
+
+
+def plot_result(result, zoom=None, out=None, force: bool = False, experiment=None,
+                name=None) -> dict:
+    """:meth:`lindelta.simulation.SimResult.plot`: the figures of one run,
+    dict name -> Figure; with ``out``, also written there as PNG files (an
+    :class:`~lindelta.io.OutputDir`, as ``lindelta plot`` writes them)."""
+    from . import plots as _plots
+
+    d = describe(result, experiment, name)
+    runs, info = {d["name"]: result}, _plots.plot_info(d)
+    figs = _plots.figures(runs, info, zoom=zoom)
+    if out is not None:
+        from ..io import OutputDir
+
+        od = OutputDir(out, force=force)
+        try:
+            paths = {n: od.file(f"{n}.png") for n in _plots.FIGURE_NAMES}
+            od.start()
+            for n, fig in figs.items():
+                _plots.save(fig, paths[n])
+            od.finish()
+        except BaseException:
+            od.abort()
+            raise
+    return figs
+
+
+def plot_run(result_dir, out_dir=None, zoom=None, force: bool = False) -> list:
+    """Draw the figures of a result directory (``lindelta plot``).
+
+    Parameters
+    ----------
+    result_dir : str or Path
+        Written by ``lindelta simulate`` or ``lindelta reproduce`` (read
+        with :func:`lindelta.experiments.results.load_run`; a sweep's
+        directory, which keeps no time series, is refused with the way out).
+    out_dir : str or Path, optional
+        Where to write ``trajectory.png``, ``joint_errors.png``,
+        ``task_errors.png`` and ``forces.png`` (default: ``result_dir/figures``);
+        an :class:`~lindelta.io.OutputDir` (refused if it holds results,
+        unless ``force``).
+    zoom : (t0, t1) s, None (the last 90 % of the runs) or False (no zoom column)
+    force : bool
+
+    Returns
+    -------
+    list of the paths written.
+
+    Raises
+    ------
+    OutputError
+        Not a result directory, a run whose time series is missing or
+        damaged, or an output directory lindelta may not write.
+    """
+    from pathlib import Path
+
+    from ..io import OutputDir
+    from . import plots as _plots
+
+    rd = load_run(result_dir)
+    if rd.kind == "sweep":
+        from ..errors import OutputError
+
+        raise OutputError(f"{str(rd.path)!r} is a sweep: it keeps metrics, not time series "
+                          f"(its figure is heatmap_rmse.png); to plot one of its runs, run that "
+                          f"run's 'config' (a line of runs.jsonl) with 'lindelta simulate "
+                          f"--plots'")
+    if not rd.runs:
+        from ..errors import OutputError
+
+        raise OutputError(f"{str(rd.path)!r}: results.json records no run to plot")
+    series = {name: run.load() for name, run in rd.runs.items()}
+    out = OutputDir(Path(out_dir) if out_dir is not None else rd.path / "figures", force=force)
+    paths = {n: out.file(f"{n}.png") for n in _plots.FIGURE_NAMES}
+    out.start()
+    written = _plots.draw_all(series, _plots.PlotInfo.from_run_dir(rd), paths.__getitem__,
+                              zoom=zoom)
+    out.finish()
+    return written
