@@ -56,12 +56,12 @@ __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experime
 
 
 
-from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, choice, real, \
-    optional, scalar_or_vec3, start_value, text, vec3
+from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, Schema, Tagged, \
+    choice, optional, real, scalar_or_vec3, start_value, table_path, text, vec3
 from .schema import REGISTRY_VERSION
 
 
-def _robot_keys() -> dict:
+def _robot_schema() -> Schema:
     """The [robot] table: RobotParams' fields with their units, docs and
     defaults (declared once, as dataclass metadata in lindelta.params)."""
     checks = {"number": real, "vec3": vec3, "stroke": scalar_or_vec3}
@@ -71,84 +71,117 @@ def _robot_keys() -> dict:
         keys[name] = Key(checks[info["shape"]](),
                          list(default) if isinstance(default, tuple) else default,
                          info["unit"], info["doc"])
-    return keys
+    return Schema(**keys).with_options(hint=RobotParams.key_hint,
+                                       doc="the robot (omitted: Table I of the paper)")
+
+
+#: the [robot] table (and [controller.model_robot], its overrides)
+ROBOT = _robot_schema()
+
+
+@functools.lru_cache(maxsize=1)
+def simulation_schema() -> Schema:
+    """The [simulation] table: the keyword arguments of
+    :func:`lindelta.simulate`, with its defaults (stated once, in its signature)."""
+    from .simulation import simulate
+
+    sim = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
+    return Schema(
+        duration=Key(real(positive=True), 10.0, "s",
+                     "length of the run; a whole number of control periods"),
+        control_rate=Key(real(positive=True), sim["control_rate"], "Hz",
+                         "controller sample rate"),
+        start=Key(start_value(), sim["start"], "m",
+                  "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
+                  "[x, y, z]: at rest there"),
+        force_limit=Key(optional(scalar_or_vec3(positive=True)), sim["force_limit"], "N",
+                        "actuator saturation of the applied force"),
+        external_force=Key(optional(scalar_or_vec3()), sim["external_force"], "N",
+                           "constant force on the rails that the controller does not know "
+                           "(a disturbance), beside the actuator force"),
+        engine=Key(choice("auto", "python", "compiled"), sim["engine"], "",
+                   "simulation loop: compiled when the controller's law is compiled"),
+        max_tracking_error=Key(real(positive=True), sim["max_tracking_error"], "m",
+                               "the run stops, incomplete, when |p_ref - p| exceeds this plus "
+                               "the error at t = 0"),
+    ).with_options(doc="the run: its length, rate, start and the actuators' limits")
+
+
+def _kinds(reg) -> str:
+    return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
+                     for n, c in reg.items())
 
 
 def _registry_schema() -> dict:
-    """The schema: table -> {"common": keys, "by_type": {type: keys}}, taken
-    from the registered classes (each declares its own fields)."""
+    """Table name -> its Schema (or Tagged: a table with a ``type``), the
+    typed ones taken from the registered classes (each declares its own
+    fields)."""
     from .controllers import CONTROLLERS
     from .plants import COMMON, PLANTS
     from .plants import mujoco as _mujoco  # noqa: F401  (registers the MuJoCo plant)
     from .sensor import SensorModel
-    from .simulation import simulate
     from .trajectories import TRAJECTORIES
 
-    # simulate's own defaults (stated once, in its signature)
-    sim = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
-
-    def kinds(reg):
-        return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
-                         for n, c in reg.items())
-
     return {
-        "robot": {"common": _robot_keys()},
-        "trajectory": {
-            "common": {"type": Key(choice(*sorted(TRAJECTORIES)), "helix", "",
-                                   "kind of reference path (" + kinds(TRAJECTORIES) + ")")},
-            "by_type": {n: dict(c.schema.fields) for n, c in TRAJECTORIES.items()},
-        },
-        "controller": {
-            "common": {"type": Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
-                                   "the controller (" + kinds(CONTROLLERS) + ")")},
-            "by_type": {n: dict(c.schema.fields) for n, c in CONTROLLERS.items()},
-            "subtables": {"model_robot": "robot"},
-        },
-        "plant": {
-            "common": {"type": Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
-                       **COMMON.fields},
-            "by_type": {n: {k: f for k, f in c.schema.items() if k not in COMMON}
-                        for n, c in PLANTS.items()},
-        },
-        "simulation": {
-            "common": {
-                "duration": Key(real(positive=True), 10.0, "s",
-                                "length of the run; a whole number of control periods"),
-                "control_rate": Key(real(positive=True), sim["control_rate"], "Hz",
-                                    "controller sample rate"),
-                "start": Key(start_value(), sim["start"], "m",
-                             "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
-                             "[x, y, z]: at rest there"),
-                "force_limit": Key(optional(scalar_or_vec3(positive=True)), sim["force_limit"], "N",
-                                   "actuator saturation of the applied force"),
-                "external_force": Key(optional(scalar_or_vec3()), sim["external_force"], "N",
-                                      "constant force on the rails that the controller does "
-                                      "not know (a disturbance), beside the actuator force"),
-                "engine": Key(choice("auto", "python", "compiled"), sim["engine"], "",
-                              "simulation loop: compiled when the controller's law is compiled"),
-                "max_tracking_error": Key(real(positive=True), sim["max_tracking_error"], "m",
-                                          "the run stops, incomplete, when |p_ref - p| exceeds "
-                                          "this plus the error at t = 0"),
-            },
-        },
-        "sensor": {"common": dict(SensorModel.schema.fields)},
+        "robot": ROBOT,
+        "trajectory": Tagged(
+            Key(choice(*sorted(TRAJECTORIES)), "helix", "",
+                "kind of reference path (" + _kinds(TRAJECTORIES) + ")"),
+            {n: c.schema for n, c in TRAJECTORIES.items()},
+            doc="the reference the platform follows"),
+        "controller": Tagged(
+            Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
+                "the controller (" + _kinds(CONTROLLERS) + ")"),
+            {n: c.schema for n, c in CONTROLLERS.items()},
+            tables={"model_robot": ROBOT.with_options(
+                partial=True, doc="RobotParams overrides for the controller's own model only "
+                                  "(controllers with a model: e.g. a payload it does not know)")},
+            doc="the control law and its gains (required)"),
+        "plant": Tagged(
+            Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
+            {n: Schema(**{k: f for k, f in c.schema.items() if k not in COMMON})
+             for n, c in PLANTS.items()},
+            common=COMMON, doc="the simulated robot and its physics"),
+        "simulation": simulation_schema(),
+        "sensor": SensorModel.schema.with_options(doc="the position encoders"),
     }
 
 
+def _compat(sch) -> dict:
+    """A table's schema as ``{"common": fields, "by_type": {type: fields}}``."""
+    if isinstance(sch, Tagged):
+        return {"common": {sch.tag: sch.tag_field, **sch.common.fields},
+                "by_type": {n: {k: f for k, f in s.fields.items() if k not in sch.common}
+                            for n, s in sch.options.items()},
+                **({"subtables": {k: "robot" for k in sch.common.tables}}
+                   if sch.common.tables else {})}
+    return {"common": dict(sch.fields)}
+
+
 class _Schema(dict):
-    """``SCHEMA``: the registry schema, rebuilt when a registry has changed
+    """``SCHEMA``: table -> ``{"common": fields, "by_type": {type: fields}}``,
+    a view of the tables' schemas (:meth:`table` gives the Schema itself),
+    rebuilt when a registry has changed
     since the last access (a plug-in registered later is seen). Building it
     takes about 1 ms and a config is read with ~15 lookups, so it is kept
     while the registries stay the same (treat it as read-only)."""
 
     _version = None
     _value = None
+    _tables = None
 
     def _get(self):
         if self._version != REGISTRY_VERSION[0] or self._value is None:
-            value = _registry_schema()  # may register the MuJoCo plant: read the count after
-            self._value, self._version = value, REGISTRY_VERSION[0]
+            tables = _registry_schema()  # may register the MuJoCo plant: read the count after
+            self._tables = tables
+            self._value = {t: _compat(s) for t, s in tables.items()}
+            self._version = REGISTRY_VERSION[0]
         return self._value
+
+    def table(self, name: str):
+        """The Schema (or Tagged) that resolves table ``name``."""
+        self._get()
+        return self._tables[name]
 
     def __getitem__(self, k):
         return self._get()[k]
@@ -188,13 +221,6 @@ PLANNING_TABLES = ("actuators", "cycle", "transmission")
 
 
 # --------------------------------------------------------------------------- #
-def _unknown(ctx, table: str, key: str, allowed) -> ConfigError:
-    named = RobotParams.key_hint(key) if table.split(".")[-1] in ("robot", "model_robot") \
-        else None
-    hint = f"; {named}" if named else _suggest(key, allowed)
-    return ctx.error(table, key, f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}")
-
-
 class _Ctx:
     """Where a value comes from, for messages: the source and the table."""
 
@@ -218,69 +244,16 @@ class _Ctx:
                            source=self.source, table=table, key=key, reason=msg)
 
 
-def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
-                subtables: dict | None = None):
-    """Validate one table; return (resolved dict, raw subtables).
-
-    """
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise ctx.error(None, None, f"[{name}] must be a table, got {type(raw).__name__} "
-                                    f"{_show(raw)}")
-    out: dict = {}
-    keys = dict(keys_common)
-    tname = None
-    if keys_by_type is not None:
-        tkey = keys_common["type"]
-        if "type" in raw:
-            try:
-                tname = tkey.check(raw["type"])
-            except _Bad as exc:
-                raise ctx.error(name, "type", str(exc)) from None
-        elif tkey.required:
-            raise ctx.error(name, "type", f"missing required key; allowed: {tkey.check.kind}"
-                            + _required_hint(name, keys_by_type))
-        else:
-            tname = tkey.default
-        keys.update(keys_by_type[tname])
-    subtables = subtables or {}
-    allowed = list(keys) + list(subtables)
-    sub_raw = {}
-    for k in raw:
-        if k in subtables:
-            sub_raw[k] = raw[k]
-            continue
-        if k in keys:
-            continue
-        other = [t for t, kt in (keys_by_type or {}).items() if k in kt and t != tname]
-        if other:
-            raise ctx.error(name, k, f"is not a key of type = {tname!r} (it belongs to type = "
-                                     f"{other[0]!r}); allowed keys: {', '.join(allowed)}")
-        raise _unknown(ctx, name, k, allowed)
-    for k, spec in keys.items():
-        if k in raw:
-            try:
-                out[k] = spec.check(raw[k])
-            except _Bad as exc:
-                raise ctx.error(name, k, str(exc)) from None
-        elif spec.required:
-            missing = [m for m, s in keys.items() if s.required and m not in raw]
-            raise ctx.error(name, k, f"missing required key ({spec.check.kind}, {spec.unit or '-'})"
-                            f"; [{name}]" + (f" type = {tname!r}" if tname else "")
-                            + f" requires: {', '.join(m for m, s in keys.items() if s.required and m != 'type')}"
-                            + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
-        else:
-            out[k] = copy.deepcopy(spec.default)
-    return out, sub_raw
-
-
-def _required_hint(name, keys_by_type) -> str:
-    parts = []
-    for t, keys in keys_by_type.items():
-        req = [k for k, s in keys.items() if s.required]
-        parts.append(f"type = {t!r} needs {', '.join(req) if req else 'nothing else'}")
-    return " (" + "; ".join(parts) + ")"
+def _resolve(ctx: _Ctx, name: str, raw) -> dict:
+    """Table ``name`` (None: omitted) resolved by its schema; its error as a
+    ConfigError naming the file, the (sub-)table and the key."""
+    try:
+        return SCHEMA.table(name).resolve(raw, owner=name)
+    except ParameterError as exc:
+        table = ".".join((name,) + table_path(exc))
+        if not exc.keys:  # the table itself is not a table
+            raise ctx.error(None, None, f"[{table}] {exc.reason}") from None
+        raise ctx.error(table, exc.keys[0], exc.reason) from None
 
 
 def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
@@ -322,8 +295,7 @@ def _check_top(ctx: _Ctx, d) -> dict:
 
 def _robot_table(ctx: _Ctx, raw) -> RobotParams:
     """The [robot] table (None: omitted) as validated RobotParams."""
-    rob, _ = _read_table(ctx, "robot", raw, SCHEMA["robot"]["common"], None)
-    return _robot_from(ctx, "robot", rob)
+    return _robot_from(ctx, "robot", _resolve(ctx, "robot", raw))
 
 
 # --------------------------------------------------------------------------- #
@@ -453,8 +425,7 @@ class Experiment:
         res["robot"] = robot.to_dict()
 
         # [trajectory]
-        tr, _ = _read_table(ctx, "trajectory", d.get("trajectory"),
-                            SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
+        tr = _resolve(ctx, "trajectory", d.get("trajectory"))
         try:
             traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
             # made for this robot (the pick-and-place cycle's default size is
@@ -475,11 +446,10 @@ class Experiment:
 
         # [controller] and [controller.model_robot]
         from .controllers import CONTROLLERS
-        cs = SCHEMA["controller"]
-        ctl, subs = _read_table(ctx, "controller", d.get("controller"), cs["common"],
-                                cs["by_type"], subtables=cs["subtables"])
+        ctl = _resolve(ctx, "controller", d.get("controller"))
         ccls = CONTROLLERS[ctl["type"]]
         given = set(d.get("controller") or {})
+        over = ctl.pop("model_robot", None) or {}
         if hasattr(ccls, "check_config"):
             try:
                 ctl = ccls.check_config(ctl, given)
@@ -487,25 +457,9 @@ class Experiment:
                 raise ctx.error("controller", ", ".join(exc.keys) or None, exc.reason) from None
         model_robot = None
         if ccls.has_model:
-            mr_raw = subs.get("model_robot")
-            if mr_raw is None:
-                mr_raw = {}
-            if not isinstance(mr_raw, dict):
-                raise ctx.error("controller", "model_robot",
-                                f"must be a table of RobotParams overrides, got {_show(mr_raw)}")
-            mr_keys = SCHEMA["robot"]["common"]
-            for k in mr_raw:
-                if k not in mr_keys:
-                    raise _unknown(ctx, "controller.model_robot", k, list(mr_keys))
-            over = {}
-            for k, v in mr_raw.items():
-                try:
-                    over[k] = mr_keys[k].check(v)
-                except _Bad as exc:
-                    raise ctx.error("controller.model_robot", k, str(exc)) from None
             model_robot = _robot_from(ctx, "controller.model_robot", {**res["robot"], **over})
             ctl["model_robot"] = over
-        elif "model_robot" in subs:
+        elif "model_robot" in given:
             raise ctx.error("controller", "model_robot",
                             f"applies only to controllers with a model of their own; "
                             f"type = {ctl['type']!r} has none")
@@ -518,8 +472,7 @@ class Experiment:
 
         # [plant]
         from .plants import PLANTS
-        ps = SCHEMA["plant"]
-        pl, _ = _read_table(ctx, "plant", d.get("plant"), ps["common"], ps["by_type"])
+        pl = _resolve(ctx, "plant", d.get("plant"))
         pcls = PLANTS[pl["type"]]
         dt_max = pcls.max_physics_dt
         if pl["physics_dt"] > dt_max:
@@ -536,8 +489,7 @@ class Experiment:
         res["plant"] = pl
 
         # [simulation]
-        sim, _ = _read_table(ctx, "simulation", d.get("simulation"),
-                             SCHEMA["simulation"]["common"], None)
+        sim = _resolve(ctx, "simulation", d.get("simulation"))
         try:
             substeps(sim["control_rate"], pl["physics_dt"])
         except ParameterError as exc:
@@ -561,7 +513,7 @@ class Experiment:
         res["simulation"] = sim
 
         # [sensor]
-        sen, _ = _read_table(ctx, "sensor", d.get("sensor"), SCHEMA["sensor"]["common"], None)
+        sen = _resolve(ctx, "sensor", d.get("sensor"))
         try:
             sensor = SensorModel(**sen)
         except ParameterError as exc:

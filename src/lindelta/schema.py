@@ -303,10 +303,35 @@ class Field:
         return getattr(self.check, "kind", "value")
 
 
+def _table_error(owner: str, key, reason: str, table: tuple = ()) -> ParameterError:
+    """A ParameterError of a table: ``keys`` the key (None: the table itself),
+    ``table`` the path of sub-tables below the resolved one, as data."""
+    head = f"{owner}: " if owner else ""
+    exc = ParameterError(f"{head}{key}: {reason}" if key is not None else f"{head}{reason}",
+                         keys=() if key is None else key, reason=reason)
+    exc.table = tuple(table)
+    return exc
+
+
+def table_path(exc: ParameterError) -> tuple:
+    """The sub-table path an error of :meth:`Schema.resolve` is in (() for the
+    resolved table itself)."""
+    return getattr(exc, "table", ())
+
+
 class Schema:
-    """An ordered set of named :class:`Field`.
+    """An ordered set of named :class:`Field`, the keys of one table.
 
     ``Schema(kp=Field(gain(), REQUIRED, "1/s^2", "..."), ...)``
+
+    Options, set by :meth:`with_options` (they are not fields):
+
+    * ``tables``: name -> Schema of a nested table (``[controller.model_robot]``),
+      resolved with it (``partial`` for a table of overrides);
+    * ``hint``: ``hint(key) -> str | None``, a sentence for an unknown key that
+      is another program's name of a known one (the robot's ``m_rod``);
+    * ``doc``: one line on what the table is, for the reference;
+    * ``partial``: as a nested table, only the keys given are resolved.
     """
 
     def __init__(self, **fields: Field):
@@ -314,6 +339,25 @@ class Schema:
             if not isinstance(f, Field):
                 raise TypeError(f"schema field {k!r} must be a Field, got {type(f).__name__}")
         self.fields = dict(fields)
+        self.tables: dict = {}
+        self.hint = None
+        self.doc = ""
+        self.partial = False
+
+    def with_options(self, tables=None, hint=None, doc=None, partial=None) -> "Schema":
+        """A copy of this schema with the given options (see the class docstring)."""
+        out = Schema(**self.fields)
+        out.tables, out.hint, out.doc, out.partial = dict(self.tables), self.hint, self.doc, \
+            self.partial
+        if tables is not None:
+            out.tables.update(tables)
+        if hint is not None:
+            out.hint = hint
+        if doc is not None:
+            out.doc = doc
+        if partial is not None:
+            out.partial = partial
+        return out
 
     def __iter__(self):
         return iter(self.fields)
@@ -328,8 +372,11 @@ class Schema:
         return self.fields.items()
 
     def __or__(self, other: "Schema") -> "Schema":
-        return Schema(**self.fields, **{k: v for k, v in other.fields.items()
-                                        if k not in self.fields})
+        out = Schema(**self.fields, **{k: v for k, v in other.fields.items()
+                                       if k not in self.fields})
+        out.tables = {**other.tables, **self.tables}
+        out.hint, out.doc = self.hint or other.hint, self.doc or other.doc
+        return out
 
     def required(self) -> list:
         return [k for k, f in self.fields.items() if f.required]
@@ -345,42 +392,169 @@ class Schema:
             where = f"{owner}.{key}" if owner else key
             raise ParameterError(f"{where} {exc}", keys=key, reason=str(exc)) from None
 
-    def resolve(self, values: dict, owner: str = "", ignore=()) -> dict:
+    def unknown(self, key, allowed, owner: str = "", other: str | None = None,
+                tag: str | None = None) -> ParameterError:
+        """The error of an unknown key: the nearest known key (or what the
+        schema's ``hint`` says it is called here), and the allowed keys."""
+        allowed = list(allowed)
+        if other is not None:
+            reason = (f"is not a key of type = {tag!r} (it belongs to type = {other!r}); "
+                      f"allowed keys: {', '.join(allowed)}")
+        else:
+            named = self.hint(key) if self.hint is not None else None
+            hint = f"; {named}" if named else suggest(key, allowed)
+            reason = f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}"
+        return _table_error(owner, key, reason)
+
+    def resolve(self, values: dict, owner: str = "", ignore=(),
+                partial: bool | None = None) -> dict:
         """All fields from ``values`` (checked) and the defaults.
 
         Raises ParameterError naming the key: an unknown key (with the
-        nearest known one suggested), a missing required key, or a bad value.
-        ``ignore`` lists keys that are allowed but not part of this schema.
+        nearest known one suggested), a missing required key, or a bad value;
+        in a nested table, ``table_path(exc)`` names it. ``ignore`` lists
+        keys that are allowed but not part of this schema. ``partial``
+        resolves only the keys given (no defaults, nothing required).
         """
-        allowed = list(self.fields) + [k for k in ignore if k not in self.fields]
+        partial = self.partial if partial is None else partial
+        if values is None:
+            values = {}
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        allowed = list(self.fields) + list(self.tables) + [k for k in ignore
+                                                           if k not in self.fields]
         for k in values:
-            if k not in self.fields and k not in ignore:
-                hint = suggest(k, allowed)
-                reason = f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}"
-                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
-                                     reason=reason)
+            if k not in self.fields and k not in self.tables and k not in ignore:
+                raise self.unknown(k, allowed, owner)
         out = {}
         for k, f in self.fields.items():
             if k in values:
                 out[k] = self.check(k, values[k], owner)
+            elif partial:
+                continue
             elif f.required:
                 missing = [m for m in self.required() if m not in values]
                 reason = (f"missing required key ({f.kind}, {f.unit or '-'}); requires: "
                           f"{', '.join(self.required())}"
                           + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
-                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
-                                     reason=reason)
+                raise _table_error(owner, k, reason)
             else:
                 out[k] = copy.deepcopy(f.default)
+        for k, sub in self.tables.items():
+            if k in values or not (partial or sub.partial):
+                try:
+                    out[k] = sub.resolve(values.get(k), owner=f"{owner}.{k}" if owner else k)
+                except ParameterError as exc:
+                    if table_path(exc) == () and not exc.keys:  # the sub-table is not a table
+                        raise _table_error(owner, k, exc.reason) from None
+                    exc.table = (k,) + table_path(exc)
+                    raise
         return out
 
-    def markdown(self) -> str:
-        """The schema as a Markdown table (key, allowed, default, unit, meaning)."""
-        rows = ["| key | allowed | default | unit | meaning |", "|---|---|---|---|---|"]
+    def markdown(self, skip=()) -> str:
+        """The schema as a Markdown table (key, allowed values, unit, default, meaning)."""
+        rows = ["| key | allowed | unit | default | meaning |", "|---|---|---|---|---|"]
         for k, f in self.fields.items():
-            d = "required" if f.required else ("none" if f.default is None else show(f.default))
-            rows.append(f"| `{k}` | {f.kind} | {d} | {f.unit or '-'} | {f.doc} |")
+            if k in skip:
+                continue
+            rows.append(f"| `{k}` | {_md(f.kind)} | {_md(f.unit) or '-'} | "
+                        f"{_md(_default_text(f))} | {_md(f.doc)} |")
         return "\n".join(rows)
+
+
+def _default_text(f: Field) -> str:
+    if f.required:
+        return "required"
+    if f.default is None:
+        return "omitted: none"
+    if isinstance(f.default, str):
+        return f"`{f.default!r}`" if f.default else "`''`"
+    return f"`{show(f.default)}`"
+
+
+def _md(text) -> str:
+    """Text for a Markdown table cell (a ``|`` would end the cell)."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+class Tagged:
+    """A table whose ``tag`` key (``type``) names one of several schemas:
+    ``[controller] type = "pid"`` is resolved as the PID's schema.
+
+    The tag is resolved first (its field's check: a choice of the names),
+    then the named schema joined with ``common``; a key of another option
+    is reported as such. ``options`` is name -> Schema.
+    """
+
+    def __init__(self, tag_field: Field, options: dict, common: Schema | None = None,
+                 tag: str = "type", tables: dict | None = None, doc: str = ""):
+        self.tag, self.tag_field = tag, tag_field
+        self.options = dict(options)
+        self.common = (common or Schema()).with_options(tables=tables or {})
+        self.doc = doc
+
+    def schema_of(self, name: str) -> Schema:
+        """The whole schema of option ``name`` (the tag, the common fields, its own)."""
+        sch = Schema(**{self.tag: self.tag_field}) | self.common | self.options[name]
+        return sch.with_options(tables=self.common.tables, hint=self.common.hint)
+
+    def resolve(self, values, owner: str = "") -> dict:
+        """The tag and every field of its schema from ``values`` (checked),
+        defaults filled; ParameterError naming the key otherwise."""
+        if values is None:
+            values = {}
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        f = self.tag_field
+        if self.tag in values:
+            try:
+                name = f.check(values[self.tag])
+            except Invalid as exc:
+                raise _table_error(owner, self.tag, str(exc)) from None
+        elif f.required:
+            needs = "; ".join(f"type = {t!r} needs "
+                              + (", ".join(s.required()) or "nothing else")
+                              for t, s in self.options.items())
+            raise _table_error(owner, self.tag, f"missing required key; allowed: {f.kind} "
+                                                f"({needs})")
+        else:
+            name = f.default
+        sch = self.schema_of(name)
+        for k in values:
+            if k not in sch.fields and k not in sch.tables:
+                other = next((t for t, s in self.options.items() if k in s and t != name), None)
+                if other is not None:
+                    raise sch.unknown(k, list(sch.fields) + list(sch.tables), owner, other, name)
+        try:
+            out = sch.resolve(values, owner)
+        except ParameterError as exc:
+            if exc.keys and exc.reason.startswith("missing required key") and not table_path(exc):
+                own = [k for k in sch.required() if k != self.tag]
+                missing = [k for k in own if k not in values]
+                fld = sch[exc.keys[0]]
+                reason = (f"missing required key ({fld.kind}, {fld.unit or '-'}); type = "
+                          f"{name!r} requires: {', '.join(own)}"
+                          + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
+                raise _table_error(owner, exc.keys[0], reason) from None
+            raise
+        out[self.tag] = name
+        return {self.tag: name, **{k: v for k, v in out.items() if k != self.tag}}
+
+    def markdown(self, title: str = "") -> str:
+        """The tag's row (every option with its summary), the common keys, then
+        a table per option."""
+        parts = [Schema(**{self.tag: self.tag_field}).markdown()]
+        if self.common.fields:
+            parts.append("Keys of every type:\n\n" + self.common.markdown())
+        for name, sch in self.options.items():
+            own = [k for k in sch if k not in self.common]
+            if not own:
+                parts.append(f"`{self.tag} = {name!r}`: no keys of its own.")
+                continue
+            parts.append(f"`{self.tag} = {name!r}`:\n\n" + sch.markdown(skip=self.common.fields))
+        return "\n\n".join(parts)
 
 
 # --------------------------------------------------------------------------- #
