@@ -107,9 +107,12 @@ def simulation_schema() -> Schema:
     ).with_options(doc="the run: its length, rate, start and the actuators' limits")
 
 
+def _summaries(reg) -> dict:
+    return {n: getattr(c, "summary", "") or getattr(c, "summary_text", "") for n, c in reg.items()}
+
+
 def _kinds(reg) -> str:
-    return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
-                     for n, c in reg.items())
+    return "; ".join(f"{n!r}: {s}" for n, s in _summaries(reg).items())
 
 
 def _registry_schema() -> dict:
@@ -128,7 +131,7 @@ def _registry_schema() -> dict:
             Key(choice(*sorted(TRAJECTORIES)), "helix", "",
                 "kind of reference path (" + _kinds(TRAJECTORIES) + ")"),
             {n: c.schema for n, c in TRAJECTORIES.items()},
-            doc="the reference the platform follows"),
+            doc="the reference the platform follows", summaries=_summaries(TRAJECTORIES)),
         "controller": Tagged(
             Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
                 "the controller (" + _kinds(CONTROLLERS) + ")"),
@@ -136,12 +139,13 @@ def _registry_schema() -> dict:
             tables={"model_robot": ROBOT.with_options(
                 partial=True, doc="RobotParams overrides for the controller's own model only "
                                   "(controllers with a model: e.g. a payload it does not know)")},
-            doc="the control law and its gains (required)"),
+            doc="the control law and its gains (required)", summaries=_summaries(CONTROLLERS)),
         "plant": Tagged(
             Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
             {n: Schema(**{k: f for k, f in c.schema.items() if k not in COMMON})
              for n, c in PLANTS.items()},
-            common=COMMON, doc="the simulated robot and its physics"),
+            common=COMMON, doc="the simulated robot and its physics",
+            summaries=_summaries(PLANTS)),
         "simulation": simulation_schema(),
         "sensor": SensorModel.schema.with_options(doc="the position encoders"),
     }
@@ -296,6 +300,12 @@ def _check_top(ctx: _Ctx, d) -> dict:
 def _robot_table(ctx: _Ctx, raw) -> RobotParams:
     """The [robot] table (None: omitted) as validated RobotParams."""
     return _robot_from(ctx, "robot", _resolve(ctx, "robot", raw))
+
+
+def robot_from_table(raw, source: str) -> RobotParams:
+    """A ``[robot]`` table (None: omitted) of file ``source`` as validated
+    RobotParams; ConfigError naming the file and the key otherwise."""
+    return _robot_table(_Ctx(str(source)), raw)
 
 
 # --------------------------------------------------------------------------- #

@@ -31,17 +31,15 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, LindeltaError, ParameterError, WorkspaceError
+from ._util import show
 from .params import RobotParams
+from .schema import REQUIRED, Field, Invalid, Schema, optional, real, scalar_or_vec3, vec3
 from .trajectories.motion_kinds import MM_LENGTH_RODS
 
 __all__ = ["CycleSpec", "cycle_time", "cycle_table", "load_cycle_config", "add_parser", "run"]
 
 #: tables a cycle file may hold
 _TABLES = {"robot", "actuators", "cycle", "transmission"}
-_CYCLE_KEYS = {"height_up": 0.025, "span": 0.305, "height_down": None, "orientation_deg": 0.0,
-               "dwell": 0.0, "payloads": [0.0, 0.1, 0.5, 1.0], "center": None,
-               "blend_fraction": 0.9}
-_ACT_KEYS = {"force_limit": None, "speed_limit": None}
 #: carriage speed limits beyond this (m/s) are taken for mm/s
 MAX_SPEED = 50.0
 #: carriage force limits beyond this (N) are refused: no linear delta's
@@ -64,38 +62,84 @@ class CycleSpec(dict):
     """The [cycle] and [actuators] settings (a dict with defaults)."""
 
 
-def _check_number(where, key, v, positive=False, nonneg=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f"{where} {key}: must be a finite number, got {v!r}", key=key)
-    if positive and v <= 0 or nonneg and v < 0:
-        raise ConfigError(f"{where} {key}: must be {'> 0' if positive else '>= 0'}, got {v!r}",
-                          key=key)
-    return float(v)
+def _payloads(v):
+    if not isinstance(v, list) or not 1 <= len(v) <= 100:
+        raise Invalid(f"a list of 1 to 100 masses (kg), got {show(v)}")
+    out = []
+    for k, x in enumerate(v):
+        try:
+            out.append(_MASS(x))
+        except Invalid as exc:
+            raise Invalid(f"element {k} {exc}") from None
+    return out
+
+
+def _as_given(kind: str):
+    """A value passed on as given, to a class that checks it (the transmission)."""
+    def check(v):
+        return v
+    check.kind = kind
+    return check
+
+
+_MASS = real(nonneg=True)
+_payloads.kind = "list of 1 to 100 numbers >= 0"
+
+#: [cycle]: the vendors' test motion and the payloads it is timed for
+CYCLE = Schema(
+    height_up=Field(real(positive=True), 0.025, "m", "lift at the pick point"),
+    span=Field(real(positive=True), 0.305, "m", "pick to place, horizontal"),
+    height_down=Field(optional(real(positive=True)), None, "m",
+                      "descent at the place point (omitted: height_up)"),
+    orientation_deg=Field(real(), 0.0, "deg", "span direction about the up axis"),
+    dwell=Field(real(nonneg=True), 0.0, "s", "pause at each end"),
+    payloads=Field(_payloads, [0.0, 0.1, 0.5, 1.0], "kg", "payloads the cycle is timed for"),
+    center=Field(optional(vec3()), None, "m",
+                 "centre of the cycle (omitted: the workspace's centre)"),
+    blend_fraction=Field(real(positive=True, hi=1.0), 0.9, "",
+                         "corner blend as a fraction of the smaller height"),
+).with_options(doc="the pick-and-place test cycle (lindelta cycle)")
+#: [actuators]: the carriages' limits (required by lindelta cycle)
+ACTUATORS = Schema(
+    force_limit=Field(scalar_or_vec3(positive=True), REQUIRED, "N",
+                      "peak force of each carriage, one value or 3"),
+    speed_limit=Field(scalar_or_vec3(positive=True), REQUIRED, "m/s",
+                      "top speed of each carriage, one value or 3"),
+).with_options(doc="the carriages' force and speed limits")
+#: [transmission]: the drive (lindelta.sizing.Transmission checks its values)
+TRANSMISSION = Schema(
+    kind=Field(_as_given("'belt' | 'screw'"), "belt", "", "belt (pulley) or lead screw"),
+    pulley_radius=Field(_as_given("number > 0 (belt)"), None, "m",
+                        "pulley radius: carriage speed v = omega r"),
+    lead=Field(_as_given("number > 0 (screw)"), None, "m", "lead per revolution"),
+    efficiency=Field(_as_given("number in (0, 1]"), 1.0, "", "efficiency of the drive"),
+    rotor_inertia=Field(_as_given("number >= 0"), 0.0, "kg m^2",
+                        "motor rotor (plus pulley or screw)"),
+    rated_curve=Field(_as_given("list of [rpm, N m] rows"), None, "rpm, N m",
+                      "peak torque against speed, linear between the points"),
+    rated_torque=Field(_as_given("number > 0"), None, "N m", "continuous (RMS) torque rating"),
+).with_options(doc="the motor drive, for the sizing figure")
+#: the planning tables a robot file may hold, each checked by every command
+PLANNING = {"cycle": CYCLE, "actuators": ACTUATORS, "transmission": TRANSMISSION}
+
+
+def _resolve(src, table: str, raw, partial: bool = False) -> dict:
+    try:
+        return PLANNING[table].resolve(raw, owner=table, partial=partial)
+    except ParameterError as exc:
+        key = exc.keys[0] if exc.keys else None
+        where = f"[{table}] {key}" if key else f"[{table}]"
+        raise ConfigError(f"{src}: {where}: {exc.reason}", source=src, table=table, key=key,
+                          reason=exc.reason) from None
 
 
 def _check_planning_keys(src, data) -> None:
-    """Unknown keys of [actuators], [cycle] and [transmission] are refused,
-    whichever command reads the file (``workspace`` reads only [robot], but a
-    misspelt limit would otherwise pass unnoticed until ``cycle`` runs)."""
-    import dataclasses
-
-    from ._util import nearest
-    from .sizing import Transmission
-
-    tr_keys = [f.name for f in dataclasses.fields(Transmission) if f.init]
-    for table, keys in (("cycle", list(_CYCLE_KEYS)), ("actuators", list(_ACT_KEYS)),
-                        ("transmission", tr_keys)):
-        raw = data.get(table)
-        if raw is None:
-            continue
-        if not isinstance(raw, dict):
-            raise ConfigError(f"{src}: [{table}] must be a table", source=src, table=table)
-        for k in raw:
-            if k not in keys:
-                near = nearest(k, sorted(keys))
-                raise ConfigError(f"{src}: [{table}] {k}: unknown key" + (
-                    f"; did you mean {near!r}?" if near else ";") +
-                    f" allowed: {', '.join(sorted(keys))}", source=src, table=table, key=k)
+    """The keys of [actuators], [cycle] and [transmission], whichever command
+    reads the file (``workspace`` reads only [robot], but a misspelt limit
+    would otherwise pass unnoticed until ``cycle`` runs)."""
+    for table in PLANNING:
+        if data.get(table) is not None:
+            _resolve(src, table, data[table], partial=True)
 
 
 def read_robot_file(path):
@@ -110,6 +154,7 @@ def read_robot_file(path):
     holds the planning tables of either kind of file.
     """
     from ._util import nearest, read_toml
+    from .config import robot_from_table
 
     p = Path(path)
     data = read_toml(p, "config")
@@ -133,21 +178,7 @@ def read_robot_file(path):
         if not isinstance(v, dict):
             raise ConfigError(f"{src}: [{k}] must be a table", source=src, table=k)
     _check_planning_keys(src, data)
-    rob = {k: tuple(v) if isinstance(v, list) else v for k, v in data.get("robot", {}).items()}
-    bad = sorted(set(rob) - set(RobotParams.field_names()))
-    if bad:
-        named = RobotParams.key_hint(bad[0])
-        near = nearest(bad[0], RobotParams.field_names())
-        raise ConfigError(f"{src}: [robot] {bad[0]}: unknown key" + (
-            f"; {named}" if named else f"; did you mean {near!r}?" if near else ""),
-            source=src, table="robot", key=bad[0])
-    try:
-        robot = RobotParams(**rob)
-    except ParameterError as exc:
-        raise ConfigError(f"{src}: [robot] {', '.join(exc.keys) or ''}: robot parameters cannot "
-                          f"be built: {exc}", source=src, table="robot",
-                          key=", ".join(exc.keys) or None) from None
-    return robot, data, src
+    return robot_from_table(data.get("robot"), src), data, src
 
 
 def load_cycle_config(path):
@@ -161,21 +192,11 @@ def load_cycle_config(path):
         raise ConfigError(f"{src}: [actuators]: missing required table (force_limit in N and "
                           f"speed_limit in m/s per carriage; see examples/pick_and_place.toml)",
                           source=src, table="actuators")
-    spec = CycleSpec()
-    for table, keys in (("cycle", _CYCLE_KEYS), ("actuators", _ACT_KEYS)):
-        raw = data.get(table, {})
-        for k, dflt in keys.items():
-            spec[k] = raw.get(k, dflt)
-    where = f"{src}: [actuators]"
+    spec = CycleSpec(**_resolve(src, "cycle", data.get("cycle")),
+                     **_resolve(src, "actuators", data["actuators"]))
     for k in ("force_limit", "speed_limit"):
-        v = spec[k]
-        if v is None:
-            raise ConfigError(f"{where} {k}: missing required key ({'N' if k == 'force_limit' else 'm/s'}, "
-                              f"one value or a list of 3)", source=src, table="actuators", key=k)
-        vals = v if isinstance(v, list) else [v]
-        if len(vals) not in (1, 3):
-            raise ConfigError(f"{where} {k}: one value or a list of 3, got {v!r}", key=k)
-        spec[k] = [_check_number(where, k, x, positive=True) for x in vals]
+        spec[k] = spec[k] if isinstance(spec[k], list) else [spec[k]]
+    where = f"{src}: [actuators]"
     if max(spec["force_limit"]) > MAX_FORCE:
         raise ConfigError(f"{where} force_limit: {max(spec['force_limit']):g} N is beyond "
                           f"{MAX_FORCE:g} N, more than any linear delta's carriage is driven "
@@ -186,12 +207,6 @@ def load_cycle_config(path):
                           f"{MAX_SPEED:g} m/s and looks like mm/s; lindelta reads m/s (a fast "
                           f"belt drive: 3 m/s)", source=src, table="actuators", key="speed_limit")
     where = f"{src}: [cycle]"
-    for k in ("height_up", "span"):
-        spec[k] = _check_number(where, k, spec[k], positive=True)
-    if spec["height_down"] is not None:
-        spec["height_down"] = _check_number(where, "height_down", spec["height_down"], positive=True)
-    spec["orientation_deg"] = _check_number(where, "orientation_deg", spec["orientation_deg"])
-    spec["dwell"] = _check_number(where, "dwell", spec["dwell"], nonneg=True)
     if 2.0 * spec["dwell"] > MAX_CYCLE_S:
         raise ConfigError(f"{where} dwell: {spec['dwell']:g} s at each end makes a cycle of "
                           f"more than twice that, {_samples_text(2.0 * spec['dwell'])}; "
@@ -205,15 +220,6 @@ def load_cycle_config(path):
                               f"looks like a length in millimetres; lindelta uses SI units (m: "
                               f"the vendors' cycle is height_up = 0.025, span = 0.305)",
                               source=src, table="cycle", key=k)
-    bf = _check_number(where, "blend_fraction", spec["blend_fraction"], positive=True)
-    if bf > 1.0:
-        raise ConfigError(f"{where} blend_fraction: must be in (0, 1], got {bf}", key="blend_fraction")
-    spec["blend_fraction"] = bf
-    pl = spec["payloads"]
-    if not isinstance(pl, list) or not 1 <= len(pl) <= 100:
-        raise ConfigError(f"{where} payloads: a list of 1 to 100 masses (kg), got {pl!r}",
-                          key="payloads")
-    spec["payloads"] = [_check_number(where, "payloads", x, nonneg=True) for x in pl]
     from .params import MAX_MASS
 
     heavy = [m for m in spec["payloads"] if m > MAX_MASS]
@@ -221,11 +227,6 @@ def load_cycle_config(path):
         raise ConfigError(f"{where} payloads: {heavy[0]:g} kg: more than {MAX_MASS:g} kg looks "
                           f"like a mass given in grams ({heavy[0]:g} g = {heavy[0] / 1000:g} kg); "
                           f"lindelta uses SI units (kg)", source=src, table="cycle", key="payloads")
-    if spec["center"] is not None:
-        c = spec["center"]
-        if not isinstance(c, list) or len(c) != 3:
-            raise ConfigError(f"{where} center: a list of 3 numbers (m), got {c!r}", key="center")
-        spec["center"] = [_check_number(where, "center", x) for x in c]
     tr = None
     if "transmission" in data:
         t = dict(data["transmission"])
@@ -490,7 +491,7 @@ def run(args) -> int:
     doc = {"lindelta_version": __version__, "complete": ok, "source": str(args.config),
            "robot": robot.to_dict(), "actuators": {"force_limit_N": spec["force_limit"],
                                                    "speed_limit_m_s": spec["speed_limit"]},
-           "cycle": {k: spec[k] for k in _CYCLE_KEYS}, "table": table,
+           "cycle": {k: spec[k] for k in CYCLE}, "table": table,
            "limiting_case": {"payload_kg": limiting["payload_kg"], "sizing": size,
                              "peak_force_over_limit": float(np.abs(f).max() /
                                                             np.max(spec["force_limit"]))},

@@ -453,24 +453,28 @@ class Schema:
         return out
 
     def markdown(self, skip=()) -> str:
-        """The schema as a Markdown table (key, allowed values, unit, default, meaning)."""
-        rows = ["| key | allowed | unit | default | meaning |", "|---|---|---|---|---|"]
+        """The schema as a Markdown table: key, unit, default, allowed values,
+        meaning (``skip``: keys left out)."""
+        rows = ["| key | unit | default | allowed | meaning |", "|---|---|---|---|---|"]
         for k, f in self.fields.items():
-            if k in skip:
-                continue
-            rows.append(f"| `{k}` | {_md(f.kind)} | {_md(f.unit) or '-'} | "
-                        f"{_md(_default_text(f))} | {_md(f.doc)} |")
+            if k not in skip:
+                rows.append(f"| `{k}` | {_md(f.unit) or '-'} | {_default_text(f)} | "
+                            f"{_md(f.kind)} | {_md(f.doc)} |")
         return "\n".join(rows)
 
 
 def _default_text(f: Field) -> str:
+    """A default as the reference shows it: TOML-like JSON in backticks."""
+    import json
+
     if f.required:
-        return "required"
+        return "**required**"
     if f.default is None:
-        return "omitted: none"
-    if isinstance(f.default, str):
-        return f"`{f.default!r}`" if f.default else "`''`"
-    return f"`{show(f.default)}`"
+        return "none (omit the key)"
+    try:
+        return f"`{json.dumps(_plain(f.default))}`"
+    except (TypeError, ValueError):
+        return f"`{_md(show(f.default))}`"
 
 
 def _md(text) -> str:
@@ -488,8 +492,10 @@ class Tagged:
     """
 
     def __init__(self, tag_field: Field, options: dict, common: Schema | None = None,
-                 tag: str = "type", tables: dict | None = None, doc: str = ""):
+                 tag: str = "type", tables: dict | None = None, doc: str = "",
+                 summaries: dict | None = None):
         self.tag, self.tag_field = tag, tag_field
+        self.summaries = dict(summaries or {})
         self.options = dict(options)
         self.common = (common or Schema()).with_options(tables=tables or {})
         self.doc = doc
@@ -542,18 +548,16 @@ class Tagged:
         out[self.tag] = name
         return {self.tag: name, **{k: v for k, v in out.items() if k != self.tag}}
 
-    def markdown(self, title: str = "") -> str:
-        """The tag's row (every option with its summary), the common keys, then
-        a table per option."""
-        parts = [Schema(**{self.tag: self.tag_field}).markdown()]
-        if self.common.fields:
-            parts.append("Keys of every type:\n\n" + self.common.markdown())
+    def markdown(self) -> str:
+        """The tag and the common keys in one table, then each option's own
+        keys (``With type = "name" (summary):``)."""
+        parts = [(Schema(**{self.tag: self.tag_field}) | self.common).markdown()]
         for name, sch in self.options.items():
+            what = self.summaries.get(name)
+            head = f'With {self.tag} = "{name}"' + (f" ({what})" if what else "")
             own = [k for k in sch if k not in self.common]
-            if not own:
-                parts.append(f"`{self.tag} = {name!r}`: no keys of its own.")
-                continue
-            parts.append(f"`{self.tag} = {name!r}`:\n\n" + sch.markdown(skip=self.common.fields))
+            parts.append(f"{head}: no keys of its own." if not own else
+                         f"{head}:\n\n" + sch.markdown(skip=self.common.fields))
         return "\n\n".join(parts)
 
 
