@@ -115,7 +115,7 @@ def test_compare_ranks_resumes_and_draws(tmp_path):
 
 
 @pytest.mark.parametrize("edit, words", [
-    (('type = "adrc"', 'type = "adr"'), ["[controllers.adrc] type", "unknown controller 'adr'", "did you mean 'adrc'",
+    (('type = "adrc"', 'type = "adr"'), ["[controllers.adrc] type", "got 'adr'", "did you mean 'adrc'",
                                              "pd-gravity", "sliding-mode", "eso-pd"]),
     (("omega_o = 150.0", "omega_o = 20.0"), ["controller 'adrc'", "omega_o", "omega_c"]),
     (("zeta = 1.0", "zeta = -0.5"), ["controller 'pdg'", "negative damping"]),

@@ -61,7 +61,7 @@ def _many_scenarios(n):
                              "[scenarios.push]")],
      ["[compare] window", "scenario 'long'", "0.05 s"]),
     # before: trace_every = 0 was taken as 1 without a word
-    ([("window = 0.1", "window = 0.1\ntrace_every = 0")], ["compare.trace_every", ">= 1"]),
+    ([("window = 0.1", "window = 0.1\ntrace_every = 0")], ["[compare] trace_every", ">= 1"]),
     # the work: 2 controllers x 2 scenarios of 4000 s at 1 kHz with 1000
     # physics steps per period, 1.6e10 steps
     ([("duration = 0.5", "duration = 4000.0"),

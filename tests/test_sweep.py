@@ -376,7 +376,7 @@ BAD = [
     (GRID.replace("[100.0, 250.0]", '{low = 0.0, high = 300.0, num = 3, scale = "log"}'),
      r"controller\.kv\.low.*> 0 for scale = 'log'"),
     (GRID.replace("[100.0, 250.0]", '{low = 1.0, high = 300.0, num = 3, scale = "lg"}'),
-     r"controller\.kv\.scale.*'linear' or 'log'"),
+     r"controller\.kv\.scale.*must be one of 'linear', 'log'.*did you mean 'log'"),
     (RANDOM.format(n=3, seed=1).replace("seed = 1\n", ""), r"\[sweep\] seed.*missing"),
     (RANDOM.format(n=0, seed=1), r"\[sweep\] samples.*integer >= 1"),
     (RANDOM.format(n=3, seed=1).replace("low = 0.0, high = 1.0", "low = 1.0, high = 1.0"),
@@ -466,7 +466,7 @@ def test_message_and_json_helpers_have_one_home():
     from lindelta import schema
 
     assert config._show is _util.show and spec._show is _util.show
-    assert schema.is_real is _util.is_real and spec._is_real is _util.is_real
+    assert schema.is_real is _util.is_real  # (the sweep file's numbers: schema checks)
     assert report._is_real is _util.is_real
     assert config._suggest is _util.suggest
     for mod in (config, cli, spec, journal, executors, report, run):

@@ -121,9 +121,9 @@ def _write(tmp_path, text):
 
 
 @pytest.mark.parametrize("edits, words", [
-    ([("seed = 3", "seed = 1e20")], ["tune.seed", "[0, 4294967295]", "100000000000000000000"]),
-    ([("seed = 3", "seed = -1")], ["tune.seed", "[0, 4294967295]"]),
-    ([("popsize = 6", "popsize = 0")], ["tune.popsize", ">= 1"]),
+    ([("seed = 3", "seed = 1e20")], ["[tune] seed", "[0, 4294967295]", "100000000000000000000"]),
+    ([("seed = 3", "seed = -1")], ["[tune] seed", "[0, 4294967295]"]),
+    ([("popsize = 6", "popsize = 0")], ["[tune] popsize", ">= 1"]),
     ([("popsize = 6", "popsize = 100000")], ["[tune] popsize", "100,000 runs per generation",
                                              f"at most {MAX_POPULATION:,}"]),
     ([("maxiter = 8", "maxiter = 100000")], ["[tune] maxiter", "600,006 trials", "core-hours",

@@ -248,16 +248,29 @@ class _Ctx:
                            source=self.source, table=table, key=key, reason=msg)
 
 
-def _resolve(ctx: _Ctx, name: str, raw) -> dict:
-    """Table ``name`` (None: omitted) resolved by its schema; its error as a
-    ConfigError naming the file, the (sub-)table and the key."""
+def resolve_table(schema, raw, source, table: str | None, key_prefix: str = "",
+                  **kw) -> dict:
+    """``raw`` (a table of file ``source``; None: omitted) resolved by
+    ``schema`` (a Schema or Tagged): the one way every input file's tables are
+    read. A problem raises ConfigError ``"<source>: [table] key: reason"``
+    with source, table (a nested table's dotted name) and key as data;
+    ``key_prefix`` is put before the key (a leaf table of dotted keys)."""
+    ctx = source if isinstance(source, _Ctx) else _Ctx(str(source))
     try:
-        return SCHEMA.table(name).resolve(raw, owner=name)
+        return schema.resolve(raw, owner=table or "", **kw)
     except ParameterError as exc:
-        table = ".".join((name,) + table_path(exc))
+        where = ".".join(([table] if table else []) + list(table_path(exc))) or None
         if not exc.keys:  # the table itself is not a table
-            raise ctx.error(None, None, f"[{table}] {exc.reason}") from None
-        raise ctx.error(table, exc.keys[0], exc.reason) from None
+            if key_prefix:
+                raise ctx.error(where, key_prefix.rstrip("."), exc.reason) from None
+            raise ctx.error(None, None, f"[{where}] {exc.reason}" if where else exc.reason) \
+                from None
+        raise ctx.error(where, key_prefix + exc.keys[0], exc.reason) from None
+
+
+def _resolve(ctx: _Ctx, name: str, raw) -> dict:
+    """Table ``name`` of an experiment (None: omitted) resolved by its schema."""
+    return resolve_table(SCHEMA.table(name), raw, ctx, name)
 
 
 def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:

@@ -96,6 +96,20 @@ def integer(nonneg=True):
     return check
 
 
+def int_range(lo: int, hi: int | None = None):
+    """An integer in [lo, hi] (no upper bound when hi is None)."""
+    base = integer(nonneg=False)
+
+    def check(v):
+        n = base(v)
+        if n < lo or hi is not None and n > hi:
+            raise Invalid(f"must be an integer in [{lo}, {hi}], got {n}" if hi is not None
+                          else f"must be an integer >= {lo}, got {n}")
+        return n
+    check.kind = f"integer in [{lo}, {hi}]" if hi is not None else f"integer >= {lo}"
+    return check
+
+
 def choice(*options):
     def check(v):
         if not isinstance(v, str):
@@ -505,6 +519,26 @@ class Tagged:
         sch = Schema(**{self.tag: self.tag_field}) | self.common | self.options[name]
         return sch.with_options(tables=self.common.tables, hint=self.common.hint)
 
+    def tag_of(self, values, owner: str = "") -> str:
+        """The option a table names (its tag, checked; the default when
+        omitted); ParameterError naming the tag otherwise."""
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        f = self.tag_field
+        if self.tag in values:
+            try:
+                return f.check(values[self.tag])
+            except Invalid as exc:
+                raise _table_error(owner, self.tag, str(exc)) from None
+        if f.required:
+            needs = "; ".join(f"type = {t!r} needs "
+                              + (", ".join(s.required()) or "nothing else")
+                              for t, s in self.options.items())
+            raise _table_error(owner, self.tag, f"missing required key; allowed: {f.kind} "
+                                                f"({needs})")
+        return f.default
+
     def resolve(self, values, owner: str = "") -> dict:
         """The tag and every field of its schema from ``values`` (checked),
         defaults filled; ParameterError naming the key otherwise."""
@@ -513,20 +547,7 @@ class Tagged:
         if not isinstance(values, dict):
             raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
                                             f"{show(values)}")
-        f = self.tag_field
-        if self.tag in values:
-            try:
-                name = f.check(values[self.tag])
-            except Invalid as exc:
-                raise _table_error(owner, self.tag, str(exc)) from None
-        elif f.required:
-            needs = "; ".join(f"type = {t!r} needs "
-                              + (", ".join(s.required()) or "nothing else")
-                              for t, s in self.options.items())
-            raise _table_error(owner, self.tag, f"missing required key; allowed: {f.kind} "
-                                                f"({needs})")
-        else:
-            name = f.default
+        name = self.tag_of(values, owner)
         sch = self.schema_of(name)
         for k in values:
             if k not in sch.fields and k not in sch.tables:

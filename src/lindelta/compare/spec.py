@@ -53,23 +53,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._util import read_toml, show, suggest
-from ..errors import ConfigError, LindeltaError
-from ..schema import Field, Invalid, Schema, integer, real, text, vec3
+from ..errors import ConfigError
+from ..schema import REQUIRED, Field, Invalid, Schema, int_range, real, text, vec3
 from .metrics import METRICS
-
-def int_range(lo: int, hi: int | None = None):
-    """A schema check: an integer in [lo, hi] (no upper bound when hi is None)."""
-    base = integer(nonneg=False)
-
-    def check(v):
-        n = base(v)
-        if n < lo or hi is not None and n > hi:
-            raise Invalid(f"must be an integer in [{lo}, {hi}], got {n}" if hi is not None
-                          else f"must be an integer >= {lo}, got {n}")
-        return n
-    check.kind = f"integer in [{lo}, {hi}]" if hi is not None else f"integer >= {lo}"
-    return check
-
 
 COMPARE = Schema(
     window=Field(real(nonneg=True), 0.0, "s", "settling window left out of the error metrics"),
@@ -91,15 +77,47 @@ MAX_TRACE_SAMPLES = 10_000_000
 #: steps a second on one core (rigid-rod plant), for the estimates in messages
 STEPS_PER_S = 5e5
 
-SCENARIO_KEYS = {
-    "description": Field(text(), "", "", "what the scenario is"),
-    "payload": Field(real(positive=True), None, "kg", "payload on the platform that the "
-                                                       "controllers' models do not know"),
-    "disturbance_force": Field(vec3(), None, "N", "constant force on the three rails, "
-                                                  "unknown to the controllers (any plant)"),
-    "force_limit": Field(real(positive=True), None, "N", "actuator force limit"),
-}
+def any_table(what: str = "table"):
+    """A schema check: any table (its keys are another schema's business)."""
+    def check(v):
+        if not isinstance(v, dict):
+            raise Invalid(f"must be a table, got {show(v)}")
+        return v
+    check.kind = what
+    return check
+
+
+#: a scenario: what changes from the base ([scenarios.NAME] of compare,
+#: [scenario] of tune); resolved partially (only the keys given)
+SCENARIO = Schema(
+    description=Field(text(), "", "", "what the scenario is"),
+    payload=Field(real(positive=True), None, "kg", "payload on the platform that the "
+                                                    "controllers' models do not know"),
+    disturbance_force=Field(vec3(), None, "N", "constant force on the three rails, "
+                                               "unknown to the controllers (any plant)"),
+    force_limit=Field(real(positive=True), None, "N", "actuator force limit"),
+    robot=Field(any_table("table of [robot] keys"), None, "", "merged into the base's [robot]"),
+    trajectory=Field(any_table("[trajectory] table"), None, "", "replaces the base's "
+                                                                "[trajectory]"),
+    plant=Field(any_table("table of [plant] keys"), None, "", "merged into the base's [plant]"),
+    simulation=Field(any_table("table of [simulation] keys"), None, "",
+                     "merged into the base's [simulation]"),
+    sensor=Field(any_table("table of [sensor] keys"), None, "", "merged into the base's [sensor]"),
+).with_options(partial=True, doc="what changes from the base experiment")
 SCENARIO_TABLES = ("robot", "trajectory", "plant", "simulation", "sensor")
+SCENARIO_KEYS = {k: f for k, f in SCENARIO.items() if k not in SCENARIO_TABLES}
+
+#: the top level of a comparison file
+COMPARE_FILE = Schema(
+    description=Field(text(), "", "", "free text describing the comparison"),
+    compare=Field(any_table(), {}, "", "the options: the [compare] table"),
+    base=Field(any_table("an experiment's tables without [controller]"), {}, "",
+               "the base experiment: robot, trajectory, plant, simulation, sensor"),
+    controllers=Field(any_table("NAME -> a [controller] table"), REQUIRED, "",
+                      "the controllers compared, [controllers.NAME] each a [controller] table"),
+    scenarios=Field(any_table("NAME -> a scenario table"), None, "",
+                    "the scenarios, [scenarios.NAME] (omitted: the base alone)"),
+).with_options(doc="a comparison file (lindelta compare)")
 
 
 def _metric_list(v):
@@ -166,6 +184,16 @@ def work_problem(n_runs: int, steps: float, what: str) -> str | None:
             f"are allowed: fewer or shorter runs, or a larger [plant] physics_dt")
 
 
+class _Tag:
+    """A typed table's tag alone, as a resolver (the rest is resolved later)."""
+
+    def __init__(self, tagged):
+        self.tagged = tagged
+
+    def resolve(self, values, owner=""):
+        return self.tagged.tag_of(values, owner)
+
+
 def _err(source, where, msg):
     return ConfigError(f"{source}: {where}: {msg}", source=source, table=where, reason=msg)
 
@@ -207,60 +235,26 @@ def load_compare(path) -> CompareSpec:
     """Read and validate a comparison file (every pair, before anything runs)."""
     from ..config import Experiment
 
+    from ..config import SCHEMA, resolve_table
+
     p = Path(path)
     d = read_toml(p, "compare")
     src = str(p)
-    allowed = ("description", "compare", "base", "controllers", "scenarios")
-    for k in d:
-        if k not in allowed:
-            raise _err(src, k, f"unknown table or key{suggest(k, allowed) or ';'} allowed: "
-                               f"{', '.join(allowed)}")
-    try:
-        options = COMPARE.resolve(d.get("compare") or {}, owner="compare")
-    except LindeltaError as exc:
-        raise _err(src, "[compare]", str(exc)) from None
-    base = d.get("base") or {}
-    if not isinstance(base, dict):
-        raise _err(src, "[base]", "must be a table (an experiment without [controller])")
+    top = resolve_table(COMPARE_FILE, d, src, None)
+    options = resolve_table(COMPARE, top["compare"], src, "compare")
+    base = top["base"]
     if "controller" in base:
         raise _err(src, "[base] controller", "the controllers belong in [controllers.NAME]")
-    ctls = d.get("controllers")
-    if not isinstance(ctls, dict) or not ctls:
+    ctls = top["controllers"]
+    if not ctls:
         raise _err(src, "[controllers]", "missing or empty: give at least one "
                                          "[controllers.NAME] table with a type")
-    from ..controllers import CONTROLLERS
-    for cname, ctl in ctls.items():
-        if not isinstance(ctl, dict):
-            raise _err(src, f"[controllers.{cname}]", f"must be a table, got {show(ctl)}")
-        typ = ctl.get("type")
-        if typ not in CONTROLLERS:
-            raise _err(src, f"[controllers.{cname}] type",
-                       (f"unknown controller {typ!r}{suggest(str(typ), CONTROLLERS) or ';'}"
-                        if typ is not None else "missing;")
-                       + f" known: {', '.join(CONTROLLERS)}")
-    scens = d.get("scenarios") or {"base": {"description": "the base experiment"}}
-    if not isinstance(scens, dict):
-        raise _err(src, "[scenarios]", "must be a table of [scenarios.NAME] tables")
-    checked = {}
-    for name, sc in scens.items():
-        if not isinstance(sc, dict):
-            raise _err(src, f"[scenarios.{name}]", f"must be a table, got {show(sc)}")
-        out = {}
-        keys = list(SCENARIO_KEYS) + list(SCENARIO_TABLES)
-        for k, v in sc.items():
-            if k in SCENARIO_TABLES:
-                if not isinstance(v, dict):
-                    raise _err(src, f"[scenarios.{name}] {k}", f"must be a table, got {show(v)}")
-                out[k] = v
-            elif k in SCENARIO_KEYS:
-                try:
-                    out[k] = SCENARIO_KEYS[k].check(v)
-                except Invalid as exc:
-                    raise _err(src, f"[scenarios.{name}] {k}", str(exc)) from None
-            else:
-                raise _err(src, f"[scenarios.{name}] {k}",
-                           f"unknown key{suggest(k, keys) or ';'} allowed: {', '.join(keys)}")
-        checked[name] = out
+    kinds = SCHEMA.table("controller")
+    for cname, ctl in ctls.items():  # the type now; the rest with each pair's experiment
+        resolve_table(_Tag(kinds), ctl, src, f"controllers.{cname}")
+    scens = top["scenarios"] or {"base": {"description": "the base experiment"}}
+    checked = {name: resolve_table(SCENARIO, sc, src, f"scenarios.{name}")
+               for name, sc in scens.items()}
     n_pairs = len(ctls) * len(checked)
     if n_pairs > MAX_PAIRS:
         raise _err(src, "[controllers] x [scenarios]",

@@ -55,12 +55,12 @@ from pathlib import Path
 import numpy as np
 
 from .._util import read_toml, show, suggest
-from ..errors import ConfigError, LindeltaError, SimulationError
+from ..errors import ConfigError, SimulationError
 from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
-from ..schema import Field, Invalid, Schema, boolean, real
+from ..schema import Field, Invalid, Schema, boolean, optional, real, text
 from .metrics import METRICS, compare_metrics
-from .spec import (SCENARIO_KEYS, SCENARIO_TABLES, STEPS_PER_S,
-                   experiment_config, int_range, run_steps, work_problem)
+from .spec import (SCENARIO, STEPS_PER_S, _Tag, any_table, experiment_config, int_range,
+                   run_steps, work_problem)
 
 #: the score of a candidate that was refused, whose run stopped early or whose
 #: metric is undefined (never reported as a value of the metric)
@@ -87,7 +87,18 @@ TUNE = Schema(
     tol=Field(real(positive=True), 1e-3, "", "relative convergence tolerance of the population"),
     window=Field(real(nonneg=True), 0.0, "s", "settling window of the error metrics"),
     settle_tol=Field(real(positive=True), 1e-3, "m", "band of the settling time"),
-)
+    bounds=Field(optional(any_table("controller key -> [low, high]")), None, "",
+                 "[tune.bounds]: the gains searched, each between its bounds"),
+).with_options(doc="the search: metric, optimiser settings, bounds")
+#: the top level of a tuning file
+TUNE_FILE = Schema(
+    description=Field(text(), "", "", "free text describing the tuning"),
+    tune=Field(any_table(), {}, "", "the search: the [tune] table"),
+    base=Field(any_table("an experiment's tables"), {}, "",
+               "the base experiment, its [controller] (the one tuned) included"),
+    scenario=Field(any_table("a scenario table"), {}, "",
+                   "optional: what changes from the base, as a compare scenario"),
+).with_options(doc="a tuning file (lindelta tune)")
 
 
 def _metric(v):
@@ -106,30 +117,21 @@ def load_tune(path) -> dict:
     centre of the bounds before anything runs."""
     from ..config import Experiment
 
+    from ..config import SCHEMA, resolve_table
+
     p = Path(path)
     d = read_toml(p, "tune")
     src = str(p)
-    allowed = ("description", "tune", "base", "scenario")
-    for k in d:
-        if k not in allowed:
-            raise _err(src, k, f"unknown table or key{suggest(k, allowed) or ';'} allowed: "
-                               f"{', '.join(allowed)}")
-    raw = dict(d.get("tune") or {})
-    bounds = raw.pop("bounds", None)
-    try:
-        opts = TUNE.resolve(raw, owner="tune")
-    except LindeltaError as exc:
-        raise _err(src, "[tune]", str(exc)) from None
-    base = d.get("base") or {}
-    ctl = base.get("controller") if isinstance(base, dict) else None
+    top = resolve_table(TUNE_FILE, d, src, None)
+    opts = resolve_table(TUNE, top["tune"], src, "tune")
+    bounds = opts.pop("bounds")
+    base = top["base"]
+    ctl = base.get("controller")
     if not isinstance(ctl, dict) or "type" not in ctl:
         raise _err(src, "[base.controller]", "missing: the controller to tune, with its type")
     from ..controllers import CONTROLLERS
-    cls = CONTROLLERS.get(ctl["type"])
-    if cls is None:
-        raise _err(src, "[base.controller] type",
-                   f"unknown controller {ctl['type']!r}{suggest(str(ctl['type']), CONTROLLERS) or ';'}"
-                   f" known: {', '.join(CONTROLLERS)}")
+    cls = CONTROLLERS[resolve_table(_Tag(SCHEMA.table("controller")), ctl, src,
+                                    "base.controller")]
     if not isinstance(bounds, dict) or not bounds:
         raise _err(src, "[tune.bounds]", "missing or empty: give [low, high] for at least one "
                                          f"gain of {ctl['type']!r} ({', '.join(cls.schema)})")
@@ -149,17 +151,7 @@ def load_tune(path) -> dict:
         keys.append(k)
         lo.append(float(b[0]))
         hi.append(float(b[1]))
-    scen = d.get("scenario") or {}
-    for k, v in scen.items():
-        if k in SCENARIO_KEYS:
-            try:
-                scen[k] = SCENARIO_KEYS[k].check(v)
-            except Invalid as exc:
-                raise _err(src, f"[scenario] {k}", str(exc)) from None
-        elif k not in SCENARIO_TABLES:
-            allowed_s = list(SCENARIO_KEYS) + list(SCENARIO_TABLES)
-            raise _err(src, f"[scenario] {k}", f"unknown key{suggest(k, allowed_s) or ';'} "
-                                               f"allowed: {', '.join(allowed_s)}")
+    scen = resolve_table(SCENARIO, top["scenario"], src, "scenario")
     base_wo = {k: v for k, v in base.items() if k != "controller"}
     centre = candidate(keys, np.sqrt(np.array(lo) * np.array(hi)) if opts["log"]
                        else 0.5 * (np.array(lo) + np.array(hi)))

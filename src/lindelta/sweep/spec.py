@@ -47,8 +47,9 @@ from typing import Iterator
 
 import numpy as np
 
-from .._util import is_real as _is_real, jsonable, nearest, read_toml, show as _show, suggest
+from .._util import jsonable, nearest, read_toml, show as _show, suggest  # noqa: F401
 from ..errors import ConfigError
+from ..schema import REQUIRED, Field, Invalid, Schema, choice, int_range, optional, real, text
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "sweep_from_dict", "validate_sweep_runs", "run_id",
            "FORMAT", "MAX_RUNS"]
@@ -56,10 +57,8 @@ __all__ = ["Axis", "SweepSpec", "load_sweep", "sweep_from_dict", "validate_sweep
 FORMAT = "lindelta-sweep/1"
 MAX_RUNS = 1_000_000
 
-_TOP = ("name", "description", "base", "sweep")
-_SWEEP = ("mode", "set", "grid", "random", "samples", "seed", "batch_size")
-_GRID_LEAF = ("low", "high", "num", "scale")
-_RANDOM_LEAF = ("low", "high", "values")
+
+
 
 
 # --------------------------------------------------------------------------- #
@@ -248,15 +247,6 @@ def _flatten(source, table: str, raw, leaf_keys) -> dict:
     return out
 
 
-def _finite(source, where, v, what) -> float:
-    if not _is_real(v):
-        raise _err(source, where, f"{what} must be a number, got {type(v).__name__} {_show(v)}")
-    x = float(v)
-    if not math.isfinite(x):
-        raise _err(source, where, f"{what} must be finite, got {_show(v)}")
-    return x
-
-
 def _plain_ok(v) -> bool:
     if isinstance(v, (bool, int, float, str)):
         return True
@@ -269,56 +259,116 @@ def _finite_all(v) -> bool:
     return all(_finite_all(x) for x in v) if isinstance(v, list) else True
 
 
-def _check_values(source, where, values) -> tuple:
+def _values(values) -> tuple:
+    """A non-empty list of distinct, finite plain values (numbers, strings,
+    booleans or lists of them)."""
     if not isinstance(values, list) or not values:
-        raise _err(source, where, f"must be a non-empty list of values, got {_show(values)}")
-    _check_count(source, where, len(values), "values")
+        raise Invalid(f"must be a non-empty list of values, got {_show(values)}")
+    if len(values) > MAX_RUNS:
+        raise Invalid(_count_text(len(values), "values"))
     seen = set()
     out = []
     for i, v in enumerate(values):
         if not _plain_ok(v):
-            raise _err(source, where, f"element {i} ({type(v).__name__} {_show(v)}): values "
-                                      f"must be numbers, strings, booleans or lists of them")
+            raise Invalid(f"element {i} ({type(v).__name__} {_show(v)}): values must be "
+                          f"numbers, strings, booleans or lists of them")
         if not _finite_all(v):
-            raise _err(source, where, f"element {i} must be finite, got {_show(v)}")
+            raise Invalid(f"element {i} must be finite, got {_show(v)}")
         c = _canon(v)
         if c in seen:
-            raise _err(source, where, f"value {_show(v)} is given twice")
+            raise Invalid(f"value {_show(v)} is given twice")
         seen.add(c)
         out.append(jsonable(v, unknown="keep"))
     return tuple(out)
 
 
+_values.kind = "non-empty list of values"
+
+
+def _any_table(what: str):
+    def check(v):
+        if not isinstance(v, dict):
+            raise Invalid(f"must be a table of dotted keys, got {_show(v)}")
+        return v
+    check.kind = what
+    return check
+
+
+def _base_value(v):
+    from ..config import Experiment
+
+    if isinstance(v, (str, dict, Experiment)):
+        return v
+    raise Invalid(f"must be a file name or a table, got {type(v).__name__} {_show(v)}")
+
+
+_base_value.kind = "file name | table"
+
+#: the top level of a sweep file
+TOP = Schema(
+    name=Field(text(), "", "", "name of the sweep"),
+    description=Field(text(), "", "", "free text describing the sweep"),
+    base=Field(_base_value, REQUIRED, "",
+               "the base experiment: a file relative to the sweep file, or a [base] table "
+               "with the experiment's tables"),
+    sweep=Field(_any_table("table"), REQUIRED, "", "what to vary: the [sweep] table"),
+).with_options(doc="a sweep file (lindelta sweep)")
+#: the [sweep] table
+SWEEP = Schema(
+    mode=Field(choice("grid", "random"), REQUIRED, "",
+               "'grid': the Cartesian product of [sweep.grid]; 'random': samples draws from "
+               "[sweep.random]"),
+    set=Field(_any_table("table of dotted keys"), {}, "",
+              "fixed overrides of the base experiment, e.g. \"plant.type\" = \"rigid-rod\""),
+    grid=Field(optional(_any_table("table of dotted keys")), None, "",
+               "mode = 'grid': dotted keys -> a list of values or {low, high, num, scale}"),
+    random=Field(optional(_any_table("table of dotted keys")), None, "",
+                 "mode = 'random': dotted keys -> {low, high} (uniform) or {values} (choice)"),
+    samples=Field(optional(int_range(1)), None, "", "mode = 'random': the number of runs"),
+    seed=Field(optional(int_range(0)), None, "",
+               "mode = 'random': run i draws from numpy.random.default_rng([seed, i])"),
+    batch_size=Field(optional(int_range(1)), None, "runs",
+                     "runs per worker task (omitted: automatic)"),
+).with_options(doc="the sweep: its mode and the values to vary")
+#: a range of [sweep.grid]: num values from low to high inclusive
+GRID_RANGE = Schema(
+    low=Field(real(), REQUIRED, "", "first value"),
+    high=Field(real(), REQUIRED, "", "last value (> low)"),
+    num=Field(int_range(2), REQUIRED, "", "number of values"),
+    scale=Field(choice("linear", "log"), "linear", "",
+                "'linear': evenly spaced; 'log': evenly spaced in log (low > 0)"),
+).with_options(doc="a range of [sweep.grid] (instead of a list of values)")
+#: a draw of [sweep.random]: uniform in [low, high] or a choice among values
+RANDOM_DRAW = Schema(
+    low=Field(optional(real()), None, "", "uniform draw: lower bound"),
+    high=Field(optional(real()), None, "", "uniform draw: upper bound (> low)"),
+    values=Field(optional(_values), None, "",
+                 "choice: a list of values, each drawn with the same probability"),
+).with_options(doc="a draw of [sweep.random]: {low, high} or {values}")
+
+
+def _leaf(source, table: str, key: str, schema: Schema, leaf) -> dict:
+    from ..config import resolve_table
+    return resolve_table(schema, leaf, source, table, key_prefix=f"{key}.")
+
+
 def _grid_axis(source, key, leaf) -> Axis:
     where = ("sweep.grid", key)
     if isinstance(leaf, list):
-        return Axis(key, "list", _check_values(source, where, leaf))
+        try:
+            return Axis(key, "list", _values(leaf))
+        except Invalid as exc:
+            raise _err(source, where, str(exc)) from None
     if not isinstance(leaf, dict):
         raise _err(source, where, f"must be a list of values or a table {{low, high, num}}, "
                                   f"got {type(leaf).__name__} {_show(leaf)}")
-    for k in leaf:
-        if k not in _GRID_LEAF:
-            raise _err(source, _sub(where, k), f"unknown key"
-                                               f"{suggest(k, _GRID_LEAF, none=';')} allowed keys: "
-                                               f"{', '.join(_GRID_LEAF)}")
-    for k in ("low", "high", "num"):
-        if k not in leaf:
-            raise _err(source, _sub(where, k), "missing required key (a grid range needs low, "
-                                               "high and num: num values from low to high "
-                                               "inclusive; scale = 'linear' or 'log')")
-    lo = _finite(source, _sub(where, "low"), leaf["low"], "low")
-    hi = _finite(source, _sub(where, "high"), leaf["high"], "high")
-    num = leaf["num"]
-    if isinstance(num, bool) or not isinstance(num, int) or num < 2:
-        raise _err(source, _sub(where, "num"), f"must be an integer >= 2, got {_show(num)}")
+    r = _leaf(source, "sweep.grid", key, GRID_RANGE, leaf)
+    lo, hi, num = r["low"], r["high"], r["num"]
     _check_count(source, _sub(where, "num"), num, "values")  # before anything is allocated
     if not lo < hi:
         raise _err(source, where, f"low must be < high, got low = {lo:g}, high = {hi:g}")
     _check_span(source, where, lo, hi)
-    scale = leaf.get("scale", "linear")
-    if scale not in ("linear", "log"):
-        raise _err(source, _sub(where, "scale"), f"must be 'linear' or 'log', got {_show(scale)}")
-    if scale == "log":
+    if r["scale"] == "log":
         if lo <= 0:
             raise _err(source, _sub(where, "low"), f"must be > 0 for scale = 'log', got {lo:g}")
         vals = np.geomspace(lo, hi, num)
@@ -333,22 +383,17 @@ def _random_axis(source, key, leaf) -> Axis:
     if not isinstance(leaf, dict):
         raise _err(source, where, f"must be a table {{low, high}} (uniform) or {{values = "
                                   f"[...]}} (choice), got {type(leaf).__name__} {_show(leaf)}")
-    for k in leaf:
-        if k not in _RANDOM_LEAF:
-            raise _err(source, _sub(where, k), f"unknown key"
-                                               f"{suggest(k, _RANDOM_LEAF, none=';')} "
-                                               f"allowed keys: {', '.join(_RANDOM_LEAF)}")
+    r = _leaf(source, "sweep.random", key, RANDOM_DRAW, leaf)
     if "values" in leaf:
         if "low" in leaf or "high" in leaf:
             raise _err(source, where, "give either {low, high} (uniform) or {values} "
                                       "(choice), not both")
-        return Axis(key, "choice", _check_values(source, _sub(where, "values"), leaf["values"]))
+        return Axis(key, "choice", r["values"])
     for k in ("low", "high"):
         if k not in leaf:
             raise _err(source, _sub(where, k), "missing required key (a uniform draw needs "
                                                "low and high)")
-    lo = _finite(source, _sub(where, "low"), leaf["low"], "low")
-    hi = _finite(source, _sub(where, "high"), leaf["high"], "high")
+    lo, hi = r["low"], r["high"]
     if not lo < hi:
         raise _err(source, where, f"low must be < high, got low = {lo:g}, high = {hi:g}")
     _check_span(source, where, lo, hi)
@@ -364,11 +409,14 @@ def _check_span(source, where, lo: float, hi: float) -> None:
                                   f"overflows; give a narrower range")
 
 
+def _count_text(n: int, what: str) -> str:
+    return f"{n} {what} is more than the limit of {MAX_RUNS} runs of one sweep; split the sweep"
+
+
 def _check_count(source, where, n: int, what: str) -> None:
     """Refuse a count (Python int, any size) above MAX_RUNS, naming the key."""
     if n > MAX_RUNS:
-        raise _err(source, where, f"{n} {what} is more than the limit of {MAX_RUNS} runs "
-                                  f"of one sweep; split the sweep")
+        raise _err(source, where, _count_text(n, what))
 
 
 def _check_grid_size(source, axes) -> None:
@@ -378,12 +426,6 @@ def _check_grid_size(source, axes) -> None:
     if n_runs > MAX_RUNS:
         raise _err(source, ("sweep.grid", None), " x ".join(f"{a.key} ({len(a.values)})" for a in axes)
                    + f" = {n_runs} runs is more than the limit of {MAX_RUNS}; split the sweep")
-
-
-def _int_key(source, where, v, lo) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise _err(source, where, f"must be an integer >= {lo}, got {_show(v)}")
-    return int(v)
 
 
 def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
@@ -407,23 +449,12 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
     ------
     ConfigError naming ``source`` and the key.
     """
-    from ..config import Experiment, load_experiment
+    from ..config import Experiment, load_experiment, resolve_table
 
     if not isinstance(d, dict):
         raise _err(source, None, f"a sweep must be a table, got {type(d).__name__}")
-    for k in d:
-        if k not in _TOP:
-            raise _err(source, None, f"unknown top-level key {k!r}"
-                                     f"{suggest(k, _TOP, none=';')} allowed: "
-                                     + ", ".join(_TOP))
-    for k in ("name", "description"):
-        if k in d and not isinstance(d[k], str):
-            raise _err(source, (None, k), f"must be a string, got {_show(d[k])}")
-    if "base" not in d:
-        raise _err(source, (None, "base"), "missing required key: give base = \"experiment.toml\" "
-                                   "(relative to the sweep file) or a [base] table with the "
-                                   "experiment's tables")
-    raw_base = d["base"]
+    top = resolve_table(TOP, d, source, None)
+    raw_base = top["base"]
     if isinstance(raw_base, Experiment):
         base = raw_base
     elif isinstance(raw_base, str):
@@ -437,33 +468,10 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
                               table=exc.table, key=exc.key, reason=exc.reason) from None
     elif isinstance(raw_base, dict):
         base = Experiment.from_dict(raw_base, source=f"{source} [base]")
-    else:
-        raise _err(source, (None, "base"), f"must be a file name or a table, got "
-                                   f"{type(raw_base).__name__} {_show(raw_base)}")
 
-    sw = d.get("sweep")
-    if sw is None:
-        raise _err(source, ("sweep", None), "missing required table (mode = \"grid\" with "
-                                      "[sweep.grid], or mode = \"random\" with samples, seed "
-                                      "and [sweep.random])")
-    if not isinstance(sw, dict):
-        raise _err(source, ("sweep", None), f"must be a table, got {_show(sw)}")
-    for k in sw:
-        if k not in _SWEEP:
-            raise _err(source, ("sweep", k), f"unknown key{suggest(k, _SWEEP, none=';')} "
-                                               f"allowed keys: {', '.join(_SWEEP)}")
-    mode = sw.get("mode")
-    if mode not in ("grid", "random"):
-        hint = ""
-        if isinstance(mode, str):
-            near = nearest(mode, ("grid", "random"))
-            hint = f" (did you mean {near!r}?)" if near else ""
-        raise _err(source, ("sweep", "mode"), ("missing required key" if mode is None else
-                                            f"got {_show(mode)}{hint}")
-                   + "; allowed: 'grid', 'random'")
-    batch = None
-    if "batch_size" in sw:
-        batch = _int_key(source, ("sweep", "batch_size"), sw["batch_size"], 1)
+    sw = d["sweep"]
+    opts = resolve_table(SWEEP, sw, source, "sweep")
+    mode, batch = opts["mode"], opts["batch_size"]
 
     fixed = {}
     if "set" in sw:
@@ -490,7 +498,7 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
         if "grid" not in sw:
             raise _err(source, ("sweep.grid", None), "missing required table for mode = 'grid' "
                                                "(dotted keys -> lists of values)")
-        leaves = _flatten(source, "sweep.grid", sw["grid"], _GRID_LEAF)
+        leaves = _flatten(source, "sweep.grid", sw["grid"], tuple(GRID_RANGE))
         axes = []
         for k, v in leaves.items():  # the run count checked as each axis comes
             axes.append(_grid_axis(source, k, v))
@@ -503,13 +511,12 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
             if k not in sw:
                 raise _err(source, ("sweep", k), "missing required key for mode = 'random'"
                                                    " (samples >= 1 runs, seed >= 0)")
-        samples = _int_key(source, ("sweep", "samples"), sw["samples"], 1)
+        samples, seed = opts["samples"], opts["seed"]
         _check_count(source, ("sweep", "samples"), samples, "samples")
-        seed = _int_key(source, ("sweep", "seed"), sw["seed"], 0)
         if "random" not in sw:
             raise _err(source, ("sweep.random", None), "missing required table for mode = 'random' "
                                                  "(dotted keys -> {low, high} or {values})")
-        leaves = _flatten(source, "sweep.random", sw["random"], _RANDOM_LEAF)
+        leaves = _flatten(source, "sweep.random", sw["random"], tuple(RANDOM_DRAW))
         axes = tuple(_random_axis(source, k, v) for k, v in leaves.items())
     table = f"sweep.{mode}"
     if not axes:
@@ -519,8 +526,8 @@ def sweep_from_dict(d: dict, source: str = "<sweep>", base_dir=None,
             raise _err(source, (table, a.key), "is also fixed in [sweep.set]")
 
     spec = SweepSpec(source=str(source), base=base, mode=mode, axes=axes, samples=samples,
-                     seed=seed, fixed=fixed, name=d.get("name", ""),
-                     description=d.get("description", ""), batch_size=batch)
+                     seed=seed, fixed=fixed, name=top["name"],
+                     description=top["description"], batch_size=batch)
     # each key on its own first (the message then names the key), then every run
     for a in axes:
         probe = a.values[0] if a.kind != "uniform" else a.low
