@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._util import read_toml
+from .._util import read_toml, show
+from ..schema import Field, Invalid, Schema, text
 from ..errors import ConfigError, ParameterError
 from ..io import atomic_savefig, atomic_write_text
 from ..params import RobotParams
@@ -58,18 +59,31 @@ def write_geometry_toml(path, geometry: Geometry) -> Path:
     return atomic_write_text(Path(path), text)
 
 
+def _table_check(v):
+    if not isinstance(v, dict):
+        raise Invalid(f"must be a table, got {show(v)}")
+    return v
+
+
+_table_check.kind = "table"
+#: a geometry file (lindelta calibrate writes it; load_geometry reads it)
+GEOMETRY_FILE = Schema(
+    description=Field(text(), "", "", "free text"),
+    robot=Field(_table_check, {}, "", "the nominal robot ([robot] keys)"),
+    geometry_errors=Field(_table_check, {}, "m, rad", "the fitted geometric errors"),
+).with_options(doc="a geometry file (lindelta calibrate)")
+
+
 def load_geometry(path) -> Geometry:
     """A :class:`Geometry` from a TOML file with ``[robot]`` and
     ``[geometry_errors]`` (as :func:`write_geometry_toml` writes)."""
+    from ..config import resolve_table, robot_from_table
+
     src = str(path)
-    data = read_toml(Path(path), "geometry")
-    bad = sorted(set(data) - {"robot", "geometry_errors", "description"})
-    if bad:
-        raise ConfigError(f"{src}: unknown table or key {bad[0]!r}; allowed [robot], "
-                          f"[geometry_errors], description", source=src, key=bad[0])
+    data = resolve_table(GEOMETRY_FILE, read_toml(Path(path), "geometry"), src, None)
+    robot = robot_from_table(data["robot"], src)
     try:
-        robot = RobotParams(**data.get("robot", {}))
-        errors = GeometryErrors.from_dict(data.get("geometry_errors", {}), src)
+        errors = GeometryErrors.from_dict(data["geometry_errors"], src)
     except (ParameterError, TypeError) as exc:
         raise ConfigError(f"{src}: {exc}", source=src) from None
     return Geometry(robot, errors)
