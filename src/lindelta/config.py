@@ -56,7 +56,7 @@ __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experime
 
 
 
-from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, Schema, Tagged, \
+from .schema import REQUIRED as _REQUIRED, Field as Key, Schema, Tagged, \
     choice, optional, real, scalar_or_vec3, start_value, table_path, text, vec3
 from .schema import REGISTRY_VERSION
 
@@ -108,7 +108,10 @@ def simulation_schema() -> Schema:
 
 
 def _summaries(reg) -> dict:
-    return {n: getattr(c, "summary", "") or getattr(c, "summary_text", "") for n, c in reg.items()}
+    def one(c):
+        text = getattr(c, "summary_text", None) or getattr(c, "summary", "")
+        return text if isinstance(text, str) else ""
+    return {n: one(c) for n, c in reg.items()}
 
 
 def _kinds(reg) -> str:
@@ -216,7 +219,10 @@ SCHEMA = _Schema()
 _TABLES = ("robot", "trajectory", "controller", "plant", "simulation", "sensor")
 
 
-_TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
+#: the top level of an experiment (or robot) file, beside its tables
+TOP = Schema(description=Key(text(), "", "", "free text describing the experiment")
+             ).with_options(doc="an experiment file's own keys")
+_TOP_KEYS = TOP.fields
 #: tables of a robot file that ``lindelta workspace`` and ``lindelta cycle``
 #: read and check (the actuators' limits, the test cycle, the drive); an
 #: experiment accepts them and does not use them, so that one robot file
@@ -300,14 +306,8 @@ def _check_top(ctx: _Ctx, d) -> dict:
             raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
                             + ", ".join(f"[{t}]" for t in _TABLES + PLANNING_TABLES)
                             + ", description")
-    res: dict = {}
-    for k, spec in _TOP_KEYS.items():
-        if k in d:
-            try:
-                res[k] = spec.check(d[k])
-            except _Bad as exc:
-                raise ctx.error(None, k, str(exc)) from None
-    return res
+    return resolve_table(TOP, {k: v for k, v in d.items() if k in TOP}, ctx, None,
+                         partial=True)
 
 
 def _robot_table(ctx: _Ctx, raw) -> RobotParams:

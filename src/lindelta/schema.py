@@ -572,7 +572,10 @@ class Tagged:
     def markdown(self) -> str:
         """The tag and the common keys in one table, then each option's own
         keys (``With type = "name" (summary):``)."""
-        parts = [(Schema(**{self.tag: self.tag_field}) | self.common).markdown()]
+        f = self.tag_field
+        shown = Field(f.check, f.default, f.unit, f.doc.split(" (")[0] + " (the keys of each "
+                                                                         "type are below)")
+        parts = [(Schema(**{self.tag: shown}) | self.common).markdown()]
         for name, sch in self.options.items():
             what = self.summaries.get(name)
             head = f'With {self.tag} = "{name}"' + (f" ({what})" if what else "")
