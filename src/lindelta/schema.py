@@ -610,13 +610,25 @@ class Configurable:
             if k in values:
                 raise ParameterError(f"{type(self).__name__}: {k} given twice", keys=k)
             values[k] = v
-        vals = self.schema.resolve(values, owner=type(self).__name__)
+        self._assign(self.schema.resolve(values, owner=type(self).__name__))
+        self.validate()
+
+    def _assign(self, vals: dict) -> None:
         for k, v in vals.items():
             if isinstance(v, np.ndarray):
                 v = v.copy()
                 v.setflags(write=False)
             object.__setattr__(self, k, v)
-        self.validate()
+
+    @classmethod
+    def from_resolved(cls, values: dict):
+        """An instance from values that ``cls.schema`` has already resolved
+        (a configuration table): set as they are, not checked a second time;
+        :meth:`validate` runs."""
+        obj = cls.__new__(cls)
+        obj._assign({k: values[k] for k in cls.schema})
+        obj.validate()
+        return obj
 
     def __setattr__(self, key, value):
         raise AttributeError(f"{type(self).__name__} is immutable; build a new one")

@@ -36,7 +36,8 @@ import numpy as np
 
 from .._jit import JIT_ENABLED, kernel, ready
 from ..errors import ParameterError
-from ..schema import Field, Invalid, Schema, gain, optional, registered, scalar_or_vec3
+from ..schema import Configurable, Field, Invalid, Schema, gain, optional, registered, \
+    scalar_or_vec3
 
 if JIT_ENABLED:
     from numba import types as _t
@@ -114,8 +115,22 @@ FORCE_LIMIT = Field(optional(scalar_or_vec3(positive=True)), None, "N",
 CONTROLLERS: dict = {}
 
 
-class Controller:
-    """Base class of compiled controllers (see the module docstring)."""
+class Controller(Configurable):
+    """Base class of compiled controllers (see the module docstring).
+
+    A :class:`~lindelta.schema.Configurable`: a controller that defines no
+    ``__init__`` of its own takes its schema's fields by keyword (or
+    positionally, in schema order), checked once and set as attributes, and
+    ``[controller] type = "its name"`` builds it from the resolved table
+    without checking the values again (:meth:`from_config`). Unlike a
+    trajectory a controller is mutable (it holds its state and, for the
+    built-ins, arrays derived from its arguments), and two controllers are
+    equal only when they are the same object.
+    """
+
+    __setattr__ = object.__setattr__
+    __eq__ = object.__eq__
+    __hash__ = object.__hash__
 
     name: ClassVar[str | None] = None
     schema: ClassVar[Schema] = Schema()
@@ -159,8 +174,23 @@ class Controller:
 
         ``robot`` is the simulated robot's parameters and ``model_robot`` the
         robot as the controller believes it (``[controller.model_robot]``).
+        A controller built by its schema alone (no ``__init__`` of its own)
+        takes the values as resolved: they are not checked twice.
         """
+        if cls.__init__ is Configurable.__init__:
+            return cls.from_resolved(values)
         return cls(**values)
+
+    def config(self) -> dict:
+        """The fields as plain values, with ``type`` (what a ``[controller]``
+        table holds); for a controller whose attributes are its fields."""
+        return Configurable.config(self)
+
+    def __repr__(self):
+        try:
+            return Configurable.__repr__(self)
+        except AttributeError:  # attributes that are not its fields
+            return object.__repr__(self)
 
     # -- shared machinery ---------------------------------------------------- #
     @property
