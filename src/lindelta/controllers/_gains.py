@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from ..schema import Field, Invalid, gain, optional, real, scalar_or_vec3
+from ..schema import Field, gain, optional, real, scalar_or_vec3
 
 def fields(kp_unit: str = "1/s^2", kv_unit: str = "1/s", matrix: bool = True) -> dict:
     """The four optional gain fields kp, kv, omega_n, zeta."""
@@ -74,15 +74,12 @@ def to_kp_kv(kp=None, kv=None, omega_n=None, zeta=None):
     """(Kp, Kv) as given, or from (omega_n, zeta): Kp = wn^2, Kv = 2 zeta wn.
 
     Returns numbers, 3-lists or 3x3 lists (the gain checks take them all).
+    omega_n and zeta are checked by the caller's schema fields (those of
+    :func:`fields`) before.
     """
     check_pair({"kp": kp, "kv": kv, "omega_n": omega_n, "zeta": zeta})
     if kp is not None:
         return kp, kv
-    for name, v in (("omega_n", omega_n), ("zeta", zeta)):
-        try:
-            scalar_or_vec3(positive=(name == "omega_n"))(v)
-        except Invalid as exc:
-            raise ParameterError(f"{name} {exc}", keys=name, reason=str(exc)) from None
     wn = np.asarray(omega_n, dtype=float)
     z = np.asarray(zeta, dtype=float)
     kp_, kv_ = wn ** 2, 2.0 * z * wn

@@ -36,7 +36,7 @@ from ..errors import ParameterError
 from ..regressor import PARAMETRISATIONS, physical_parameters, sl_regressor_at
 from ..params import RobotParams
 from ..schema import Field, Schema, choice, gain, real
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 #: names of the nine adapted parameters, in state order
 NAMES = PARAMETRISATIONS["exact"].names
@@ -158,11 +158,10 @@ class AdaptiveComputedTorque(Controller):
         else:
             raise ParameterError(f"model must be a DynamicModel or RobotParams, got "
                                  f"{type(model).__name__}", keys="model")
-        if adapt not in ("payload", "all"):
-            raise ParameterError(f"adapt must be 'payload' or 'all', got {adapt!r}", keys="adapt")
+        adapt = self._check("adapt", adapt)
         self.model = RigidRodModel(robot)
-        self.kd = as_gain(kd, "kd")
-        self.lam = as_gain(lam, "lam")
+        self.kd = self._gain("kd", kd)
+        self.lam = self._gain("lam", lam)
         self.adapt = adapt
         g = (np.r_[[30.0] * 3, [3000.0] * 3, [300.0] * 3] if gamma is None
              else np.asarray(gamma, dtype=float).reshape(-1).copy())
@@ -172,6 +171,7 @@ class AdaptiveComputedTorque(Controller):
         if adapt == "payload":
             g[1:] = 0.0
         self.gamma = g
+        payload_max = self._check("payload_max", payload_max)
         self.theta0 = physical_parameters(robot, "exact", friction)
         m0 = self.theta0[:3]
         lo = np.zeros(9) if lower is None else np.asarray(lower, float).reshape(9)
@@ -183,12 +183,8 @@ class AdaptiveComputedTorque(Controller):
             raise ParameterError("the initial estimates must lie inside [lower, upper]",
                                  keys=("lower", "upper"))
         self.lower, self.upper = lo, hi
-        v = float(coulomb_velocity)
-        if not v > 0:
-            raise ParameterError(f"coulomb_velocity must be > 0 m/s, got {coulomb_velocity!r}",
-                                 keys="coulomb_velocity")
-        self.coulomb_velocity = v
-        self.force_limit = as_force_limit(force_limit)
+        self.coulomb_velocity = self._check("coulomb_velocity", coulomb_velocity)
+        self.force_limit = self._force_limit(force_limit)
 
     @classmethod
     def from_config(cls, values, robot, model_robot):

@@ -26,7 +26,7 @@ from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, optional, real, scalar_or_vec3
 from . import _eso, _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, law
+from .base import FORCE_LIMIT, Controller, law
 
 # params: m (3) | Kp (3) | Kd (3) | fmax (3) | omega_o
 _M, _KP, _KD, _FM, _WO, _N = 0, 3, 6, 9, 12, 13
@@ -82,26 +82,23 @@ class ADRC(Controller):
 
     def __init__(self, omega_c=30.0, omega_o=150.0, zeta=1.0, model: DynamicModel | None = None,
                  mass=None, force_limit=None):
-        wc = np.broadcast_to(np.asarray(omega_c, float), (3,)).copy()
-        if not (np.isfinite(wc).all() and (wc > 0).all()):
-            raise ParameterError(f"omega_c must be > 0 rad/s, got {omega_c!r}", keys="omega_c")
-        z = np.broadcast_to(np.asarray(zeta, float), (3,)).copy()
+        wc = np.broadcast_to(np.asarray(self._check("omega_c", omega_c), float), (3,)).copy()
+        z = np.broadcast_to(np.asarray(self._check("zeta", zeta), float), (3,)).copy()
         _gains.check_pair({"omega_n": 1.0, "zeta": zeta})
         if not (z > 0).all():
             reason = f"must be > 0, got {zeta!r}: zeta = 0 leaves the loop undamped"
             raise ParameterError(f"zeta {reason}", keys="zeta", reason=reason)
-        self.omega_o = _eso.check_bandwidths(float(omega_o), float(wc.max()), "omega_c")
+        self.omega_o = _eso.check_bandwidths(self._check("omega_o", omega_o), float(wc.max()),
+                                             "omega_c")
         if mass is None:
             if model is None:
                 raise ParameterError("give mass or a model (the nominal masses)", keys="mass")
-            mass = _eso.nominal_masses(model)
-        self.mass = np.broadcast_to(np.asarray(mass, float), (3,)).copy()
-        if not (np.isfinite(self.mass).all() and (self.mass > 0).all()):
-            raise ParameterError(f"mass must be > 0 kg, got {mass!r}", keys="mass")
+            mass = _eso.nominal_masses(model).tolist()
+        self.mass = np.broadcast_to(np.asarray(self._check("mass", mass), float), (3,)).copy()
         self.model = model
         self.omega_c, self.zeta = wc, z
         self.kp, self.kd = wc ** 2, 2.0 * z * wc
-        self.force_limit = as_force_limit(force_limit)
+        self.force_limit = self._force_limit(force_limit)
 
     @classmethod
     def check_config(cls, values, given):

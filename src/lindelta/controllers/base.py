@@ -192,6 +192,21 @@ class Controller(Configurable):
         except AttributeError:  # attributes that are not its fields
             return object.__repr__(self)
 
+    # -- checks of the arguments: each by its schema field, once ------------ #
+    def _check(self, key: str, value):
+        """An argument checked by its schema field (ParameterError naming it)."""
+        return self.schema.check(key, value, type(self).__name__)
+
+    def _gain(self, key: str, value) -> np.ndarray:
+        """A gain argument, checked by its field, as a 3x3 matrix."""
+        return gain_matrix(self._check(key, value))
+
+    def _force_limit(self, value) -> np.ndarray:
+        """The ``force_limit`` argument, checked by its field, as (3,) N (inf: none)."""
+        v = self._check("force_limit", value)
+        return np.full(3, np.inf) if v is None else \
+            np.broadcast_to(np.asarray(v, dtype=float), (3,)).copy()
+
     # -- shared machinery ---------------------------------------------------- #
     @property
     def params(self) -> np.ndarray:

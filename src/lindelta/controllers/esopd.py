@@ -24,7 +24,7 @@ from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, real
 from . import _eso, _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 # params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | omega_o
 _RP, _CO, _KP, _KV, _FM, _WO, _N = 0, 17, 22, 31, 40, 43, 44
@@ -88,12 +88,14 @@ class ESOPDPlus(Controller):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        omega_n, zeta = self._check("omega_n", omega_n), self._check("zeta", zeta)
         kp, kv = _gains.to_kp_kv(kp, kv, omega_n, zeta)
-        self.kp = as_gain(kp, "kp")
-        self.kv = as_gain(kv, "kv")
+        self.kp = self._gain("kp", kp)
+        self.kv = self._gain("kv", kv)
         wn = float(np.sqrt(np.linalg.eigvalsh(self.kp).max()))
-        self.omega_o = _eso.check_bandwidths(float(omega_o), wn, "omega_n = sqrt(Kp)")
-        self.force_limit = as_force_limit(force_limit)
+        self.omega_o = _eso.check_bandwidths(self._check("omega_o", omega_o), wn,
+                                             "omega_n = sqrt(Kp)")
+        self.force_limit = self._force_limit(force_limit)
 
     @classmethod
     def check_config(cls, values, given):

@@ -28,7 +28,7 @@ from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, boolean
 from . import _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 # params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | advance (0 or 1)
 # state: qdd_d at the previous call (3) | t_prev | started
@@ -110,11 +110,12 @@ class PDFeedforward(Controller):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        omega_n, zeta = self._check("omega_n", omega_n), self._check("zeta", zeta)
         kp, kv = _gains.force_gains(model, kp, kv, omega_n, zeta)
-        self.kp = as_gain(kp, "kp")
-        self.kv = as_gain(kv, "kv")
-        self.force_limit = as_force_limit(force_limit)
-        self.hold_compensation = bool(hold_compensation)
+        self.kp = self._gain("kp", kp)
+        self.kv = self._gain("kv", kv)
+        self.force_limit = self._force_limit(force_limit)
+        self.hold_compensation = self._check("hold_compensation", hold_compensation)
 
     @classmethod
     def check_config(cls, values, given):

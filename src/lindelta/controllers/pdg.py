@@ -20,7 +20,7 @@ from ..dynamics import DynamicModel
 from ..errors import ParameterError
 from ..schema import Schema
 from . import _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 # params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
 _RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
@@ -68,10 +68,11 @@ class PDGravity(_gains.ModelGainsConfig, Controller):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        omega_n, zeta = self._check("omega_n", omega_n), self._check("zeta", zeta)
         kp, kv = _gains.force_gains(model, kp, kv, omega_n, zeta)
-        self.kp = as_gain(kp, "kp")
-        self.kv = as_gain(kv, "kv")
-        self.force_limit = as_force_limit(force_limit)
+        self.kp = self._gain("kp", kp)
+        self.kv = self._gain("kv", kv)
+        self.force_limit = self._force_limit(force_limit)
 
     @classmethod
     def example(cls, robot):

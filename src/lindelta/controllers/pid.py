@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import _kernels as K
 from ..schema import REQUIRED, Field, Schema, gain
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 # params: Kp (9) | Ki (9) | Kd (9) | fmax (3); state: integral (3) | t_prev | started
 
@@ -60,10 +60,10 @@ class PID(Controller):
     )
 
     def __init__(self, kp, ki, kd, force_limit=None):
-        self.kp = as_gain(kp, "kp")
-        self.ki = as_gain(ki, "ki", allow_zero=True)
-        self.kd = as_gain(kd, "kd", allow_zero=True)
-        self.force_limit = as_force_limit(force_limit)
+        self.kp = self._gain("kp", kp)
+        self.ki = self._gain("ki", ki)
+        self.kd = self._gain("kd", kd)
+        self.force_limit = self._force_limit(force_limit)
         self.reset()
 
     def pack(self):

@@ -31,7 +31,7 @@ from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, scalar_or_vec3
 from . import _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, law
+from .base import FORCE_LIMIT, Controller, law
 
 # params: rp (17) | coef (5) | Lambda (3) | beta = k / phi (3) | k (3) | fmax (3)
 _RP, _CO, _LA, _BE, _K, _FM, _N = 0, 17, 22, 25, 28, 31, 34
@@ -113,16 +113,13 @@ class SlidingMode(Controller):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        omega_n, zeta = self._check("omega_n", omega_n), self._check("zeta", zeta)
         kp, kv = _gains.to_kp_kv(kp, kv, omega_n, zeta)
-        for name, v in (("kp", kp), ("kv", kv), ("k", k)):
-            arr = np.asarray(v, float)
-            if arr.shape not in ((), (3,)) or not (np.isfinite(arr).all() and (arr > 0).all()):
-                reason = f"must be a positive number or 3 positive numbers, got {v!r}"
-                raise ParameterError(f"{name} {reason}", keys=name, reason=reason)
+        kp, kv, k = (self._check(n, v) for n, v in (("kp", kp), ("kv", kv), ("k", k)))
         self.lam, self.beta = surface(kp, kv)
         self.k = np.broadcast_to(np.asarray(k, float), (3,)).copy()
         self.phi = self.k / self.beta
-        self.force_limit = as_force_limit(force_limit)
+        self.force_limit = self._force_limit(force_limit)
 
     @classmethod
     def check_config(cls, values, given):
