@@ -1,0 +1,113 @@
+"""One resolver: every table of every input file is resolved by
+lindelta.schema (Schema.resolve, Tagged for a table with a type), and a
+user's own controller resolves exactly like a built-in."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lindelta as ld
+from lindelta.config import SCHEMA, Experiment, resolve_table
+from lindelta.errors import ConfigError, ParameterError
+from lindelta.schema import REQUIRED, Field, Schema, Tagged, choice, real, table_path
+
+
+@ld.law
+def _user_pd_law(t, q, qd, qr, qdr, qddr, params, state, f):
+    for i in range(3):
+        f[i] = params[0] * (qr[i] - q[i]) + params[1] * (qdr[i] - qd[i])
+    return 0
+
+
+class UserPD(ld.Controller):
+    """A controller declared by its schema alone (no __init__ of its own)."""
+
+    name = "test-user-pd"
+    summary = "a user's PD (a test)"
+    law = _user_pd_law
+    schema = Schema(kp=Field(real(positive=True), REQUIRED, "N/m", "stiffness"),
+                    kd=Field(real(nonneg=True), 0.0, "N s/m", "damping"))
+
+    def pack(self):
+        return np.array([self.kp, self.kd])
+
+
+BASE = {"plant": {"type": "rigid-rod"}, "simulation": {"duration": 0.05}}
+
+
+def test_a_users_controller_is_a_configurable_resolved_like_a_built_in():
+    c = UserPD(kp=100, kd=2)
+    assert (c.kp, c.kd) == (100.0, 2.0) and c.config() == {"type": "test-user-pd", "kp": 100.0,
+                                                           "kd": 2.0}
+    assert c.params.tolist() == [100.0, 2.0]
+    with pytest.raises(ParameterError) as info:
+        UserPD(kp=-1)
+    assert info.value.keys == ("kp",) and "must be > 0, got -1" in str(info.value)
+    ex = Experiment.from_dict({"controller": {"type": "test-user-pd", "kp": 500}, **BASE})
+    assert ex.resolved["controller"] == {"type": "test-user-pd", "kp": 500.0, "kd": 0.0}
+    # the same messages as for a built-in, from the same resolver
+    for ctl, words in (({"type": "test-user-pd", "kp": -5}, "[controller] kp: must be > 0"),
+                       ({"type": "test-user-pd", "kp": 1, "kdd": 1},
+                        "[controller] kdd: unknown key; did you mean 'kd'?"),
+                       ({"type": "test-user-pd"}, "[controller] kp: missing required key"),
+                       ({"type": "test-user-pd", "kp": 1, "ki": 1},
+                        "[controller] ki: is not a key of type = 'test-user-pd' (it belongs to "
+                        "type = 'pid')")):
+        with pytest.raises(ConfigError) as info:
+            Experiment.from_dict({"controller": ctl, **BASE})
+        assert words in str(info.value), str(info.value)
+        assert info.value.table == "controller"
+    assert "test-user-pd" in SCHEMA.table("controller").markdown()
+
+
+def test_a_value_of_the_config_path_is_checked_once_for_a_schema_only_controller(monkeypatch):
+    """from_config takes the resolved values as they are."""
+    calls = []
+    orig = UserPD.schema["kp"].check
+
+    def counting(v):
+        calls.append(v)
+        return orig(v)
+    monkeypatch.setitem(UserPD.schema.fields, "kp", Field(counting, REQUIRED, "N/m", "stiffness"))
+    from lindelta import config
+    monkeypatch.setattr(config.SCHEMA, "_value", None)   # rebuild with the counting field
+    ex = Experiment.from_dict({"controller": {"type": "test-user-pd", "kp": 7.0}, **BASE})
+    config.build(ex)
+    # once when the file is read; the loader's cross-check and build() build from it
+    assert calls == [7.0], calls
+
+
+def test_nested_tables_and_tagged_tables():
+    inner = Schema(m=Field(real(nonneg=True), 0.0, "kg", "a mass")).with_options(partial=True)
+    outer = Schema(x=Field(real(), 1.0, "m", "a length")).with_options(tables={"sub": inner})
+    assert outer.resolve({"sub": {"m": 2}}) == {"x": 1.0, "sub": {"m": 2.0}}
+    assert outer.resolve({}) == {"x": 1.0}
+    with pytest.raises(ParameterError) as info:
+        outer.resolve({"sub": {"mm": 1}}, owner="t")
+    assert table_path(info.value) == ("sub",) and info.value.keys == ("mm",)
+    with pytest.raises(ConfigError, match=r"^f\.toml: \[t\.sub\] m: must be >= 0, got -1$"):
+        resolve_table(outer, {"sub": {"m": -1}}, "f.toml", "t")
+    kinds = Tagged(Field(choice("a", "b"), "a", "", "the kind"),
+                   {"a": Schema(p=Field(real(), REQUIRED, "", "")),
+                    "b": Schema(q=Field(real(), 0.0, "", ""))})
+    assert kinds.resolve({"p": 1}) == {"type": "a", "p": 1.0}
+    assert kinds.resolve({"type": "b"}) == {"type": "b", "q": 0.0}
+    with pytest.raises(ParameterError, match="it belongs to type = 'b'"):
+        kinds.resolve({"p": 1, "q": 2})
+    with pytest.raises(ParameterError, match="type = 'a' requires: p"):
+        kinds.resolve({})
+    with pytest.raises(ParameterError, match="did you mean 'b'"):
+        kinds.resolve({"type": "bb"})
+
+
+def test_unknown_key_messages_have_one_home():
+    """The hand validators' own 'unknown key' messages are gone: the
+    schema's is the only one left in the package."""
+    from pathlib import Path
+
+    src = Path(ld.__file__).resolve().parent
+    hits = [p.relative_to(src).as_posix() for p in src.rglob("*.py")
+            if '"unknown key' in p.read_text() or "f\"unknown key" in p.read_text()
+            or "unknown table or key" in p.read_text()]
+    assert hits == ["schema.py"], hits
