@@ -20,23 +20,49 @@ def _user_pd_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class UserPD(ld.Controller):
-    """A controller declared by its schema alone (no __init__ of its own)."""
+def _declare_user_pd():
+    class UserPD(ld.Controller):
+        """A controller declared by its schema alone (no __init__ of its own)."""
 
-    name = "test-user-pd"
-    summary = "a user's PD (a test)"
-    law = _user_pd_law
-    schema = Schema(kp=Field(real(positive=True), REQUIRED, "N/m", "stiffness"),
-                    kd=Field(real(nonneg=True), 0.0, "N s/m", "damping"))
+        name = "test-user-pd"
+        summary = "a user's PD (a test)"
+        law = _user_pd_law
+        schema = Schema(kp=Field(real(positive=True), REQUIRED, "N/m", "stiffness"),
+                        kd=Field(real(nonneg=True), 0.0, "N s/m", "damping"))
 
-    def pack(self):
-        return np.array([self.kp, self.kd])
+        def pack(self):
+            return np.array([self.kp, self.kd])
+    return UserPD
+
+
+@pytest.fixture
+def UserPD():
+    """The user's controller, registered for one test (the registry is global)."""
+    from lindelta.controllers import CONTROLLERS
+    from lindelta.schema import registered
+
+    cls = _declare_user_pd()
+    yield cls
+    CONTROLLERS.pop(cls.name, None)
+    registered()
+
+
+@pytest.fixture
+def fresh_schema():
+    """The configuration schema rebuilt at the start and at the end of a test
+    that patches a field (SCHEMA keeps its tables while the registries stay
+    the same): put this fixture after monkeypatch."""
+    from lindelta.schema import registered
+
+    registered()
+    yield
+    registered()
 
 
 BASE = {"plant": {"type": "rigid-rod"}, "simulation": {"duration": 0.05}}
 
 
-def test_a_users_controller_is_a_configurable_resolved_like_a_built_in():
+def test_a_users_controller_is_a_configurable_resolved_like_a_built_in(UserPD):
     c = UserPD(kp=100, kd=2)
     assert (c.kp, c.kd) == (100.0, 2.0) and c.config() == {"type": "test-user-pd", "kp": 100.0,
                                                            "kd": 2.0}
@@ -61,7 +87,8 @@ def test_a_users_controller_is_a_configurable_resolved_like_a_built_in():
     assert "test-user-pd" in SCHEMA.table("controller").markdown()
 
 
-def test_a_value_of_the_config_path_is_checked_once_for_a_schema_only_controller(monkeypatch):
+def test_a_value_of_the_config_path_is_checked_once_for_a_schema_only_controller(
+        UserPD, monkeypatch, fresh_schema):
     """from_config takes the resolved values as they are."""
     calls = []
     orig = UserPD.schema["kp"].check
@@ -71,11 +98,43 @@ def test_a_value_of_the_config_path_is_checked_once_for_a_schema_only_controller
         return orig(v)
     monkeypatch.setitem(UserPD.schema.fields, "kp", Field(counting, REQUIRED, "N/m", "stiffness"))
     from lindelta import config
-    monkeypatch.setattr(config.SCHEMA, "_value", None)   # rebuild with the counting field
     ex = Experiment.from_dict({"controller": {"type": "test-user-pd", "kp": 7.0}, **BASE})
     config.build(ex)
     # once when the file is read; the loader's cross-check and build() build from it
     assert calls == [7.0], calls
+
+
+@pytest.mark.parametrize("cls_name, ctl", [
+    ("ComputedTorque", {"type": "ctc", "kp": 1500.0, "kv": 200.0}),
+    ("PID", {"type": "pid", "kp": 1500.0, "ki": 0.0, "kd": 10.0}),
+])
+def test_a_built_in_gain_from_a_file_is_checked_once(monkeypatch, fresh_schema, cls_name, ctl):
+    """The [controller] table is resolved by the controller's schema; the
+    controller built from it (at load and by build()) takes the values as
+    checked (Controller.from_checked)."""
+    from lindelta import config, controllers
+
+    cls = getattr(controllers, cls_name)
+    calls = []
+    f = cls.schema["kp"]
+
+    def counting(v):
+        calls.append(v)
+        return f.check(v)
+    monkeypatch.setitem(cls.schema.fields, "kp", Field(counting, f.default, f.unit, f.doc))
+    ex = Experiment.from_dict({"controller": ctl, **BASE})
+    c = config.build(ex)[1]
+    assert calls == [1500.0], calls
+    assert np.allclose(c.kp, np.eye(3) * 1500.0)
+    # from Python, the same field checks the argument (once)
+    calls.clear()
+    with pytest.raises(ParameterError, match=rf"{cls_name}\.kp must be positive definite"):
+        if cls_name == "PID":
+            cls(-1.0, 0.0, 0.0)
+        else:
+            from lindelta.dynamics import MassSplitModel
+            cls(MassSplitModel(ld.RobotParams.paper()), -1.0, 200.0)
+    assert calls == [-1.0]
 
 
 def test_nested_tables_and_tagged_tables():

@@ -174,5 +174,5 @@ class ModelGainsConfig:
     def from_config(cls, values, robot, model_robot):
         from ..dynamics import make_model
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
-                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
+        return cls.from_checked(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                                omega_n=values.get("omega_n"), zeta=values.get("zeta"))

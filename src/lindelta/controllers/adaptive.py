@@ -190,10 +190,10 @@ class AdaptiveComputedTorque(Controller):
     def from_config(cls, values, robot, model_robot):
         g = np.r_[[values["gamma_mass"]] * 3, [values["gamma_viscous"]] * 3,
                   [values["gamma_coulomb"]] * 3]
-        return cls(model_robot, kd=values["kd"], lam=values["lam"], adapt=values["adapt"],
-                   gamma=g, payload_max=values["payload_max"],
-                   coulomb_velocity=values["coulomb_velocity"],
-                   force_limit=values["force_limit"])
+        return cls.from_checked(model_robot, kd=values["kd"], lam=values["lam"],
+                                adapt=values["adapt"], gamma=g, payload_max=values["payload_max"],
+                                coulomb_velocity=values["coulomb_velocity"],
+                                force_limit=values["force_limit"])
 
     def pack(self):
         T = PARAMETRISATIONS["exact"].full_matrix()

@@ -107,8 +107,8 @@ class ADRC(Controller):
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(values["omega_c"], values["omega_o"], values["zeta"], model,
-                   values["mass"], values["force_limit"])
+        return cls.from_checked(values["omega_c"], values["omega_o"], values["zeta"], model,
+                                values["mass"], values["force_limit"])
 
     @classmethod
     def example(cls, robot):

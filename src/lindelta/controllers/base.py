@@ -179,7 +179,20 @@ class Controller(Configurable):
         """
         if cls.__init__ is Configurable.__init__:
             return cls.from_resolved(values)
-        return cls(**values)
+        return cls.from_checked(**values)
+
+    @classmethod
+    def from_checked(cls, *args, **kwargs):
+        """``cls(*args, **kwargs)`` for arguments that its schema has already
+        checked (the values of a resolved ``[controller]`` table): built
+        without checking them a second time (:meth:`_check` passes them on)."""
+        obj = cls.__new__(cls)
+        obj.__dict__["_checked"] = True
+        try:
+            obj.__init__(*args, **kwargs)
+        finally:
+            obj.__dict__.pop("_checked", None)
+        return obj
 
     def config(self) -> dict:
         """The fields as plain values, with ``type`` (what a ``[controller]``
@@ -194,7 +207,10 @@ class Controller(Configurable):
 
     # -- checks of the arguments: each by its schema field, once ------------ #
     def _check(self, key: str, value):
-        """An argument checked by its schema field (ParameterError naming it)."""
+        """An argument checked by its schema field (ParameterError naming it);
+        passed on as it is when the schema has checked it (:meth:`from_checked`)."""
+        if self.__dict__.get("_checked"):
+            return value
         return self.schema.check(key, value, type(self).__name__)
 
     def _gain(self, key: str, value) -> np.ndarray:

@@ -91,8 +91,9 @@ class ComputedTorque(Controller):
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), force_limit=values["force_limit"],
-                   omega_n=values.get("omega_n"), zeta=values.get("zeta"))
+        return cls.from_checked(model, values.get("kp"), values.get("kv"),
+                                force_limit=values["force_limit"],
+                                omega_n=values.get("omega_n"), zeta=values.get("zeta"))
 
     def pack(self):
         return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),

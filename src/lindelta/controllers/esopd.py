@@ -106,9 +106,9 @@ class ESOPDPlus(Controller):
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), values["omega_o"],
-                   values["force_limit"], omega_n=values.get("omega_n"),
-                   zeta=values.get("zeta"))
+        return cls.from_checked(model, values.get("kp"), values.get("kv"), values["omega_o"],
+                                values["force_limit"], omega_n=values.get("omega_n"),
+                                zeta=values.get("zeta"))
 
     @classmethod
     def example(cls, robot):

@@ -126,9 +126,9 @@ class PDFeedforward(Controller):
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
-                   omega_n=values.get("omega_n"), zeta=values.get("zeta"),
-                   hold_compensation=values.get("hold_compensation", True))
+        return cls.from_checked(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                                omega_n=values.get("omega_n"), zeta=values.get("zeta"),
+                                hold_compensation=values.get("hold_compensation", True))
 
     @classmethod
     def example(cls, robot):

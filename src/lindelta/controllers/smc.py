@@ -130,9 +130,9 @@ class SlidingMode(Controller):
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values["k"], values.get("kp"), values.get("kv"),
-                   values["force_limit"], omega_n=values.get("omega_n"),
-                   zeta=values.get("zeta"))
+        return cls.from_checked(model, values["k"], values.get("kp"), values.get("kv"),
+                                values["force_limit"], omega_n=values.get("omega_n"),
+                                zeta=values.get("zeta"))
 
     @classmethod
     def example(cls, robot):
