@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
-from ..dynamics import DynamicModel, make_model
+from ..dynamics import DynamicModel
 from ..errors import ParameterError
-from ..schema import Field, Schema, choice, real
+from ..schema import Schema
 from . import _gains
 from .base import FORCE_LIMIT, Controller, gain_text, law
 
@@ -35,7 +35,7 @@ def ctc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(_gains.ModelGainsConfig, Controller):
     """Computed-torque control, eq. (8), with M, c, G of ``model`` at the
     measured state.
 
@@ -56,14 +56,7 @@ class ComputedTorque(Controller):
     summary = "computed torque in joint space, the paper's eq. (8)"
     has_model = True
     law = ctc_law
-    schema = Schema(
-        model=Field(choice("mass-split", "rigid-rod"), "mass-split", "",
-                    "the controller's own dynamic model"),
-        w=Field(real(lo=0.0, hi=1.0), 0.5, "", "mass proportion ratio of the mass-split model "
-                                                "(only with model = 'mass-split')"),
-        **_gains.fields(),
-        force_limit=FORCE_LIMIT,
-    )
+    schema = Schema(**_gains.model_fields(), **_gains.fields(), force_limit=FORCE_LIMIT)
 
     def __init__(self, model: DynamicModel, kp=None, kv=None, force_limit=None, *,
                  omega_n=None, zeta=None):
@@ -76,24 +69,6 @@ class ComputedTorque(Controller):
         self.kp = self._gain("kp", kp)
         self.kv = self._gain("kv", kv)
         self.force_limit = self._force_limit(force_limit)
-
-    @classmethod
-    def check_config(cls, values: dict, given: set) -> dict:
-        """w belongs to the mass-split model only."""
-        if values["model"] == "rigid-rod":
-            if "w" in given:
-                reason = "applies only to model = 'mass-split' (the rigid-rod model has no mass split)"
-                raise ParameterError(f"w {reason}", keys="w", reason=reason)
-            values = {k: v for k, v in values.items() if k != "w"}
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
-
-    @classmethod
-    def from_config(cls, values, robot, model_robot):
-        model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls.from_checked(model, values.get("kp"), values.get("kv"),
-                                force_limit=values["force_limit"],
-                                omega_n=values.get("omega_n"), zeta=values.get("zeta"))
 
     def pack(self):
         return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),

@@ -61,7 +61,7 @@ def esopd_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class ESOPDPlus(Controller):
+class ESOPDPlus(_gains.ModelGainsConfig, Controller):
     """ESO-PD+ (see the module docstring).
 
     Parameters
@@ -96,12 +96,6 @@ class ESOPDPlus(Controller):
         self.omega_o = _eso.check_bandwidths(self._check("omega_o", omega_o), wn,
                                              "omega_n = sqrt(Kp)")
         self.force_limit = self._force_limit(force_limit)
-
-    @classmethod
-    def check_config(cls, values, given):
-        values = _gains.check_model(values, given)
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
 
     @classmethod
     def from_config(cls, values, robot, model_robot):

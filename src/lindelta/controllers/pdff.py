@@ -80,7 +80,7 @@ def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class PDFeedforward(Controller):
+class PDFeedforward(_gains.ModelGainsConfig, Controller):
     """PD + computed feedforward on the reference (see the module docstring).
 
     Parameters
@@ -116,12 +116,6 @@ class PDFeedforward(Controller):
         self.kv = self._gain("kv", kv)
         self.force_limit = self._force_limit(force_limit)
         self.hold_compensation = self._check("hold_compensation", hold_compensation)
-
-    @classmethod
-    def check_config(cls, values, given):
-        values = _gains.check_model(values, given)
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
 
     @classmethod
     def from_config(cls, values, robot, model_robot):

@@ -80,7 +80,7 @@ def surface(kp, kv):
     return 0.5 * (kv - r), 0.5 * (kv + r)
 
 
-class SlidingMode(Controller):
+class SlidingMode(_gains.ModelGainsConfig, Controller):
     """Sliding-mode control with a boundary layer (see the module docstring).
 
     Parameters
@@ -120,12 +120,6 @@ class SlidingMode(Controller):
         self.k = np.broadcast_to(np.asarray(k, float), (3,)).copy()
         self.phi = self.k / self.beta
         self.force_limit = self._force_limit(force_limit)
-
-    @classmethod
-    def check_config(cls, values, given):
-        values = _gains.check_model(values, given)
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
 
     @classmethod
     def from_config(cls, values, robot, model_robot):
