@@ -5,16 +5,21 @@ An experiment file has these tables (every one optional except
 and allowed values)::
 
     [robot]                 any RobotParams field; omitted = Table I
-    [trajectory]            type = "helix" (Helix fields) | "hold" (point)
-    [controller]            type = "ctc" (model, w, kp, kv) | "pid" (kp, ki, kd);
-                            force_limit
+    [trajectory]            type = one of the registered trajectories, and its fields
+    [controller]            type = one of the registered controllers, and its fields
     [controller.model_robot]  RobotParams overrides for the controller's own
                             model only (e.g. a payload it does not know)
-    [plant]                 type = "mujoco" | "rigid-rod"; physics_dt, viscous,
+    [plant]                 type = one of the registered plants; physics_dt, viscous,
                             coulomb and the plant's other options
-    [simulation]            duration, control_rate, start, force_limit, external_force,
-                            engine
+    [simulation]            the keyword arguments of simulate (simulation_schema)
     [sensor]                SensorModel fields
+
+Each table is a :class:`lindelta.schema.Schema` (a typed one a
+:class:`~lindelta.schema.Tagged`: its ``type`` first, then the named class's
+schema), declared once: ``ROBOT`` from RobotParams' field metadata,
+:func:`simulation_schema` from simulate's signature, the typed tables from
+the registries (``SCHEMA.table(name)``). :func:`resolve_table` resolves a
+table of any input file (sweep, compare, tune, cycle files use it too).
 
 Values are checked as they are read. Every problem raises
 :class:`~lindelta.errors.ConfigError` with a one-line message that names the
@@ -52,7 +57,8 @@ from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experiment",
-           "paper_experiment", "SCHEMA"]
+           "paper_experiment", "SCHEMA", "ROBOT", "TOP", "resolve_table", "robot_from_table",
+           "simulation_schema"]
 
 
 

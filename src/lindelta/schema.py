@@ -2,15 +2,19 @@
 
 A controller, plant, trajectory or sensor model declares its parameters once,
 as a :class:`Schema` of :class:`Field` (check, default, unit, meaning) in the
-module that defines it. The same schema validates keyword arguments from
-Python and tables from a TOML file, and ``docs/configuration.md`` lists it.
+module that defines it; so does every table of every input file (experiment,
+sweep, compare, tune, cycle and geometry files). The same schema validates
+keyword arguments from Python and tables from a TOML file
+(:meth:`Schema.resolve`, the one resolver; :class:`Tagged` for a table whose
+``type`` names the schema), and ``docs/configuration.md`` lists it
+(:meth:`Schema.markdown`, written by ``python -m lindelta.schema_docs``).
 Errors carry the offending field as data (``ParameterError.keys``), so the
 configuration layer reports file, table and key without reading messages.
 
 Why not pydantic: every value check here was written for its message (what
 is wrong, what is allowed, a suggestion for a typo), and those messages are
 tested; pydantic's own messages would have to be translated back into them
-key by key. The whole mechanism is this module (about 300 lines), has no
+key by key. The whole mechanism is this module (about 600 lines), has no
 dependency, and yields plain floats, lists and numpy arrays that the
 compiled kernels take as they are.
 """
