@@ -108,6 +108,22 @@ def _metric(v):
     return v
 
 
+def bound_pair(log: bool):
+    """A schema check: ``[low, high]`` of finite numbers, low < high (and
+    low > 0 when the search is in log10)."""
+    what = f"[low, high] with low < high{' and low > 0 (log = true)' if log else ''}"
+
+    def check(v):
+        ok = (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float))
+                                                           and not isinstance(x, bool)
+                                                           and math.isfinite(x) for x in v))
+        if not ok or not v[0] < v[1] or (log and v[0] <= 0):
+            raise Invalid(f"must be {what}, got {show(v)}")
+        return [float(v[0]), float(v[1])]
+    check.kind = what
+    return check
+
+
 def _err(src, where, msg):
     return ConfigError(f"{src}: {where}: {msg}", source=src, table=where, reason=msg)
 
@@ -135,22 +151,18 @@ def load_tune(path) -> dict:
     if not isinstance(bounds, dict) or not bounds:
         raise _err(src, "[tune.bounds]", "missing or empty: give [low, high] for at least one "
                                          f"gain of {ctl['type']!r} ({', '.join(cls.schema)})")
-    keys, lo, hi = [], [], []
-    for k, b in bounds.items():
+    for k in bounds:
         if k not in cls.schema:
             raise _err(src, f"[tune.bounds] {k}", f"not a key of controller {ctl['type']!r}"
                                                   f"{suggest(k, list(cls.schema)) or ';'} keys: "
                                                   f"{', '.join(cls.schema)}")
-        ok = (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float))
-                                                           and not isinstance(x, bool)
-                                                           and math.isfinite(x) for x in b))
-        if not ok or not b[0] < b[1] or (opts["log"] and b[0] <= 0):
-            raise _err(src, f"[tune.bounds] {k}",
-                       f"must be [low, high] with low < high{' and low > 0 (log = true)' if opts['log'] else ''}, "
-                       f"got {show(b)}")
-        keys.append(k)
-        lo.append(float(b[0]))
-        hi.append(float(b[1]))
+    pair = bound_pair(opts["log"])
+    checked = resolve_table(Schema(**{k: Field(pair, None, f.unit, f.doc)
+                                      for k, f in cls.schema.items()}).with_options(partial=True),
+                            bounds, src, "tune.bounds")
+    keys = list(bounds)
+    lo = [checked[k][0] for k in keys]
+    hi = [checked[k][1] for k in keys]
     scen = resolve_table(SCENARIO, top["scenario"], src, "scenario")
     base_wo = {k: v for k, v in base.items() if k != "controller"}
     centre = candidate(keys, np.sqrt(np.array(lo) * np.array(hi)) if opts["log"]
