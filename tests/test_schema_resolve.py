@@ -137,6 +137,24 @@ def test_a_built_in_gain_from_a_file_is_checked_once(monkeypatch, fresh_schema, 
     assert calls == [-1.0]
 
 
+def test_a_trajectory_and_a_sensor_from_a_file_are_checked_once(monkeypatch, fresh_schema):
+    from lindelta.sensor import SensorModel
+    from lindelta.trajectories import TRAJECTORIES
+
+    calls = []
+    for sch, key in ((TRAJECTORIES["helix"].schema, "r0"), (SensorModel.schema, "delay")):
+        f = sch[key]
+
+        def counting(v, f=f):
+            calls.append(v)
+            return f.check(v)
+        monkeypatch.setitem(sch.fields, key, Field(counting, f.default, f.unit, f.doc))
+    ex = Experiment.from_dict({"controller": {"type": "ctc", "kp": 1500.0, "kv": 200.0},
+                               "trajectory": {"r0": 0.02}, "sensor": {"delay": 1}, **BASE})
+    assert calls == [0.02, 1], calls
+    assert ex.trajectory.r0 == 0.02 and ex.sensor.delay == 1
+
+
 def test_nested_tables_and_tagged_tables():
     inner = Schema(m=Field(real(nonneg=True), 0.0, "kg", "a mass")).with_options(partial=True)
     outer = Schema(x=Field(real(), 1.0, "m", "a length")).with_options(tables={"sub": inner})

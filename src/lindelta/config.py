@@ -437,7 +437,7 @@ class Experiment:
         from .kinematics import check_point
         from .sensor import SensorModel
         from .simulation import run_length_problem, substeps
-        from .trajectories import make_trajectory
+        from .trajectories import TRAJECTORIES
 
         ctx = _Ctx(str(source))
         res = _check_top(ctx, d)
@@ -456,7 +456,8 @@ class Experiment:
         # [trajectory]
         tr = _resolve(ctx, "trajectory", d.get("trajectory"))
         try:
-            traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
+            # resolved by its schema above: built from the values as they are
+            traj = TRAJECTORIES[tr["type"]].from_resolved(tr)
             # made for this robot (the pick-and-place cycle's default size is
             # scaled to its workspace); what it warns is kept with the run
             with warnings.catch_warnings(record=True) as caught:
@@ -544,7 +545,7 @@ class Experiment:
         # [sensor]
         sen = _resolve(ctx, "sensor", d.get("sensor"))
         try:
-            sensor = SensorModel(**sen)
+            sensor = SensorModel.from_resolved(sen)
         except ParameterError as exc:
             raise ctx.error("sensor", ", ".join(exc.keys) or None, exc.reason) from None
         if sen["delay"] > n_ticks:
