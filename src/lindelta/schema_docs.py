@@ -69,7 +69,12 @@ def main(argv=None) -> int:
     check = "--check" in args
     paths = [a for a in args if a != "--check"]
     path = Path(paths[0]) if paths else DEFAULT_PATH
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        print(f"lindelta.schema_docs: cannot read {path} ({exc.strerror}); give the path of "
+              f"docs/configuration.md of a source tree", file=sys.stderr)
+        return 2
     new = render(text)
     gone = missing(text)
     if gone:
