@@ -5,16 +5,21 @@ An experiment file has these tables (every one optional except
 and allowed values)::
 
     [robot]                 any RobotParams field; omitted = Table I
-    [trajectory]            type = "helix" (Helix fields) | "hold" (point)
-    [controller]            type = "ctc" (model, w, kp, kv) | "pid" (kp, ki, kd);
-                            force_limit
+    [trajectory]            type = one of the registered trajectories, and its fields
+    [controller]            type = one of the registered controllers, and its fields
     [controller.model_robot]  RobotParams overrides for the controller's own
                             model only (e.g. a payload it does not know)
-    [plant]                 type = "mujoco" | "rigid-rod"; physics_dt, viscous,
+    [plant]                 type = one of the registered plants; physics_dt, viscous,
                             coulomb and the plant's other options
-    [simulation]            duration, control_rate, start, force_limit, external_force,
-                            engine
+    [simulation]            the keyword arguments of simulate (simulation_schema)
     [sensor]                SensorModel fields
+
+Each table is a :class:`lindelta.schema.Schema` (a typed one a
+:class:`~lindelta.schema.Tagged`: its ``type`` first, then the named class's
+schema), declared once: ``ROBOT`` from RobotParams' field metadata,
+:func:`simulation_schema` from simulate's signature, the typed tables from
+the registries (``SCHEMA.table(name)``). :func:`resolve_table` resolves a
+table of any input file (sweep, compare, tune, cycle files use it too).
 
 Values are checked as they are read. Every problem raises
 :class:`~lindelta.errors.ConfigError` with a one-line message that names the
@@ -53,16 +58,17 @@ from .errors import ConfigError, ParameterError, WorkspaceError
 from .params import RobotParams
 
 __all__ = ["Experiment", "load_experiment", "load_robot", "build", "run_experiment",
-           "paper_experiment", "SCHEMA"]
+           "paper_experiment", "SCHEMA", "ROBOT", "TOP", "resolve_table", "robot_from_table",
+           "simulation_schema"]
 
 
 
-from .schema import REQUIRED as _REQUIRED, Field as Key, Invalid as _Bad, choice, real, \
-    optional, scalar_or_vec3, start_value, text, vec3
+from .schema import REQUIRED as _REQUIRED, Field as Key, Schema, Tagged, \
+    choice, optional, real, scalar_or_vec3, start_value, table_path, text, vec3
 from .schema import REGISTRY_VERSION
 
 
-def _robot_keys() -> dict:
+def _robot_schema() -> Schema:
     """The [robot] table: RobotParams' fields with their units, docs and
     defaults (declared once, as dataclass metadata in lindelta.params)."""
     checks = {"number": real, "vec3": vec3, "stroke": scalar_or_vec3}
@@ -72,83 +78,123 @@ def _robot_keys() -> dict:
         keys[name] = Key(checks[info["shape"]](),
                          list(default) if isinstance(default, tuple) else default,
                          info["unit"], info["doc"])
-    return keys
+    return Schema(**keys).with_options(hint=RobotParams.key_hint,
+                                       doc="the robot (omitted: Table I of the paper)")
+
+
+#: the [robot] table (and [controller.model_robot], its overrides)
+ROBOT = _robot_schema()
+
+
+@functools.lru_cache(maxsize=1)
+def simulation_schema() -> Schema:
+    """The [simulation] table: the keyword arguments of
+    :func:`lindelta.simulate`, with its defaults (stated once, in its signature)."""
+    from .simulation import simulate
+
+    sim = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
+    return Schema(
+        duration=Key(real(positive=True), 10.0, "s",
+                     "length of the run; a whole number of control periods"),
+        control_rate=Key(real(positive=True), sim["control_rate"], "Hz",
+                         "controller sample rate"),
+        start=Key(start_value(), sim["start"], "m",
+                  "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
+                  "[x, y, z]: at rest there"),
+        force_limit=Key(optional(scalar_or_vec3(positive=True)), sim["force_limit"], "N",
+                        "actuator saturation of the applied force"),
+        external_force=Key(optional(scalar_or_vec3()), sim["external_force"], "N",
+                           "constant force on the rails that the controller does not know "
+                           "(a disturbance), beside the actuator force"),
+        engine=Key(choice("auto", "python", "compiled"), sim["engine"], "",
+                   "simulation loop: compiled when the controller's law is compiled"),
+        max_tracking_error=Key(real(positive=True), sim["max_tracking_error"], "m",
+                               "the run stops, incomplete, when |p_ref - p| exceeds this plus "
+                               "the error at t = 0"),
+    ).with_options(doc="the run: its length, rate, start and the actuators' limits")
+
+
+def _summaries(reg) -> dict:
+    def one(c):
+        text = getattr(c, "summary_text", None) or getattr(c, "summary", "")
+        return text if isinstance(text, str) else ""
+    return {n: one(c) for n, c in reg.items()}
+
+
+def _kinds(reg) -> str:
+    return "; ".join(f"{n!r}: {s}" for n, s in _summaries(reg).items())
 
 
 def _registry_schema() -> dict:
-    """The schema: table -> {"common": keys, "by_type": {type: keys}}, taken
-    from the registered classes (each declares its own fields)."""
+    """Table name -> its Schema (or Tagged: a table with a ``type``), the
+    typed ones taken from the registered classes (each declares its own
+    fields)."""
     from .controllers import CONTROLLERS
     from .plants import COMMON, PLANTS
     from .sensor import SensorModel
-    from .simulation import simulate
     from .trajectories import TRAJECTORIES
 
-    # simulate's own defaults (stated once, in its signature)
-    sim = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
-
-    def kinds(reg):
-        return "; ".join(f"{n!r}: {getattr(c, 'summary', '') or getattr(c, 'summary_text', '')}"
-                         for n, c in reg.items())
-
     return {
-        "robot": {"common": _robot_keys()},
-        "trajectory": {
-            "common": {"type": Key(choice(*sorted(TRAJECTORIES)), "helix", "",
-                                   "kind of reference path (" + kinds(TRAJECTORIES) + ")")},
-            "by_type": {n: dict(c.schema.fields) for n, c in TRAJECTORIES.items()},
-        },
-        "controller": {
-            "common": {"type": Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
-                                   "the controller (" + kinds(CONTROLLERS) + ")")},
-            "by_type": {n: dict(c.schema.fields) for n, c in CONTROLLERS.items()},
-            "subtables": {"model_robot": "robot"},
-        },
-        "plant": {
-            "common": {"type": Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
-                       **COMMON.fields},
-            "by_type": {n: {k: f for k, f in c.schema.items() if k not in COMMON}
-                        for n, c in PLANTS.items()},
-        },
-        "simulation": {
-            "common": {
-                "duration": Key(real(positive=True), 10.0, "s",
-                                "length of the run; a whole number of control periods"),
-                "control_rate": Key(real(positive=True), sim["control_rate"], "Hz",
-                                    "controller sample rate"),
-                "start": Key(start_value(), sim["start"], "m",
-                             "'paper': at rest at (0, 0, z_min); 'reference': on the reference; "
-                             "[x, y, z]: at rest there"),
-                "force_limit": Key(optional(scalar_or_vec3(positive=True)), sim["force_limit"], "N",
-                                   "actuator saturation of the applied force"),
-                "external_force": Key(optional(scalar_or_vec3()), sim["external_force"], "N",
-                                      "constant force on the rails that the controller does "
-                                      "not know (a disturbance), beside the actuator force"),
-                "engine": Key(choice("auto", "python", "compiled"), sim["engine"], "",
-                              "simulation loop: compiled when the controller's law is compiled"),
-                "max_tracking_error": Key(real(positive=True), sim["max_tracking_error"], "m",
-                                          "the run stops, incomplete, when |p_ref - p| exceeds "
-                                          "this plus the error at t = 0"),
-            },
-        },
-        "sensor": {"common": dict(SensorModel.schema.fields)},
+        "robot": ROBOT,
+        "trajectory": Tagged(
+            Key(choice(*sorted(TRAJECTORIES)), "helix", "",
+                "kind of reference path (" + _kinds(TRAJECTORIES) + ")"),
+            {n: c.schema for n, c in TRAJECTORIES.items()},
+            doc="the reference the platform follows", summaries=_summaries(TRAJECTORIES)),
+        "controller": Tagged(
+            Key(choice(*sorted(CONTROLLERS)), _REQUIRED, "",
+                "the controller (" + _kinds(CONTROLLERS) + ")"),
+            {n: c.schema for n, c in CONTROLLERS.items()},
+            tables={"model_robot": ROBOT.with_options(
+                partial=True, doc="RobotParams overrides for the controller's own model only "
+                                  "(controllers with a model: e.g. a payload it does not know)")},
+            doc="the control law and its gains (required)", summaries=_summaries(CONTROLLERS)),
+        "plant": Tagged(
+            Key(choice(*sorted(PLANTS)), "mujoco", "", "the simulated robot"),
+            {n: Schema(**{k: f for k, f in c.schema.items() if k not in COMMON})
+             for n, c in PLANTS.items()},
+            common=COMMON, doc="the simulated robot and its physics",
+            summaries=_summaries(PLANTS)),
+        "simulation": simulation_schema(),
+        "sensor": SensorModel.schema.with_options(doc="the position encoders"),
     }
 
 
+def _compat(sch) -> dict:
+    """A table's schema as ``{"common": fields, "by_type": {type: fields}}``."""
+    if isinstance(sch, Tagged):
+        return {"common": {sch.tag: sch.tag_field, **sch.common.fields},
+                "by_type": {n: {k: f for k, f in s.fields.items() if k not in sch.common}
+                            for n, s in sch.options.items()},
+                **({"subtables": {k: "robot" for k in sch.common.tables}}
+                   if sch.common.tables else {})}
+    return {"common": dict(sch.fields)}
+
+
 class _Schema(dict):
-    """``SCHEMA``: the registry schema, rebuilt when a registry has changed
+    """``SCHEMA``: table -> ``{"common": fields, "by_type": {type: fields}}``,
+    a view of the tables' schemas (:meth:`table` gives the Schema itself),
+    rebuilt when a registry has changed
     since the last access (a plug-in registered later is seen). Building it
     takes about 1 ms and a config is read with ~15 lookups, so it is kept
     while the registries stay the same (treat it as read-only)."""
 
     _version = None
     _value = None
+    _tables = None
 
     def _get(self):
         if self._version != REGISTRY_VERSION[0] or self._value is None:
-            value = _registry_schema()  # imports the plug-ins it names: read the count after
-            self._value, self._version = value, REGISTRY_VERSION[0]
+            tables = _registry_schema()  # imports the plug-ins it names: read the count after
+            self._tables = tables
+            self._value = {t: _compat(s) for t, s in tables.items()}
+            self._version = REGISTRY_VERSION[0]
         return self._value
+
+    def table(self, name: str):
+        """The Schema (or Tagged) that resolves table ``name``."""
+        self._get()
+        return self._tables[name]
 
     def __getitem__(self, k):
         return self._get()[k]
@@ -179,7 +225,10 @@ SCHEMA = _Schema()
 _TABLES = ("robot", "trajectory", "controller", "plant", "simulation", "sensor")
 
 
-_TOP_KEYS = {"description": Key(text(), "", "", "free text describing the experiment")}
+#: the top level of an experiment (or robot) file, beside its tables
+TOP = Schema(description=Key(text(), "", "", "free text describing the experiment")
+             ).with_options(doc="an experiment file's own keys")
+_TOP_KEYS = TOP.fields
 #: tables of a robot file that ``lindelta workspace`` and ``lindelta cycle``
 #: read and check (the actuators' limits, the test cycle, the drive); an
 #: experiment accepts them and does not use them, so that one robot file
@@ -188,13 +237,6 @@ PLANNING_TABLES = ("actuators", "cycle", "transmission")
 
 
 # --------------------------------------------------------------------------- #
-def _unknown(ctx, table: str, key: str, allowed) -> ConfigError:
-    named = RobotParams.key_hint(key) if table.split(".")[-1] in ("robot", "model_robot") \
-        else None
-    hint = f"; {named}" if named else _suggest(key, allowed)
-    return ctx.error(table, key, f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}")
-
-
 class _Ctx:
     """Where a value comes from, for messages: the source and the table."""
 
@@ -218,69 +260,29 @@ class _Ctx:
                            source=self.source, table=table, key=key, reason=msg)
 
 
-def _read_table(ctx: _Ctx, name: str, raw, keys_common: dict, keys_by_type: dict | None,
-                subtables: dict | None = None):
-    """Validate one table; return (resolved dict, raw subtables).
-
-    """
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise ctx.error(None, None, f"[{name}] must be a table, got {type(raw).__name__} "
-                                    f"{_show(raw)}")
-    out: dict = {}
-    keys = dict(keys_common)
-    tname = None
-    if keys_by_type is not None:
-        tkey = keys_common["type"]
-        if "type" in raw:
-            try:
-                tname = tkey.check(raw["type"])
-            except _Bad as exc:
-                raise ctx.error(name, "type", str(exc)) from None
-        elif tkey.required:
-            raise ctx.error(name, "type", f"missing required key; allowed: {tkey.check.kind}"
-                            + _required_hint(name, keys_by_type))
-        else:
-            tname = tkey.default
-        keys.update(keys_by_type[tname])
-    subtables = subtables or {}
-    allowed = list(keys) + list(subtables)
-    sub_raw = {}
-    for k in raw:
-        if k in subtables:
-            sub_raw[k] = raw[k]
-            continue
-        if k in keys:
-            continue
-        other = [t for t, kt in (keys_by_type or {}).items() if k in kt and t != tname]
-        if other:
-            raise ctx.error(name, k, f"is not a key of type = {tname!r} (it belongs to type = "
-                                     f"{other[0]!r}); allowed keys: {', '.join(allowed)}")
-        raise _unknown(ctx, name, k, allowed)
-    for k, spec in keys.items():
-        if k in raw:
-            try:
-                out[k] = spec.check(raw[k])
-            except _Bad as exc:
-                raise ctx.error(name, k, str(exc)) from None
-        elif spec.required:
-            missing = [m for m, s in keys.items() if s.required and m not in raw]
-            raise ctx.error(name, k, f"missing required key ({spec.check.kind}, {spec.unit or '-'})"
-                            f"; [{name}]" + (f" type = {tname!r}" if tname else "")
-                            + f" requires: {', '.join(m for m, s in keys.items() if s.required and m != 'type')}"
-                            + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
-        else:
-            out[k] = copy.deepcopy(spec.default)
-    return out, sub_raw
+def resolve_table(schema, raw, source, table: str | None, key_prefix: str = "",
+                  **kw) -> dict:
+    """``raw`` (a table of file ``source``; None: omitted) resolved by
+    ``schema`` (a Schema or Tagged): the one way every input file's tables are
+    read. A problem raises ConfigError ``"<source>: [table] key: reason"``
+    with source, table (a nested table's dotted name) and key as data;
+    ``key_prefix`` is put before the key (a leaf table of dotted keys)."""
+    ctx = source if isinstance(source, _Ctx) else _Ctx(str(source))
+    try:
+        return schema.resolve(raw, owner=table or "", **kw)
+    except ParameterError as exc:
+        where = ".".join(([table] if table else []) + list(table_path(exc))) or None
+        if not exc.keys:  # the table itself is not a table
+            if key_prefix:
+                raise ctx.error(where, key_prefix.rstrip("."), exc.reason) from None
+            raise ctx.error(None, None, f"[{where}] {exc.reason}" if where else exc.reason) \
+                from None
+        raise ctx.error(where, key_prefix + exc.keys[0], exc.reason) from None
 
 
-def _required_hint(name, keys_by_type) -> str:
-    parts = []
-    for t, keys in keys_by_type.items():
-        req = [k for k, s in keys.items() if s.required]
-        parts.append(f"type = {t!r} needs {', '.join(req) if req else 'nothing else'}")
-    return " (" + "; ".join(parts) + ")"
+def _resolve(ctx: _Ctx, name: str, raw) -> dict:
+    """Table ``name`` of an experiment (None: omitted) resolved by its schema."""
+    return resolve_table(SCHEMA.table(name), raw, ctx, name)
 
 
 def _robot_from(ctx: _Ctx, table: str, values: dict) -> RobotParams:
@@ -310,20 +312,19 @@ def _check_top(ctx: _Ctx, d) -> dict:
             raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
                             + ", ".join(f"[{t}]" for t in _TABLES + PLANNING_TABLES)
                             + ", description")
-    res: dict = {}
-    for k, spec in _TOP_KEYS.items():
-        if k in d:
-            try:
-                res[k] = spec.check(d[k])
-            except _Bad as exc:
-                raise ctx.error(None, k, str(exc)) from None
-    return res
+    return resolve_table(TOP, {k: v for k, v in d.items() if k in TOP}, ctx, None,
+                         partial=True)
 
 
 def _robot_table(ctx: _Ctx, raw) -> RobotParams:
     """The [robot] table (None: omitted) as validated RobotParams."""
-    rob, _ = _read_table(ctx, "robot", raw, SCHEMA["robot"]["common"], None)
-    return _robot_from(ctx, "robot", rob)
+    return _robot_from(ctx, "robot", _resolve(ctx, "robot", raw))
+
+
+def robot_from_table(raw, source: str) -> RobotParams:
+    """A ``[robot]`` table (None: omitted) of file ``source`` as validated
+    RobotParams; ConfigError naming the file and the key otherwise."""
+    return _robot_table(_Ctx(str(source)), raw)
 
 
 # --------------------------------------------------------------------------- #
@@ -436,7 +437,7 @@ class Experiment:
         from .kinematics import check_point
         from .sensor import SensorModel
         from .simulation import run_length_problem, substeps
-        from .trajectories import make_trajectory
+        from .trajectories import TRAJECTORIES
 
         ctx = _Ctx(str(source))
         res = _check_top(ctx, d)
@@ -453,10 +454,10 @@ class Experiment:
         res["robot"] = robot.to_dict()
 
         # [trajectory]
-        tr, _ = _read_table(ctx, "trajectory", d.get("trajectory"),
-                            SCHEMA["trajectory"]["common"], SCHEMA["trajectory"]["by_type"])
+        tr = _resolve(ctx, "trajectory", d.get("trajectory"))
         try:
-            traj = make_trajectory(tr["type"], {k: v for k, v in tr.items() if k != "type"})
+            # resolved by its schema above: built from the values as they are
+            traj = TRAJECTORIES[tr["type"]].from_resolved(tr)
             # made for this robot (the pick-and-place cycle's default size is
             # scaled to its workspace); what it warns is kept with the run
             with warnings.catch_warnings(record=True) as caught:
@@ -475,11 +476,10 @@ class Experiment:
 
         # [controller] and [controller.model_robot]
         from .controllers import CONTROLLERS
-        cs = SCHEMA["controller"]
-        ctl, subs = _read_table(ctx, "controller", d.get("controller"), cs["common"],
-                                cs["by_type"], subtables=cs["subtables"])
+        ctl = _resolve(ctx, "controller", d.get("controller"))
         ccls = CONTROLLERS[ctl["type"]]
         given = set(d.get("controller") or {})
+        over = ctl.pop("model_robot", None) or {}
         if hasattr(ccls, "check_config"):
             try:
                 ctl = ccls.check_config(ctl, given)
@@ -487,25 +487,9 @@ class Experiment:
                 raise ctx.error("controller", ", ".join(exc.keys) or None, exc.reason) from None
         model_robot = None
         if ccls.has_model:
-            mr_raw = subs.get("model_robot")
-            if mr_raw is None:
-                mr_raw = {}
-            if not isinstance(mr_raw, dict):
-                raise ctx.error("controller", "model_robot",
-                                f"must be a table of RobotParams overrides, got {_show(mr_raw)}")
-            mr_keys = SCHEMA["robot"]["common"]
-            for k in mr_raw:
-                if k not in mr_keys:
-                    raise _unknown(ctx, "controller.model_robot", k, list(mr_keys))
-            over = {}
-            for k, v in mr_raw.items():
-                try:
-                    over[k] = mr_keys[k].check(v)
-                except _Bad as exc:
-                    raise ctx.error("controller.model_robot", k, str(exc)) from None
             model_robot = _robot_from(ctx, "controller.model_robot", {**res["robot"], **over})
             ctl["model_robot"] = over
-        elif "model_robot" in subs:
+        elif "model_robot" in given:
             raise ctx.error("controller", "model_robot",
                             f"applies only to controllers with a model of their own; "
                             f"type = {ctl['type']!r} has none")
@@ -518,8 +502,7 @@ class Experiment:
 
         # [plant]
         from .plants import PLANTS
-        ps = SCHEMA["plant"]
-        pl, _ = _read_table(ctx, "plant", d.get("plant"), ps["common"], ps["by_type"])
+        pl = _resolve(ctx, "plant", d.get("plant"))
         pcls = PLANTS[pl["type"]]
         dt_max = pcls.max_physics_dt
         if pl["physics_dt"] > dt_max:
@@ -536,8 +519,7 @@ class Experiment:
         res["plant"] = pl
 
         # [simulation]
-        sim, _ = _read_table(ctx, "simulation", d.get("simulation"),
-                             SCHEMA["simulation"]["common"], None)
+        sim = _resolve(ctx, "simulation", d.get("simulation"))
         try:
             substeps(sim["control_rate"], pl["physics_dt"])
         except ParameterError as exc:
@@ -561,9 +543,9 @@ class Experiment:
         res["simulation"] = sim
 
         # [sensor]
-        sen, _ = _read_table(ctx, "sensor", d.get("sensor"), SCHEMA["sensor"]["common"], None)
+        sen = _resolve(ctx, "sensor", d.get("sensor"))
         try:
-            sensor = SensorModel(**sen)
+            sensor = SensorModel.from_resolved(sen)
         except ParameterError as exc:
             raise ctx.error("sensor", ", ".join(exc.keys) or None, exc.reason) from None
         if sen["delay"] > n_ticks:

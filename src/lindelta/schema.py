@@ -2,15 +2,19 @@
 
 A controller, plant, trajectory or sensor model declares its parameters once,
 as a :class:`Schema` of :class:`Field` (check, default, unit, meaning) in the
-module that defines it. The same schema validates keyword arguments from
-Python and tables from a TOML file, and ``docs/configuration.md`` lists it.
+module that defines it; so does every table of every input file (experiment,
+sweep, compare, tune, cycle and geometry files). The same schema validates
+keyword arguments from Python and tables from a TOML file
+(:meth:`Schema.resolve`, the one resolver; :class:`Tagged` for a table whose
+``type`` names the schema), and ``docs/configuration.md`` lists it
+(:meth:`Schema.markdown`, written by ``python -m lindelta.schema_docs``).
 Errors carry the offending field as data (``ParameterError.keys``), so the
 configuration layer reports file, table and key without reading messages.
 
 Why not pydantic: every value check here was written for its message (what
 is wrong, what is allowed, a suggestion for a typo), and those messages are
 tested; pydantic's own messages would have to be translated back into them
-key by key. The whole mechanism is this module (about 300 lines), has no
+key by key. The whole mechanism is this module (about 600 lines), has no
 dependency, and yields plain floats, lists and numpy arrays that the
 compiled kernels take as they are.
 """
@@ -93,6 +97,20 @@ def integer(nonneg=True):
             raise Invalid(f"must be an integer >= 0, got {v}")
         return int(v)
     check.kind = "integer >= 0" if nonneg else "integer"
+    return check
+
+
+def int_range(lo: int, hi: int | None = None):
+    """An integer in [lo, hi] (no upper bound when hi is None)."""
+    base = integer(nonneg=False)
+
+    def check(v):
+        n = base(v)
+        if n < lo or hi is not None and n > hi:
+            raise Invalid(f"must be an integer in [{lo}, {hi}], got {n}" if hi is not None
+                          else f"must be an integer >= {lo}, got {n}")
+        return n
+    check.kind = f"integer in [{lo}, {hi}]" if hi is not None else f"integer >= {lo}"
     return check
 
 
@@ -303,10 +321,35 @@ class Field:
         return getattr(self.check, "kind", "value")
 
 
+def _table_error(owner: str, key, reason: str, table: tuple = ()) -> ParameterError:
+    """A ParameterError of a table: ``keys`` the key (None: the table itself),
+    ``table`` the path of sub-tables below the resolved one, as data."""
+    head = f"{owner}: " if owner else ""
+    exc = ParameterError(f"{head}{key}: {reason}" if key is not None else f"{head}{reason}",
+                         keys=() if key is None else key, reason=reason)
+    exc.table = tuple(table)
+    return exc
+
+
+def table_path(exc: ParameterError) -> tuple:
+    """The sub-table path an error of :meth:`Schema.resolve` is in (() for the
+    resolved table itself)."""
+    return getattr(exc, "table", ())
+
+
 class Schema:
-    """An ordered set of named :class:`Field`.
+    """An ordered set of named :class:`Field`, the keys of one table.
 
     ``Schema(kp=Field(gain(), REQUIRED, "1/s^2", "..."), ...)``
+
+    Options, set by :meth:`with_options` (they are not fields):
+
+    * ``tables``: name -> Schema of a nested table (``[controller.model_robot]``),
+      resolved with it (``partial`` for a table of overrides);
+    * ``hint``: ``hint(key) -> str | None``, a sentence for an unknown key that
+      is another program's name of a known one (the robot's ``m_rod``);
+    * ``doc``: one line on what the table is, for the reference;
+    * ``partial``: as a nested table, only the keys given are resolved.
     """
 
     def __init__(self, **fields: Field):
@@ -314,6 +357,25 @@ class Schema:
             if not isinstance(f, Field):
                 raise TypeError(f"schema field {k!r} must be a Field, got {type(f).__name__}")
         self.fields = dict(fields)
+        self.tables: dict = {}
+        self.hint = None
+        self.doc = ""
+        self.partial = False
+
+    def with_options(self, tables=None, hint=None, doc=None, partial=None) -> "Schema":
+        """A copy of this schema with the given options (see the class docstring)."""
+        out = Schema(**self.fields)
+        out.tables, out.hint, out.doc, out.partial = dict(self.tables), self.hint, self.doc, \
+            self.partial
+        if tables is not None:
+            out.tables.update(tables)
+        if hint is not None:
+            out.hint = hint
+        if doc is not None:
+            out.doc = doc
+        if partial is not None:
+            out.partial = partial
+        return out
 
     def __iter__(self):
         return iter(self.fields)
@@ -328,8 +390,11 @@ class Schema:
         return self.fields.items()
 
     def __or__(self, other: "Schema") -> "Schema":
-        return Schema(**self.fields, **{k: v for k, v in other.fields.items()
-                                        if k not in self.fields})
+        out = Schema(**self.fields, **{k: v for k, v in other.fields.items()
+                                       if k not in self.fields})
+        out.tables = {**other.tables, **self.tables}
+        out.hint, out.doc = self.hint or other.hint, self.doc or other.doc
+        return out
 
     def required(self) -> list:
         return [k for k, f in self.fields.items() if f.required]
@@ -345,42 +410,183 @@ class Schema:
             where = f"{owner}.{key}" if owner else key
             raise ParameterError(f"{where} {exc}", keys=key, reason=str(exc)) from None
 
-    def resolve(self, values: dict, owner: str = "", ignore=()) -> dict:
+    def unknown(self, key, allowed, owner: str = "", other: str | None = None,
+                tag: str | None = None) -> ParameterError:
+        """The error of an unknown key: the nearest known key (or what the
+        schema's ``hint`` says it is called here), and the allowed keys."""
+        allowed = list(allowed)
+        if other is not None:
+            reason = (f"is not a key of type = {tag!r} (it belongs to type = {other!r}); "
+                      f"allowed keys: {', '.join(allowed)}")
+        else:
+            named = self.hint(key) if self.hint is not None else None
+            hint = f"; {named}" if named else suggest(key, allowed)
+            reason = f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}"
+        return _table_error(owner, key, reason)
+
+    def resolve(self, values: dict, owner: str = "", ignore=(),
+                partial: bool | None = None) -> dict:
         """All fields from ``values`` (checked) and the defaults.
 
         Raises ParameterError naming the key: an unknown key (with the
-        nearest known one suggested), a missing required key, or a bad value.
-        ``ignore`` lists keys that are allowed but not part of this schema.
+        nearest known one suggested), a missing required key, or a bad value;
+        in a nested table, ``table_path(exc)`` names it. ``ignore`` lists
+        keys that are allowed but not part of this schema. ``partial``
+        resolves only the keys given (no defaults, nothing required).
         """
-        allowed = list(self.fields) + [k for k in ignore if k not in self.fields]
+        partial = self.partial if partial is None else partial
+        if values is None:
+            values = {}
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        allowed = list(self.fields) + list(self.tables) + [k for k in ignore
+                                                           if k not in self.fields]
         for k in values:
-            if k not in self.fields and k not in ignore:
-                hint = suggest(k, allowed)
-                reason = f"unknown key{hint or ';'} allowed keys: {', '.join(allowed)}"
-                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
-                                     reason=reason)
+            if k not in self.fields and k not in self.tables and k not in ignore:
+                raise self.unknown(k, allowed, owner)
         out = {}
         for k, f in self.fields.items():
             if k in values:
                 out[k] = self.check(k, values[k], owner)
+            elif partial:
+                continue
             elif f.required:
                 missing = [m for m in self.required() if m not in values]
                 reason = (f"missing required key ({f.kind}, {f.unit or '-'}); requires: "
                           f"{', '.join(self.required())}"
                           + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
-                raise ParameterError(f"{owner + ': ' if owner else ''}{k}: {reason}", keys=k,
-                                     reason=reason)
+                raise _table_error(owner, k, reason)
             else:
                 out[k] = copy.deepcopy(f.default)
+        for k, sub in self.tables.items():
+            if k in values or not (partial or sub.partial):
+                try:
+                    out[k] = sub.resolve(values.get(k), owner=f"{owner}.{k}" if owner else k)
+                except ParameterError as exc:
+                    if table_path(exc) == () and not exc.keys:  # the sub-table is not a table
+                        raise _table_error(owner, k, exc.reason) from None
+                    exc.table = (k,) + table_path(exc)
+                    raise
         return out
 
-    def markdown(self) -> str:
-        """The schema as a Markdown table (key, allowed, default, unit, meaning)."""
-        rows = ["| key | allowed | default | unit | meaning |", "|---|---|---|---|---|"]
+    def markdown(self, skip=()) -> str:
+        """The schema as a Markdown table: key, unit, default, allowed values,
+        meaning (``skip``: keys left out)."""
+        rows = ["| key | unit | default | allowed | meaning |", "|---|---|---|---|---|"]
         for k, f in self.fields.items():
-            d = "required" if f.required else ("none" if f.default is None else show(f.default))
-            rows.append(f"| `{k}` | {f.kind} | {d} | {f.unit or '-'} | {f.doc} |")
+            if k not in skip:
+                rows.append(f"| `{k}` | {_md(f.unit) or '-'} | {_default_text(f)} | "
+                            f"{_md(f.kind)} | {_md(f.doc)} |")
         return "\n".join(rows)
+
+
+def _default_text(f: Field) -> str:
+    """A default as the reference shows it: TOML-like JSON in backticks."""
+    import json
+
+    if f.required:
+        return "**required**"
+    if f.default is None:
+        return "none (omit the key)"
+    try:
+        return f"`{json.dumps(_plain(f.default))}`"
+    except (TypeError, ValueError):
+        return f"`{_md(show(f.default))}`"
+
+
+def _md(text) -> str:
+    """Text for a Markdown table cell (a ``|`` would end the cell)."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+class Tagged:
+    """A table whose ``tag`` key (``type``) names one of several schemas:
+    ``[controller] type = "pid"`` is resolved as the PID's schema.
+
+    The tag is resolved first (its field's check: a choice of the names),
+    then the named schema joined with ``common``; a key of another option
+    is reported as such. ``options`` is name -> Schema.
+    """
+
+    def __init__(self, tag_field: Field, options: dict, common: Schema | None = None,
+                 tag: str = "type", tables: dict | None = None, doc: str = "",
+                 summaries: dict | None = None):
+        self.tag, self.tag_field = tag, tag_field
+        self.summaries = dict(summaries or {})
+        self.options = dict(options)
+        self.common = (common or Schema()).with_options(tables=tables or {})
+        self.doc = doc
+
+    def schema_of(self, name: str) -> Schema:
+        """The whole schema of option ``name`` (the tag, the common fields, its own)."""
+        sch = Schema(**{self.tag: self.tag_field}) | self.common | self.options[name]
+        return sch.with_options(tables=self.common.tables, hint=self.common.hint)
+
+    def tag_of(self, values, owner: str = "") -> str:
+        """The option a table names (its tag, checked; the default when
+        omitted); ParameterError naming the tag otherwise."""
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        f = self.tag_field
+        if self.tag in values:
+            try:
+                return f.check(values[self.tag])
+            except Invalid as exc:
+                raise _table_error(owner, self.tag, str(exc)) from None
+        if f.required:
+            needs = "; ".join(f"type = {t!r} needs "
+                              + (", ".join(s.required()) or "nothing else")
+                              for t, s in self.options.items())
+            raise _table_error(owner, self.tag, f"missing required key; allowed: {f.kind} "
+                                                f"({needs})")
+        return f.default
+
+    def resolve(self, values, owner: str = "") -> dict:
+        """The tag and every field of its schema from ``values`` (checked),
+        defaults filled; ParameterError naming the key otherwise."""
+        if values is None:
+            values = {}
+        if not isinstance(values, dict):
+            raise _table_error(owner, None, f"must be a table, got {type(values).__name__} "
+                                            f"{show(values)}")
+        name = self.tag_of(values, owner)
+        sch = self.schema_of(name)
+        for k in values:
+            if k not in sch.fields and k not in sch.tables:
+                other = next((t for t, s in self.options.items() if k in s and t != name), None)
+                if other is not None:
+                    raise sch.unknown(k, list(sch.fields) + list(sch.tables), owner, other, name)
+        try:
+            out = sch.resolve(values, owner)
+        except ParameterError as exc:
+            if exc.keys and exc.reason.startswith("missing required key") and not table_path(exc):
+                own = [k for k in sch.required() if k != self.tag]
+                missing = [k for k in own if k not in values]
+                fld = sch[exc.keys[0]]
+                reason = (f"missing required key ({fld.kind}, {fld.unit or '-'}); type = "
+                          f"{name!r} requires: {', '.join(own)}"
+                          + (f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""))
+                raise _table_error(owner, exc.keys[0], reason) from None
+            raise
+        out[self.tag] = name
+        return {self.tag: name, **{k: v for k, v in out.items() if k != self.tag}}
+
+    def markdown(self) -> str:
+        """The tag and the common keys in one table, then each option's own
+        keys (``With type = "name" (summary):``)."""
+        f = self.tag_field
+        shown = Field(f.check, f.default, f.unit, f.doc.split(" (")[0] + " (the keys of each "
+                                                                         "type are below)")
+        parts = [(Schema(**{self.tag: shown}) | self.common).markdown()]
+        for name, sch in self.options.items():
+            what = self.summaries.get(name)
+            head = f'With {self.tag} = "{name}"' + (f" ({what})" if what else "")
+            own = [k for k in sch if k not in self.common]
+            parts.append(f"{head}: no keys of its own." if not own else
+                         f"{head}:\n\n" + sch.markdown(skip=self.common.fields))
+        return "\n\n".join(parts)
 
 
 # --------------------------------------------------------------------------- #
@@ -408,13 +614,25 @@ class Configurable:
             if k in values:
                 raise ParameterError(f"{type(self).__name__}: {k} given twice", keys=k)
             values[k] = v
-        vals = self.schema.resolve(values, owner=type(self).__name__)
+        self._assign(self.schema.resolve(values, owner=type(self).__name__))
+        self.validate()
+
+    def _assign(self, vals: dict) -> None:
         for k, v in vals.items():
             if isinstance(v, np.ndarray):
                 v = v.copy()
                 v.setflags(write=False)
             object.__setattr__(self, k, v)
-        self.validate()
+
+    @classmethod
+    def from_resolved(cls, values: dict):
+        """An instance from values that ``cls.schema`` has already resolved
+        (a configuration table): set as they are, not checked a second time;
+        :meth:`validate` runs."""
+        obj = cls.__new__(cls)
+        obj._assign({k: values[k] for k in cls.schema})
+        obj.validate()
+        return obj
 
     def __setattr__(self, key, value):
         raise AttributeError(f"{type(self).__name__} is immutable; build a new one")

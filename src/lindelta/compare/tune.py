@@ -56,12 +56,12 @@ import numpy as np
 
 from .. import plugins
 from .._util import read_toml, show, suggest
-from ..errors import ConfigError, LindeltaError, SimulationError
+from ..errors import ConfigError, SimulationError
 from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
-from ..schema import Field, Invalid, Schema, boolean, real
+from ..schema import Field, Invalid, Schema, boolean, optional, real, text
 from .metrics import METRICS, compare_metrics
-from .spec import (SCENARIO_KEYS, SCENARIO_TABLES, STEPS_PER_S,
-                   experiment_config, int_range, run_steps, work_problem)
+from .spec import (SCENARIO, STEPS_PER_S, _Tag, any_table, experiment_config, int_range,
+                   run_steps, work_problem)
 
 #: the score of a candidate that was refused, whose run stopped early or whose
 #: metric is undefined (never reported as a value of the metric)
@@ -88,7 +88,18 @@ TUNE = Schema(
     tol=Field(real(positive=True), 1e-3, "", "relative convergence tolerance of the population"),
     window=Field(real(nonneg=True), 0.0, "s", "settling window of the error metrics"),
     settle_tol=Field(real(positive=True), 1e-3, "m", "band of the settling time"),
-)
+    bounds=Field(optional(any_table("controller key -> [low, high]")), None, "",
+                 "[tune.bounds]: the gains searched, each between its bounds"),
+).with_options(doc="the search: metric, optimiser settings, bounds")
+#: the top level of a tuning file
+TUNE_FILE = Schema(
+    description=Field(text(), "", "", "free text describing the tuning"),
+    tune=Field(any_table(), {}, "", "the search: the [tune] table"),
+    base=Field(any_table("an experiment's tables"), {}, "",
+               "the base experiment, its [controller] (the one tuned) included"),
+    scenario=Field(any_table("a scenario table"), {}, "",
+                   "optional: what changes from the base, as a compare scenario"),
+).with_options(doc="a tuning file (lindelta tune)")
 
 
 def _metric(v):
@@ -96,6 +107,22 @@ def _metric(v):
         raise Invalid(f"must be a metric name{suggest(str(v), METRICS) or ';'} known: "
                       f"{', '.join(METRICS)}")
     return v
+
+
+def bound_pair(log: bool):
+    """A schema check: ``[low, high]`` of finite numbers, low < high (and
+    low > 0 when the search is in log10)."""
+    what = f"[low, high] with low < high{' and low > 0 (log = true)' if log else ''}"
+
+    def check(v):
+        ok = (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float))
+                                                           and not isinstance(x, bool)
+                                                           and math.isfinite(x) for x in v))
+        if not ok or not v[0] < v[1] or (log and v[0] <= 0):
+            raise Invalid(f"must be {what}, got {show(v)}")
+        return [float(v[0]), float(v[1])]
+    check.kind = what
+    return check
 
 
 def _err(src, where, msg):
@@ -107,61 +134,38 @@ def load_tune(path) -> dict:
     centre of the bounds before anything runs."""
     from ..config import Experiment
 
+    from ..config import SCHEMA, resolve_table
+
     p = Path(path)
     d = read_toml(p, "tune")
     plugins.load_document(d, p)
     src = str(p)
-    allowed = ("description", "tune", "base", "scenario")
-    for k in d:
-        if k not in allowed:
-            raise _err(src, k, f"unknown table or key{suggest(k, allowed) or ';'} allowed: "
-                               f"{', '.join(allowed)}")
-    raw = dict(d.get("tune") or {})
-    bounds = raw.pop("bounds", None)
-    try:
-        opts = TUNE.resolve(raw, owner="tune")
-    except LindeltaError as exc:
-        raise _err(src, "[tune]", str(exc)) from None
-    base = d.get("base") or {}
-    ctl = base.get("controller") if isinstance(base, dict) else None
+    top = resolve_table(TUNE_FILE, d, src, None)
+    opts = resolve_table(TUNE, top["tune"], src, "tune")
+    bounds = opts.pop("bounds")
+    base = top["base"]
+    ctl = base.get("controller")
     if not isinstance(ctl, dict) or "type" not in ctl:
         raise _err(src, "[base.controller]", "missing: the controller to tune, with its type")
     from ..controllers import CONTROLLERS
-    cls = CONTROLLERS.get(ctl["type"])
-    if cls is None:
-        raise _err(src, "[base.controller] type",
-                   f"unknown controller {ctl['type']!r}{suggest(str(ctl['type']), CONTROLLERS) or ';'}"
-                   f" known: {', '.join(CONTROLLERS)}")
+    cls = CONTROLLERS[resolve_table(_Tag(SCHEMA.table("controller")), ctl, src,
+                                    "base.controller")]
     if not isinstance(bounds, dict) or not bounds:
         raise _err(src, "[tune.bounds]", "missing or empty: give [low, high] for at least one "
                                          f"gain of {ctl['type']!r} ({', '.join(cls.schema)})")
-    keys, lo, hi = [], [], []
-    for k, b in bounds.items():
+    for k in bounds:
         if k not in cls.schema:
             raise _err(src, f"[tune.bounds] {k}", f"not a key of controller {ctl['type']!r}"
                                                   f"{suggest(k, list(cls.schema)) or ';'} keys: "
                                                   f"{', '.join(cls.schema)}")
-        ok = (isinstance(b, list) and len(b) == 2 and all(isinstance(x, (int, float))
-                                                           and not isinstance(x, bool)
-                                                           and math.isfinite(x) for x in b))
-        if not ok or not b[0] < b[1] or (opts["log"] and b[0] <= 0):
-            raise _err(src, f"[tune.bounds] {k}",
-                       f"must be [low, high] with low < high{' and low > 0 (log = true)' if opts['log'] else ''}, "
-                       f"got {show(b)}")
-        keys.append(k)
-        lo.append(float(b[0]))
-        hi.append(float(b[1]))
-    scen = d.get("scenario") or {}
-    for k, v in scen.items():
-        if k in SCENARIO_KEYS:
-            try:
-                scen[k] = SCENARIO_KEYS[k].check(v)
-            except Invalid as exc:
-                raise _err(src, f"[scenario] {k}", str(exc)) from None
-        elif k not in SCENARIO_TABLES:
-            allowed_s = list(SCENARIO_KEYS) + list(SCENARIO_TABLES)
-            raise _err(src, f"[scenario] {k}", f"unknown key{suggest(k, allowed_s) or ';'} "
-                                               f"allowed: {', '.join(allowed_s)}")
+    pair = bound_pair(opts["log"])
+    checked = resolve_table(Schema(**{k: Field(pair, None, f.unit, f.doc)
+                                      for k, f in cls.schema.items()}).with_options(partial=True),
+                            bounds, src, "tune.bounds")
+    keys = list(bounds)
+    lo = [checked[k][0] for k in keys]
+    hi = [checked[k][1] for k in keys]
+    scen = resolve_table(SCENARIO, top["scenario"], src, "scenario")
     base_wo = {k: v for k, v in base.items() if k != "controller"}
     centre = candidate(keys, np.sqrt(np.array(lo) * np.array(hi)) if opts["log"]
                        else 0.5 * (np.array(lo) + np.array(hi)))

@@ -37,7 +37,8 @@ import numpy as np
 from .. import plugins
 from .._jit import JIT_ENABLED, kernel, ready
 from ..errors import ParameterError
-from ..schema import Field, Invalid, Schema, gain, optional, registered, scalar_or_vec3
+from ..schema import Configurable, Field, Invalid, Schema, gain, optional, registered, \
+    scalar_or_vec3
 
 if JIT_ENABLED:
     from numba import types as _t
@@ -116,8 +117,22 @@ FORCE_LIMIT = Field(optional(scalar_or_vec3(positive=True)), None, "N",
 CONTROLLERS = plugins.registry("controller")
 
 
-class Controller:
-    """Base class of compiled controllers (see the module docstring)."""
+class Controller(Configurable):
+    """Base class of compiled controllers (see the module docstring).
+
+    A :class:`~lindelta.schema.Configurable`: a controller that defines no
+    ``__init__`` of its own takes its schema's fields by keyword (or
+    positionally, in schema order), checked once and set as attributes, and
+    ``[controller] type = "its name"`` builds it from the resolved table
+    without checking the values again (:meth:`from_config`). Unlike a
+    trajectory a controller is mutable (it holds its state and, for the
+    built-ins, arrays derived from its arguments), and two controllers are
+    equal only when they are the same object.
+    """
+
+    __setattr__ = object.__setattr__
+    __eq__ = object.__eq__
+    __hash__ = object.__hash__
 
     name: ClassVar[str | None] = None
     schema: ClassVar[Schema] = Schema()
@@ -156,8 +171,54 @@ class Controller:
 
         ``robot`` is the simulated robot's parameters and ``model_robot`` the
         robot as the controller believes it (``[controller.model_robot]``).
+        A controller built by its schema alone (no ``__init__`` of its own)
+        takes the values as resolved: they are not checked twice.
         """
-        return cls(**values)
+        if cls.__init__ is Configurable.__init__:
+            return cls.from_resolved(values)
+        return cls.from_checked(**values)
+
+    @classmethod
+    def from_checked(cls, *args, **kwargs):
+        """``cls(*args, **kwargs)`` for arguments that its schema has already
+        checked (the values of a resolved ``[controller]`` table): built
+        without checking them a second time (:meth:`_check` passes them on)."""
+        obj = cls.__new__(cls)
+        obj.__dict__["_checked"] = True
+        try:
+            obj.__init__(*args, **kwargs)
+        finally:
+            obj.__dict__.pop("_checked", None)
+        return obj
+
+    def config(self) -> dict:
+        """The fields as plain values, with ``type`` (what a ``[controller]``
+        table holds); for a controller whose attributes are its fields."""
+        return Configurable.config(self)
+
+    def __repr__(self):
+        try:
+            return Configurable.__repr__(self)
+        except AttributeError:  # attributes that are not its fields
+            return object.__repr__(self)
+
+    # -- checks of the arguments: each by its schema field, once ------------ #
+    def _check(self, key: str, value):
+        """An argument checked by its schema field (ParameterError naming it);
+        passed on as it is when the schema has checked it (:meth:`from_checked`)."""
+        if self.__dict__.get("_checked"):
+            return value
+        return self.schema.check(key, value, type(self).__name__)
+
+    def _gain(self, key: str, value) -> np.ndarray:
+        """A gain argument, checked by its field, as a 3x3 matrix."""
+        return gain_matrix(self._check(key, value))
+
+    def _force_limit(self, value) -> np.ndarray:
+        """The ``force_limit`` argument, checked by its field, as (3,) N (inf: none)."""
+        v = self._check("force_limit", value)
+        return np.full(3, np.inf) if v is None else \
+            np.broadcast_to(np.asarray(v, dtype=float), (3,)).copy()
 
     # -- shared machinery ---------------------------------------------------- #
     @property

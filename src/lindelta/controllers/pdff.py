@@ -28,7 +28,7 @@ from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, boolean
 from . import _gains
-from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
+from .base import FORCE_LIMIT, Controller, gain_text, law
 
 # params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | advance (0 or 1)
 # state: qdd_d at the previous call (3) | t_prev | started
@@ -80,7 +80,7 @@ def pdff_law(t, q, qd, qr, qdr, qddr, params, state, f):
     return 0
 
 
-class PDFeedforward(Controller):
+class PDFeedforward(_gains.ModelGainsConfig, Controller):
     """PD + computed feedforward on the reference (see the module docstring).
 
     Parameters
@@ -110,24 +110,19 @@ class PDFeedforward(Controller):
             raise ParameterError(f"model must be a DynamicModel, got {type(model).__name__}",
                                  keys="model")
         self.model = model
+        omega_n, zeta = self._check("omega_n", omega_n), self._check("zeta", zeta)
         kp, kv = _gains.force_gains(model, kp, kv, omega_n, zeta)
-        self.kp = as_gain(kp, "kp")
-        self.kv = as_gain(kv, "kv")
-        self.force_limit = as_force_limit(force_limit)
-        self.hold_compensation = bool(hold_compensation)
-
-    @classmethod
-    def check_config(cls, values, given):
-        values = _gains.check_model(values, given)
-        _gains.check_pair(values, _gains.given_keys(values, given))
-        return values
+        self.kp = self._gain("kp", kp)
+        self.kv = self._gain("kv", kv)
+        self.force_limit = self._force_limit(force_limit)
+        self.hold_compensation = self._check("hold_compensation", hold_compensation)
 
     @classmethod
     def from_config(cls, values, robot, model_robot):
         model = make_model(values["model"], model_robot, values.get("w", 0.5))
-        return cls(model, values.get("kp"), values.get("kv"), values["force_limit"],
-                   omega_n=values.get("omega_n"), zeta=values.get("zeta"),
-                   hold_compensation=values.get("hold_compensation", True))
+        return cls.from_checked(model, values.get("kp"), values.get("kv"), values["force_limit"],
+                                omega_n=values.get("omega_n"), zeta=values.get("zeta"),
+                                hold_compensation=values.get("hold_compensation", True))
 
     @classmethod
     def example(cls, robot):
