@@ -43,7 +43,7 @@ def UserPD():
 
     cls = _declare_user_pd()
     yield cls
-    CONTROLLERS.pop(cls.name, None)
+    CONTROLLERS.remove(cls.name)
     registered()
 
 

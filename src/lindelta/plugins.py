@@ -99,6 +99,11 @@ class Registry(Mapping):
             self._entries[name] = cls
             _note_module(cls.__module__)
 
+    def remove(self, name: str) -> None:
+        """Forget ``name`` if it is registered (e.g. a test's own plug-in)."""
+        with _LOCK:
+            self._entries.pop(name, None)
+
     def clear(self) -> None:
         """Forget every entry (with :meth:`update`: put back a saved state, e.g.
         ``old = dict(reg)`` ... ``reg.clear(); reg.update(old)`` in a test)."""
