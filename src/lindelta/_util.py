@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-__all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml", "real_number"]
+__all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml", "real_number",
+           "read_bounded", "provenance", "package_version"]
 
 
 def show(v) -> str:
@@ -122,6 +123,46 @@ def _toml_depth(v, limit: int, path: str = ""):
     return None
 
 
+def read_bounded(path, limit: int, what: str, too_large) -> bytes:
+    """The bytes of the file ``path``, read in a bounded way: never more than
+    ``limit`` + 1 bytes (a huge file or a device such as ``/dev/zero`` is
+    refused before it fills the memory).
+
+    ConfigError ``"PATH: REASON"`` (``source`` the path, ``reason`` the
+    reason) when the file is missing, a directory, not readable, or larger
+    than ``limit``; ``what`` names the file in the reasons ("config file",
+    "log file") and ``too_large(size)`` gives the reason for a file larger
+    than ``limit`` (``size`` its size in bytes, or None when it is no
+    regular file and the read stopped at the limit)."""
+    from pathlib import Path
+
+    from .errors import ConfigError
+
+    p = Path(path)
+
+    def fail(reason):
+        return ConfigError(f"{p}: {reason}", source=str(p), reason=reason)
+
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(limit + 1)
+    except FileNotFoundError:
+        raise fail(f"{what} does not exist") from None
+    except IsADirectoryError:
+        raise fail(f"is a directory, not a {what}") from None
+    except PermissionError:
+        raise fail(f"{what} is not readable (permission denied)") from None
+    except OSError as exc:
+        raise fail(f"cannot read {what}: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        try:
+            size = p.stat().st_size if p.is_file() else None
+        except OSError:
+            size = None
+        raise fail(too_large(size))
+    return data
+
+
 def read_toml(path, what: str = "config") -> dict:
     """The parsed TOML file ``path``; ConfigError naming the file for anything
     unreadable (missing, a directory, no permission, not UTF-8, not TOML,
@@ -135,28 +176,13 @@ def read_toml(path, what: str = "config") -> dict:
     from .errors import ConfigError
 
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            data = fh.read(MAX_TOML_BYTES + 1)  # never more: /dev/zero, a huge file
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: {what} file does not exist", source=str(p),
-                          reason=f"{what} file does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a {what} file", source=str(p),
-                          reason=f"is a directory, not a {what} file") from None
-    except PermissionError:
-        raise ConfigError(f"{p}: {what} file is not readable (permission denied)", source=str(p),
-                          reason=f"{what} file is not readable (permission denied)") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read {what} file: {exc.strerror or exc}",
-                          source=str(p)) from None
+    data = read_bounded(p, MAX_TOML_BYTES, f"{what} file", lambda size: (
+        f"{what} file is larger than {MAX_TOML_BYTES:,} bytes, the limit for a {what} file (is "
+        f"it the right file?)"))
 
     def fail(reason):
         return ConfigError(f"{p}: {reason}", source=str(p), reason=reason)
 
-    if len(data) > MAX_TOML_BYTES:
-        raise fail(f"{what} file is larger than {MAX_TOML_BYTES:,} bytes, the limit for a "
-                   f"{what} file (is it the right file?)")
     if data.startswith(_BOM):
         data = data[len(_BOM):]
     elif data[:2] in (b"\xff\xfe", b"\xfe\xff"):
@@ -202,3 +228,42 @@ def real_number(name: str, value, positive: bool = False, nonneg: bool = False,
     if nonneg and x < 0:
         raise ParameterError(f"{name} must be >= 0, got {show(value)}")
     return x
+
+
+def package_version(pkg: str):
+    """The installed version of distribution ``pkg``, None when it is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(pkg)
+    except PackageNotFoundError:
+        return None
+
+
+def provenance() -> dict:
+    """What produced a result: package versions, Python, machine and time.
+
+    Returns
+    -------
+    dict with "lindelta", "python", "numpy", "numba", "mujoco", "matplotlib"
+    (version strings, None when not installed), "platform", "machine",
+    "processor_count" and "created_utc" (ISO 8601).
+    """
+    import datetime as _dt
+    import os
+    import platform
+    import sys
+
+    return {
+        "lindelta": package_version("lindelta"),
+        "python": sys.version.split()[0],
+        "python_implementation": platform.python_implementation(),
+        "numpy": np.__version__,
+        "numba": package_version("numba"),
+        "mujoco": package_version("mujoco"),
+        "matplotlib": package_version("matplotlib"),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor_count": os.cpu_count(),
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }

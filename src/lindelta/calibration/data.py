@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import kinematics as kin
+from .._util import read_bounded
 from ..errors import ConfigError, WorkspaceError
 from ..io import atomic_write_text
 from ..params import RobotParams
@@ -93,16 +94,9 @@ class Measurements:
 
 
 def _read_text(path: Path, src: str) -> str:
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read the measurements: {exc.strerror}",
-                          source=src) from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(f"{src}: more than {MAX_FILE_BYTES // 1_000_000} MB; a measurement "
-                          f"file holds at most {MAX_MEASUREMENTS} rows (a few hundred are "
-                          f"plenty, docs/calibration.md)", source=src)
+    raw = read_bounded(path, MAX_FILE_BYTES, "measurement file", lambda size: (
+        f"more than {MAX_FILE_BYTES // 1_000_000} MB; a measurement file holds at most "
+        f"{MAX_MEASUREMENTS} rows (a few hundred are plenty, docs/calibration.md)"))
     try:
         return raw.decode("utf-8-sig")      # a BOM before the header is not part of it
     except UnicodeDecodeError as exc:

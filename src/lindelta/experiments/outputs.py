@@ -14,14 +14,11 @@ commented line. Files are written atomically (:mod:`lindelta.io`).
 
 from __future__ import annotations
 
-import datetime as _dt
 import io
-import platform
-import sys
-from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from .._util import package_version as _version, provenance  # noqa: F401  (re-exported)
 from ..errors import OutputError
 from ..io import atomic_write_text
 
@@ -36,39 +33,6 @@ COLUMNS = (
     ("p_ref", "p_ref_{ax}", "m"),
     ("f", "f{i}", "n"),
 )
-
-
-def _version(pkg: str):
-    try:
-        return version(pkg)
-    except PackageNotFoundError:
-        return None
-
-
-def provenance() -> dict:
-    """What produced a result: package versions, Python, machine and time.
-
-    Returns
-    -------
-    dict with "lindelta", "python", "numpy", "numba", "mujoco", "matplotlib"
-    (version strings, None when not installed), "platform", "machine",
-    "processor_count" and "created_utc" (ISO 8601).
-    """
-    import os
-
-    return {
-        "lindelta": _version("lindelta"),
-        "python": sys.version.split()[0],
-        "python_implementation": platform.python_implementation(),
-        "numpy": np.__version__,
-        "numba": _version("numba"),
-        "mujoco": _version("mujoco"),
-        "matplotlib": _version("matplotlib"),
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "processor_count": os.cpu_count(),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-    }
 
 
 def column_names(result) -> list[str]:

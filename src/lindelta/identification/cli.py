@@ -139,7 +139,7 @@ def run(args) -> int:
 def run_excite(args) -> int:
     from ..trajectories import Helix
     from ..config import load_robot
-    from ..experiments.outputs import provenance
+    from .._util import provenance
     from ..io import OutputDir, atomic_write_json, atomic_write_text
     from . import excitation as E
 
@@ -266,7 +266,7 @@ def _plot_excitation(robot, d, duration, path):
 def run_identify(args) -> int:
     from ..config import load_robot
     from ..errors import ConfigError
-    from ..experiments.outputs import provenance
+    from .._util import provenance
     from ..io import OutputDir, atomic_write_json, atomic_write_text
     from . import estimation as S
 

@@ -20,10 +20,10 @@ hold's half-sample delay. :func:`write_log` writes the format.
 
 The fit
 -------
-1. Positions pass a zero-phase Butterworth low-pass (``scipy.signal.butter``
-   + ``sosfiltfilt``, order 4, cut-off :data:`DEFAULT_CUTOFF` Hz unless
-   given); velocities and accelerations are central differences of the
-   filtered positions. The forces are not filtered by default: Coulomb
+1. Positions pass a zero-phase Butterworth low-pass (:mod:`.lowpass`: the
+   same numbers as ``scipy.signal.butter`` + ``sosfiltfilt``), order 4,
+   cut-off :data:`DEFAULT_CUTOFF` Hz unless given); velocities and
+   accelerations are central differences of the filtered positions. The forces are not filtered by default: Coulomb
    friction makes them jump when a slider reverses, a filter smears that
    jump over its impulse response while ``sign(qd)`` still switches at once,
    and that mismatch biased the friction estimates by 2-6 % in the MuJoCo
@@ -72,6 +72,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._util import read_bounded
 from ..errors import ConfigError, ParameterError, WorkspaceError
 from ..io import atomic_write_text
 from ..params import RobotParams
@@ -139,26 +140,12 @@ def read_log(path) -> Log:
     fills the memory) and at most :data:`MAX_SAMPLES` rows."""
     p = Path(path)
     src = str(p)
-    try:
-        with open(p, "rb") as fh:
-            raw = fh.read(MAX_LOG_BYTES + 1)
-    except FileNotFoundError:
-        raise ConfigError(f"{src}: log file does not exist", source=src) from None
-    except IsADirectoryError:
-        raise ConfigError(f"{src}: is a directory, not a log file", source=src) from None
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read log: {exc.strerror or exc}", source=src) from None
-    if len(raw) > MAX_LOG_BYTES:
-        try:
-            size = p.stat().st_size if p.is_file() else 0
-        except OSError:
-            size = 0
-        what = (f"{size / 2 ** 20:.4g} MiB" if size else
-                f"more than {MAX_LOG_BYTES / 2 ** 20:.4g} MiB (read stopped there; not a regular "
-                f"file)")
-        raise ConfigError(f"{src}: the log is {what}; at most {MAX_LOG_BYTES / 2 ** 20:.4g} MiB "
-                          f"and {MAX_SAMPLES:,} samples are read (about {MAX_SAMPLES / 6e4:.3g} "
-                          f"min at 1 kHz); decimate or split the log", source=src)
+    raw = read_bounded(p, MAX_LOG_BYTES, "log file", lambda size: (
+        f"the log is "
+        + (f"{size / 2 ** 20:.4g} MiB" if size else
+           f"more than {MAX_LOG_BYTES / 2 ** 20:.4g} MiB (read stopped there; not a regular file)")
+        + f"; at most {MAX_LOG_BYTES / 2 ** 20:.4g} MiB and {MAX_SAMPLES:,} samples are read "
+          f"(about {MAX_SAMPLES / 6e4:.3g} min at 1 kHz); decimate or split the log"))
     if b"\0" in raw:
         raise ConfigError(f"{src}: not a log: it holds NUL bytes (a binary file)", source=src)
     try:
@@ -292,7 +279,7 @@ def prepare(log: Log, cutoff: float = DEFAULT_CUTOFF, order: int = 4,
     filtered positions against jittered time stamps amplifies the jitter
     into the accelerations (0.8 % jitter took m_P from 0.135 to 0.089 kg on
     the printer test log; resampled, module docstring)."""
-    from scipy.signal import butter, sosfiltfilt
+    from .lowpass import butter_sos, sosfiltfilt
 
     check_log(log)
     t = np.asarray(log.t, float)
@@ -326,12 +313,12 @@ def prepare(log: Log, cutoff: float = DEFAULT_CUTOFF, order: int = 4,
         q = CubicSpline(t, q, axis=0)(tu)
         fmid = np.column_stack([np.interp(tu, t, fmid[:, i]) for i in range(3)])
         t = tu
-    sos = butter(order, cutoff, btype="low", fs=fs, output="sos")
+    sos = butter_sos(order, cutoff, fs)
     if t.size <= 3 * (2 * len(sos) + 1):
         raise ConfigError(f"{log.source}: {t.size} samples are too few for the filter",
                           source=log.source)
-    qf = sosfiltfilt(sos, q, axis=0)
-    ff = sosfiltfilt(sos, fmid, axis=0) if filter_force else fmid
+    qf = sosfiltfilt(sos, q)
+    ff = sosfiltfilt(sos, fmid) if filter_force else fmid
     qd = np.gradient(qf, t, axis=0)
     qdd = np.gradient(qd, t, axis=0)
     keep = (t >= t[0] + edge) & (t <= t[-1] - edge)
