@@ -267,7 +267,6 @@ def plot_sizing(result, path, transmission: Transmission | None = None, title: s
 
     from .io import atomic_savefig
 
-    t = np.asarray(result.t, dtype=float)
     qd = np.asarray(result.qd, dtype=float)[:-1]
     f = np.asarray(result.f, dtype=float)[:-1]
     fig, axs = plt.subplots(1, 3, figsize=(14, 4.4), sharey=True, constrained_layout=True)

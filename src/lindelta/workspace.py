@@ -28,7 +28,7 @@ import numpy as np
 from . import _kernels as K
 from ._jit import JIT_ENABLED
 from .errors import ConfigError, WorkspaceError
-from .kinematics import COND_MAX, _reason, _rest_pose, check_point, joint_ranges  # noqa: F401
+from .kinematics import COND_MAX, _rest_pose, check_point, joint_ranges  # noqa: F401
 from .params import PACK_FIELDS, RobotParams
 
 __all__ = ["joint_ranges", "check_run", "grid_points", "evaluate_points", "analyse",
@@ -420,7 +420,7 @@ def inscribed_cylinder(robot: RobotParams, cond_max: float = COND_MAX, n_z: int 
     for cand in np.unique(r[r > 0]):
         okz = r >= cand
         # longest run of consecutive heights
-        run, k0 = 0, 0
+        run = 0
         for k in range(n_z + 1):
             if k < n_z and okz[k]:
                 run += 1

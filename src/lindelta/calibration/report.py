@@ -147,10 +147,7 @@ def residual_map(path, meas, result, title: str = "") -> Path:
     largest is drawn on top), and the position error of the uncalibrated
     robot that the fitted model predicts over the workspace (the correction
     the calibration makes), at the mid height (full) or on the bed (probe)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no GUI backend, a faster import
 
     from .. import kinematics as kin
     from .plan import xy_radius
@@ -159,7 +156,8 @@ def residual_map(path, meas, result, title: str = "") -> Path:
     rb = result.residual_before.reshape(n, -1)
     ra = result.residual_after.reshape(n, -1)
     full = rb.shape[1] == 3
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8))
+    fig = Figure(figsize=(15, 4.8))
+    axes = fig.subplots(1, 3)
     fig.subplots_adjust(left=0.05, right=0.96, wspace=0.35, top=0.82, bottom=0.12)
     xy = meas.p[:, :2] * 1e3
     lab = "|residual| (um)" if full else "|z residual| (um)"
@@ -194,7 +192,6 @@ def residual_map(path, meas, result, title: str = "") -> Path:
         ax.set_ylim(-rad * 1.1e3, rad * 1.1e3)
     fig.suptitle(title or f"calibration residuals, {result.mode} mode, {n} measurements")
     out = atomic_savefig(fig, Path(path), dpi=100)
-    plt.close(fig)
     return out
 
 

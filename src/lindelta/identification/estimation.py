@@ -141,7 +141,7 @@ def read_log(path) -> Log:
     p = Path(path)
     src = str(p)
     raw = read_bounded(p, MAX_LOG_BYTES, "log file", lambda size: (
-        f"the log is "
+        "the log is "
         + (f"{size / 2 ** 20:.4g} MiB" if size else
            f"more than {MAX_LOG_BYTES / 2 ** 20:.4g} MiB (read stopped there; not a regular file)")
         + f"; at most {MAX_LOG_BYTES / 2 ** 20:.4g} MiB and {MAX_SAMPLES:,} samples are read "
@@ -803,14 +803,12 @@ def report_markdown(ident: Identification) -> str:
 def plot_forces(ident: Identification, path) -> Path:
     """Figure: measured and predicted force per rail over the held-out part,
     and the residual."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no GUI backend, a faster import
 
     from ..io import atomic_savefig
 
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig = Figure(figsize=(9, 7.5))
+    axes = fig.subplots(3, 1, sharex=True)
     t = ident.t_holdout
     for i, ax in enumerate(axes):
         meas = "measured (filtered)" if ident.settings.get("filter_force") else "measured"
@@ -829,5 +827,4 @@ def plot_forces(ident: Identification, path) -> Path:
     fig.suptitle(f"Measured vs predicted actuator force, held-out part ({ident.model} model)")
     fig.tight_layout(rect=(0, 0, 1, 0.94))
     out = atomic_savefig(fig, path, dpi=120)
-    plt.close(fig)
     return out
