@@ -144,7 +144,7 @@ def measure(base: str = "52e2b0e", rounds: int = 5, base_dir: str | None = None)
         (data / "printer.toml").write_text(PRINTER_TOML)
         subprocess.run([sys.executable, "-c", GENERATE, str(data), str(ROOT / "tests")],
                        check=True, env=_env(ROOT / "src"), capture_output=True)
-        cmds = {name: {t: commands(data, Path(tmp) / t) for t in trees} for name in
+        cmds = {name: {t: commands(data, Path(tmp) / t)[name] for t in trees} for name in
                 ("calibrate", "identify")}
         for name in cmds:
             for t, src in trees.items():   # fill each tree's numba cache, untimed

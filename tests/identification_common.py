@@ -9,10 +9,9 @@ import numpy as np
 import lindelta as ld
 from lindelta.identification import excitation as E
 
+from robots import PRINTER
+
 PAPER = ld.RobotParams.paper()
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
 # "true" robots: up to 20 % off the nominal masses, and a payload
 TRUE_PAPER = PAPER.replace(m_p=PAPER.m_p * 1.15, m_s=PAPER.m_s * 0.85, m_l=PAPER.m_l * 1.2,
                            m_load=0.3)

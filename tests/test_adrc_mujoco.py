@@ -39,11 +39,10 @@ import pytest
 import lindelta as ld
 from lindelta.plants import make_plant
 
+from robots import PRINTER
+
 pytest.importorskip("mujoco")
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
 ROBOTS = {"paper": ld.RobotParams.paper(), "printer": PRINTER}
 F_EXT = [5.0, 0.0, 0.0]
 

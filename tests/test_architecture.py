@@ -18,11 +18,10 @@ from lindelta.controllers import CONTROLLERS
 from lindelta.plants import PLANTS
 from lindelta.trajectories import TRAJECTORIES
 
+from robots import PRINTER
+
 DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 ROBOT = ld.RobotParams.paper()
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
 
 
 def blocks() -> dict:

@@ -22,9 +22,8 @@ from lindelta.cli import main
 from lindelta.config import load_robot
 from lindelta.errors import ConfigError, WorkspaceError
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+from robots import PRINTER
+
 PAPER = ld.RobotParams()
 ROBOTS = [pytest.param(PAPER, id="paper"), pytest.param(PRINTER, id="printer")]
 

@@ -23,16 +23,14 @@ import re
 import numpy as np
 import pytest
 
-import lindelta as ld
 from lindelta.calibration.data import write_csv
 from lindelta.calibration.plan import plan, workspace_grid
 from lindelta.calibration.study import simulate_full, simulate_probe
 from lindelta.cli import main
 from lindelta.geometry import Geometry, GeometryErrors
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+from robots import PRINTER
+
 STEPPERS = ("stepper_a", "stepper_b", "stepper_c")
 TOWER = {"stepper_a": 1, "stepper_b": 0, "stepper_c": 2}      # lindelta tower index
 

@@ -8,7 +8,6 @@ import re
 import numpy as np
 import pytest
 
-import lindelta as ld
 from lindelta import kinematics as kin
 from lindelta.calibration.data import check_probe, read_measurements, to_klipper_frame, write_csv
 from lindelta.calibration.estimate import fit
@@ -19,9 +18,8 @@ from lindelta.cli import main
 from lindelta.errors import ConfigError
 from lindelta.geometry import Geometry, GeometryErrors
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+from robots import PRINTER
+
 ZB = PRINTER.z_max
 ERR = GeometryErrors(dq0=(6e-4, -3e-4, 2e-4), da=(4e-4, -5e-4, 1e-4),
                      dtheta=(0.003, -0.004, 0.002))

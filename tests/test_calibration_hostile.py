@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-import lindelta as ld
 from lindelta import kinematics as kin
 from lindelta.calibration.data import read_measurements, write_csv
 from lindelta.calibration.estimate import FitError, fit
@@ -17,9 +16,8 @@ from lindelta.cli import main
 from lindelta.errors import ConfigError
 from lindelta.geometry import Geometry, GeometryErrors
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+from robots import PRINTER
+
 FULL = ("q1_m", "q2_m", "q3_m", "x_m", "y_m", "z_m")
 ERR = GeometryErrors.random(np.random.default_rng(7))
 

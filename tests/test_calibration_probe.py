@@ -8,16 +8,14 @@ import math
 import numpy as np
 import pytest
 
-import lindelta as ld
 from lindelta.calibration.data import check_probe, write_csv
 from lindelta.calibration.estimate import fit
 from lindelta.calibration.study import simulate_probe
 from lindelta.cli import main
 from lindelta.geometry import GROUPS, Geometry, GeometryErrors
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+from robots import PRINTER
+
 ZB = PRINTER.z_max
 
 

@@ -135,3 +135,25 @@ def test_excite_respects_the_files_speed_limit(tmp_path, capsys):
         code = exc.code
     err = capsys.readouterr().err
     assert code == 2 and "--v-max 0.5 m/s is above the speed_limit" in err, err
+
+
+@pytest.mark.parametrize("line,words", [
+    ("speed_limit = 300.0", "speed_limit: 300 m/s is beyond 50 m/s and looks like mm/s"),
+    ("speed_limit = [0.5, 0.5]", "speed_limit: must be a list of 3 numbers"),
+    ("speed_limit = -0.5", "speed_limit: must be > 0"),
+    ("force_limit = 4e6", "force_limit: 4e+06 N is beyond 100000 N"),
+    ("speed_limt = 0.5", "[actuators] speed_limt: unknown key; did you mean 'speed_limit'?"),
+])
+def test_excite_reads_actuators_as_cycle_does(tmp_path, line, words):
+    """excite reads [actuators] through the planning commands' reader: a
+    speed in mm/s, a bad shape, a misspelt key are refused before any design,
+    in one line naming the file and the key."""
+    from lindelta.errors import ConfigError
+    from lindelta.identification.cli import actuator_limits
+
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text(f"[robot]\nz_min = 0.3411\n\n[actuators]\n{line}\n")
+    with pytest.raises(ConfigError) as exc:
+        actuator_limits(cfg)
+    assert str(exc.value).startswith(f"{cfg}: ") and words in str(exc.value), str(exc.value)
+    assert "\n" not in str(exc.value)

@@ -128,7 +128,7 @@ def _run_plan(args) -> int:
                 f"--poses {n}: the {mode}-mode plan chooses among {cand.shape[0]} reachable "
                 f"candidate poses (docs/calibration.md, section 4), so at most {cand.shape[0]}",
                 keys=("poses",))
-        plans.append((mode, n, *plan(robot, mode, n, names, args.noise, zb)))
+        plans.append((mode, n, *plan(robot, mode, n, names, args.noise, zb, cand=cand)))
     out = OutputDir(args.out, force=args.force)
     out.start()
     summary = {"config": str(args.plan), "bed_z_m": zb, "frame": "lindelta", "modes": {}}

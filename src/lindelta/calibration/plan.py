@@ -148,8 +148,10 @@ def greedy_d_optimal(blocks: np.ndarray, n: int, delta: float = 1e-9) -> list:
 
 
 def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float = 1e-5,
-         z_bed: float | None = None, n_xy: int = 11, n_z: int = 6):
-    """Propose ``n_poses`` measurement poses for ``mode``.
+         z_bed: float | None = None, n_xy: int = 11, n_z: int = 6, cand=None):
+    """Propose ``n_poses`` measurement poses for ``mode``, chosen among
+    ``cand`` (C, 3) m, the candidate poses (default :func:`candidates` of
+    ``mode``, ``z_bed``, ``n_xy``, ``n_z``: pass them when already built).
 
     Returns
     -------
@@ -158,7 +160,9 @@ def plan(robot: RobotParams, mode: str, n_poses: int, names=NAMES, noise: float 
     ident : Identifiability of the proposed set at ``noise``
     """
     with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see estimate.fit)
-        return _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z)
+        if cand is None:
+            cand = candidates(robot, mode, z_bed, n_xy, n_z)
+        return _plan(robot, mode, n_poses, names, noise, np.asarray(cand, dtype=float))
 
 
 def candidates(robot: RobotParams, mode: str, z_bed: float | None = None, n_xy: int = 11,
@@ -174,8 +178,7 @@ def candidates(robot: RobotParams, mode: str, z_bed: float | None = None, n_xy: 
     raise ParameterError(f"mode must be 'full' or 'probe', got {mode!r}", keys=("mode",))
 
 
-def _plan(robot, mode, n_poses, names, noise, z_bed, n_xy, n_z):
-    cand = candidates(robot, mode, z_bed, n_xy, n_z)
+def _plan(robot, mode, n_poses, names, noise, cand):
     geom = Geometry(robot)
     q = kin.inverse(robot, cand)
     _, J = residual_jacobian(geom, mode, q, cand, cand[0, 2])

@@ -40,26 +40,43 @@ def actuator_limits(path, v_max=None, f_max=None):
     """(v_max m/s, f_max N, where each came from) for ``excite``: the file's
     ``[actuators]`` speed_limit and force_limit (one value or one per rail:
     the smallest) unless a smaller one is given; a larger one is refused,
-    since the file says the actuators cannot do it."""
-    from .._util import read_toml
-    from ..errors import ConfigError
+    since the file says the actuators cannot do it.
 
-    data = read_toml(path, "config")
-    act = data.get("actuators") if isinstance(data, dict) else None
-    act = act if isinstance(act, dict) else {}
+    The file is read as ``workspace`` and ``cycle`` read it
+    (:func:`lindelta.cycle.read_robot_file`: unknown tables and keys are
+    refused), each limit is checked by the schema's
+    :func:`~lindelta.schema.scalar_or_vec3`, and a limit beyond
+    :data:`lindelta.cycle.MAX_SPEED` or :data:`~lindelta.cycle.MAX_FORCE` is
+    refused as ``cycle`` refuses it (a speed in mm/s, a force no carriage
+    is driven with)."""
+    from ..cycle import MAX_FORCE, MAX_SPEED, read_robot_file
+    from ..errors import ConfigError
+    from ..schema import Invalid, scalar_or_vec3
+
+    _, data, src = read_robot_file(path)
+    act = data.get("actuators") or {}
+    check = scalar_or_vec3(positive=True)
+    beyond = {"speed_limit": (MAX_SPEED, "and looks like mm/s; lindelta reads m/s (a fast belt "
+                                         "drive: 3 m/s)"),
+              "force_limit": (MAX_FORCE, "more than any linear delta's carriage is driven with; "
+                                         "give the actuators' peak force in N (a NEMA 17 on a "
+                                         "GT2 belt: about 40 N)")}
     out = []
     for key, opt, given, dflt, unit in (("speed_limit", "--v-max", v_max, DEFAULT_V_MAX, "m/s"),
                                         ("force_limit", "--f-max", f_max, DEFAULT_F_MAX, "N")):
         raw = act.get(key)
         file_v = None
         if raw is not None:
-            vals = raw if isinstance(raw, list) else [raw]
-            if not (len(vals) in (1, 3) and all(isinstance(v, (int, float)) and not
-                                                isinstance(v, bool) and math.isfinite(v) and v > 0
-                                                for v in vals)):
-                raise ConfigError(f"{path}: [actuators] {key}: one positive number or a list of 3 "
-                                  f"({unit}), got {raw!r}", source=str(path), table="actuators",
-                                  key=key)
+            try:
+                vals = check(raw)
+            except Invalid as exc:
+                raise ConfigError(f"{src}: [actuators] {key}: {exc} ({unit})", source=src,
+                                  table="actuators", key=key) from None
+            vals = vals if isinstance(vals, list) else [vals]
+            cap, why = beyond[key]
+            if max(vals) > cap:
+                raise ConfigError(f"{src}: [actuators] {key}: {max(vals):g} {unit} is beyond "
+                                  f"{cap:g} {unit} {why}", source=src, table="actuators", key=key)
             file_v = float(min(vals))
         if given is not None and file_v is not None and given > file_v:
             raise ConfigError(f"{opt} {given:g} {unit} is above the {key} of {path} "
