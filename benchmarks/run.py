@@ -5,7 +5,8 @@
 
 Sections: the core loop and sweeps (issue 4), the plug-in design against the
 commit before it (issue 8: side by side in a git worktree), controllers
-(issue 9), identification (10), planning (11) and calibration (12).
+(issue 9), identification (10), planning (11), calibration (12) and the
+start-up of calibrate and identify against commit 52e2b0e (commands.py).
 
 Every number is a median over repeated measurements taken in this process;
 every ratio compares two things measured side by side, interleaved, in the
@@ -387,6 +388,7 @@ from calibration import bench_calibration  # noqa: E402  (issue 12)
 from figures import bench_figures  # noqa: E402  (issue 8)
 from against_commit import bench_side_by_side  # noqa: E402  (issue 8)
 from controllers import bench_controllers  # noqa: E402  (issue 9: laws, 10-s runs, compare)
+from commands import bench_commands  # noqa: E402  (start-up of calibrate and identify)
 
 #: name -> (section of BENCHMARKS.md, function returning rows)
 BENCHES = {
@@ -403,6 +405,7 @@ BENCHES = {
     "identification": ("Identification and adaptive control (issue 10)", bench_identification),
     "planning": ("Workspace, time-optimal motion, cycle (issue 11)", bench_planning),
     "calibration": ("Geometric calibration (issue 12)", bench_calibration),
+    "commands": ("Start-up of short commands, side by side with 52e2b0e", bench_commands),
 }
 
 

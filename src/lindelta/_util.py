@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 __all__ = ["show", "is_real", "nearest", "suggest", "jsonable", "NotJSONError", "read_toml", "real_number",
-           "read_bounded", "provenance", "package_version"]
+           "read_bounded", "provenance", "package_version", "Layout"]
 
 
 def show(v) -> str:
@@ -267,3 +267,43 @@ def provenance() -> dict:
         "processor_count": os.cpu_count(),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+class Layout:
+    """The fields of a packed float vector (a control law's ``params``, a
+    plant's ``pf``), declared once by name and size, in order.
+
+    ``bounds`` holds each field's offset and then the total size, for
+    module-level constants that the compiled kernels index with (numba
+    freezes module globals into the machine code, as it did the numbers
+    written by hand), and :meth:`pack` builds the vector from the values.
+
+    >>> L = Layout(rp=17, coef=5, kp=9)
+    >>> L.bounds
+    (0, 17, 22, 31)
+    """
+
+    def __init__(self, **sizes: int):
+        self.sizes = {k: int(n) for k, n in sizes.items()}
+        bounds = [0]
+        for n in self.sizes.values():
+            bounds.append(bounds[-1] + n)
+        self.bounds = tuple(bounds)
+        self.size = bounds[-1]
+
+    def pack(self, *values) -> np.ndarray:
+        """The float vector of the fields' ``values``, in the layout's order;
+        ValueError when a value's size is not its field's."""
+        if len(values) != len(self.sizes):
+            raise ValueError(f"{len(values)} values for the {len(self.sizes)} fields "
+                             f"{', '.join(self.sizes)}")
+        out = np.empty(self.size)
+        for (name, n), start, v in zip(self.sizes.items(), self.bounds, values):
+            v = np.asarray(v, dtype=float).ravel()
+            if v.size != n:
+                raise ValueError(f"packed field {name!r}: {v.size} values, the layout has {n}")
+            out[start:start + n] = v
+        return out
+
+    def __repr__(self):
+        return "Layout(" + ", ".join(f"{k}={n}" for k, n in self.sizes.items()) + ")"

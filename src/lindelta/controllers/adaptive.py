@@ -31,19 +31,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._util import Layout
 from ..dynamics import DynamicModel, RigidRodModel
 from ..errors import ParameterError
 from ..regressor import PARAMETRISATIONS, physical_parameters, sl_regressor_at
-from ..params import RobotParams
+from ..params import N_DYNAMICS, RobotParams
 from ..schema import Field, Schema, choice, gain, real
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
 #: names of the nine adapted parameters, in state order
 NAMES = PARAMETRISATIONS["exact"].names
 
-# packed parameters: rp (17) | T (11 x 9 = 99) | Kd (9) | Lam (9) | Gamma (9) | lower (9)
-# | upper (9) | fmax (3) | v_c (1)
-_RP, _T, _KD, _LA, _GA, _LO, _HI, _FM, _VC, _N = 0, 17, 116, 125, 134, 143, 152, 161, 164, 165
+#: the packed parameters: the robot, T (11 x 9, the full regressor's columns to the nine
+#: adapted parameters), Kd, Lambda, Gamma, the lower and upper bounds, the force limit, v_c
+PARAMS = Layout(rp=N_DYNAMICS, T=11 * 9, kd=9, lam=9, gamma=9, lower=9, upper=9, fmax=3, v_c=1)
+_RP, _T, _KD, _LA, _GA, _LO, _HI, _FM, _VC, _N = PARAMS.bounds
 #: state: theta_hat (9) | t of the last call | 1 once started
 _STATE = 11
 
@@ -201,9 +203,8 @@ class AdaptiveComputedTorque(Controller):
 
     def pack(self):
         T = PARAMETRISATIONS["exact"].full_matrix()
-        return np.concatenate([self.model.robot.packed, T.ravel(), self.kd.ravel(),
-                               self.lam.ravel(), self.gamma, self.lower, self.upper,
-                               self.force_limit, [self.coulomb_velocity]])
+        return PARAMS.pack(self.model.robot.packed, T, self.kd, self.lam, self.gamma, self.lower,
+                           self.upper, self.force_limit, self.coulomb_velocity)
 
     def initial_state(self):
         return np.r_[self.theta0, 0.0, 0.0]

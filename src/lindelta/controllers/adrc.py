@@ -22,14 +22,16 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, optional, real, scalar_or_vec3
 from . import _eso, _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, law
 
-# params: m (3) | Kp (3) | Kd (3) | fmax (3) | omega_o
-_M, _KP, _KD, _FM, _WO, _N = 0, 3, 6, 9, 12, 13
+#: the packed parameters: the masses, Kp, Kd, the force limit, the observer bandwidth
+PARAMS = Layout(m=3, kp=3, kd=3, fmax=3, omega_o=1)
+_M, _KP, _KD, _FM, _WO, _N = PARAMS.bounds
 
 
 @law
@@ -119,7 +121,7 @@ class ADRC(Controller):
         return cls(30.0, 150.0, 1.0, MassSplitModel(robot))
 
     def pack(self):
-        return np.concatenate([self.mass, self.kp, self.kd, self.force_limit, [self.omega_o]])
+        return PARAMS.pack(self.mass, self.kp, self.kd, self.force_limit, self.omega_o)
 
     def __repr__(self):
         return (f"ADRC(omega_c={self.omega_c.tolist()}, omega_o={self.omega_o}, "

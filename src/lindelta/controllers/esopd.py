@@ -20,14 +20,18 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, real
 from . import _eso, _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
-# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | omega_o
-_RP, _CO, _KP, _KV, _FM, _WO, _N = 0, 17, 22, 31, 40, 43, 44
+#: the packed parameters: the robot, the model's coefficients, Kp, Kv, the force limit,
+#: the observer bandwidth
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, kp=9, kv=9, fmax=3, omega_o=1)
+_RP, _CO, _KP, _KV, _FM, _WO, _N = PARAMS.bounds
 
 
 @law
@@ -114,8 +118,8 @@ class ESOPDPlus(Controller):
         return cls(MassSplitModel(robot), 1500.0, 200.0, 200.0)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
-                               self.kv.ravel(), self.force_limit, [self.omega_o]])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.kp, self.kv,
+                           self.force_limit, self.omega_o)
 
     def __repr__(self):
         return (f"ESOPDPlus({self.model!r}, kp={gain_text(self.kp)}, kv={gain_text(self.kv)}, "

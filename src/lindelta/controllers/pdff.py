@@ -24,15 +24,19 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, boolean
 from . import _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
-# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3) | advance (0 or 1)
+#: the packed parameters: the robot, the model's coefficients, Kp, Kv, the force limit,
+#: the hold compensation (0 or 1)
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, kp=9, kv=9, fmax=3, advance=1)
 # state: qdd_d at the previous call (3) | t_prev | started
-_RP, _CO, _KP, _KV, _FM, _AD, _N = 0, 17, 22, 31, 40, 43, 44
+_RP, _CO, _KP, _KV, _FM, _AD, _N = PARAMS.bounds
 
 
 @law
@@ -135,9 +139,8 @@ class PDFeedforward(Controller):
         return cls(RigidRodModel(robot), omega_n=30.0, zeta=1.0)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
-                               self.kv.ravel(), self.force_limit,
-                               [1.0 if self.hold_compensation else 0.0]])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.kp, self.kv,
+                           self.force_limit, 1.0 if self.hold_compensation else 0.0)
 
     def __repr__(self):
         return (f"PDFeedforward({self.model!r}, kp={gain_text(self.kp)}, "

@@ -16,14 +16,17 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel
 from ..errors import ParameterError
 from ..schema import Schema
 from . import _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
-# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
-_RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
+#: the packed parameters: the robot, the model's coefficients, Kp, Kv, the force limit
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, kp=9, kv=9, fmax=3)
+_RP, _CO, _KP, _KV, _FM, _N = PARAMS.bounds
 
 
 @law
@@ -31,7 +34,7 @@ def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
     zero = np.zeros(3)
     W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
     st = K.terms_into(params[_RP:_CO], params[_CO:_KP], q, zero, W)
-    M, c, G = W[2], W[4, 1], W[4, 2]
+    G = W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
@@ -79,8 +82,8 @@ class PDGravity(_gains.ModelGainsConfig, Controller):
         return cls(RigidRodModel(robot), omega_n=30.0, zeta=1.0)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
-                               self.kv.ravel(), self.force_limit])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.kp, self.kv,
+                           self.force_limit)
 
     def __repr__(self):
         return (f"PDGravity({self.model!r}, kp={gain_text(self.kp)}, kv={gain_text(self.kv)}, "

@@ -16,20 +16,24 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
 from ..schema import REQUIRED, Field, Schema, gain
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
-# params: Kp (9) | Ki (9) | Kd (9) | fmax (3); state: integral (3) | t_prev | started
+#: the packed parameters: Kp, Ki, Kd, the force limit
+PARAMS = Layout(kp=9, ki=9, kd=9, fmax=3)
+_KP, _KI, _KD, _FM, _N = PARAMS.bounds
+# state: integral (3) | t_prev | started
 
 
 @law
 def pid_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    Kp = params[0:9].reshape((3, 3))
-    Ki = params[9:18].reshape((3, 3))
-    Kd = params[18:27].reshape((3, 3))
+    Kp = params[_KP:_KI].reshape((3, 3))
+    Ki = params[_KI:_KD].reshape((3, 3))
+    Kd = params[_KD:_FM].reshape((3, 3))
     dt = t - state[3] if state[4] > 0.0 else 0.0
     S = np.empty((3, 3))  # e, e' and the new integral
-    K.pid_command_into(Kp, Ki, Kd, params[27:30], q, qd, qr, qdr, state[0:3], dt, f, S)
+    K.pid_command_into(Kp, Ki, Kd, params[_FM:_N], q, qd, qr, qdr, state[0:3], dt, f, S)
     for i in range(3):
         state[i] = S[2, i]
     state[3] = t
@@ -67,8 +71,7 @@ class PID(Controller):
         self.reset()
 
     def pack(self):
-        return np.concatenate([self.kp.ravel(), self.ki.ravel(), self.kd.ravel(),
-                               self.force_limit])
+        return PARAMS.pack(self.kp, self.ki, self.kd, self.force_limit)
 
     @property
     def integral(self) -> np.ndarray:

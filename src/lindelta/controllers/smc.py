@@ -27,14 +27,18 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, scalar_or_vec3
 from . import _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, law
 
-# params: rp (17) | coef (5) | Lambda (3) | beta = k / phi (3) | k (3) | fmax (3)
-_RP, _CO, _LA, _BE, _K, _FM, _N = 0, 17, 22, 25, 28, 31, 34
+#: the packed parameters: the robot, the model's coefficients, Lambda, beta = k / phi, k,
+#: the force limit
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, lam=3, beta=3, k=3, fmax=3)
+_RP, _CO, _LA, _BE, _K, _FM, _N = PARAMS.bounds
 
 
 @law
@@ -143,8 +147,8 @@ class SlidingMode(Controller):
         return cls(MassSplitModel(robot), 30.0, omega_n=40.0, zeta=1.25)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.lam, self.beta,
-                               self.k, self.force_limit])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.lam, self.beta, self.k,
+                           self.force_limit)
 
     def __repr__(self):
         return (f"SlidingMode({self.model!r}, k={self.k.tolist()}, lam={self.lam.tolist()}, "

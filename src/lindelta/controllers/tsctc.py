@@ -20,14 +20,17 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel
 from ..errors import ParameterError
 from ..schema import Schema
 from . import _gains
 from .base import FORCE_LIMIT, Controller, as_force_limit, as_gain, gain_text, law
 
-# params: rp (17) | coef (5) | Kp (9) | Kv (9) | fmax (3)
-_RP, _CO, _KP, _KV, _FM, _N = 0, 17, 22, 31, 40, 43
+#: the packed parameters: the robot, the model's coefficients, Kp, Kv, the force limit
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, kp=9, kv=9, fmax=3)
+_RP, _CO, _KP, _KV, _FM, _N = PARAMS.bounds
 
 
 @law
@@ -109,8 +112,8 @@ class TaskSpaceCTC(_gains.ModelGainsConfig, Controller):
         return cls(MassSplitModel(robot), 1500.0, 200.0)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
-                               self.kv.ravel(), self.force_limit])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.kp, self.kv,
+                           self.force_limit)
 
     def __repr__(self):
         return (f"TaskSpaceCTC({self.model!r}, kp={gain_text(self.kp)}, "

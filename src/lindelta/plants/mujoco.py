@@ -32,6 +32,7 @@ from .. import _kernels as K
 from .. import status as S
 from .._ffi import call_void2, carray, f8_ptr
 from .._jit import kernel
+from .._util import Layout
 from ..errors import LindeltaError, ParameterError, WorkspaceError
 from ..params import RobotParams
 from ..schema import Field, Invalid, Schema, array, choice, optional, real
@@ -117,24 +118,32 @@ DEFAULT_TILT_LIMIT = 1e-3
 # --------------------------------------------------------------------------- #
 # the plant
 #
-# pi: m, d, mj_step, mj_kinematics, qpos, qvel, ctrl, site_xpos (addresses),
-#     nq, nv, nsite, qa (3), va (3), pq, s1 (6), s2 (6), nlim, lim_adr (nlim),
-#     qfrc_applied (address)
-# pf: residual limit, tilt limit, ctrl limit, lim lo/hi (2 nlim)
-_PI_QA, _PI_VA, _PI_PQ, _PI_S1, _PI_S2, _PI_NLIM = 11, 14, 17, 18, 24, 30
+#: the plant's packed integers: the addresses of the model, the data, mj_step,
+#: mj_kinematics, qpos, qvel, ctrl and site_xpos, then nq, nv, nsite, the slide
+#: joints' qpos and dof addresses, the platform's qpos address, the rod-end
+#: site pairs, the number of limited hinges; after them the hinges' qpos
+#: addresses (nlim) and the address of qfrc_applied
+PI = Layout(model=1, data=1, mj_step=1, mj_kinematics=1, qpos=1, qvel=1, ctrl=1, site_xpos=1,
+            nq=1, nv=1, nsite=1, qa=3, va=3, pq=1, s1=6, s2=6, nlim=1)
+(_PI_M, _PI_D, _PI_STEP, _PI_KIN, _PI_QPOS, _PI_QVEL, _PI_CTRL, _PI_SITE, _PI_NQ, _PI_NV,
+ _PI_NSITE, _PI_QA, _PI_VA, _PI_PQ, _PI_S1, _PI_S2, _PI_NLIM, _PI_LIM) = PI.bounds
+#: the plant's packed floats: the residual, tilt and control limits; after them the
+#: limited hinges' (low, high) pairs (2 nlim)
+PF = Layout(residual_limit=1, tilt_limit=1, ctrl_limit=1)
+_PF_GAP, _PF_TILT, _PF_CTRL, _PF_LIM = PF.bounds
 
 
 @kernel(signature=READ_SIG)
 def mujoco_read(pf, pi, q, qd, p, diag, info):
-    qpos = carray(f8_ptr(pi[4]), pi[8])
-    qvel = carray(f8_ptr(pi[5]), pi[9])
-    sx = carray(f8_ptr(pi[7]), 3 * pi[10])
+    qpos = carray(f8_ptr(pi[_PI_QPOS]), pi[_PI_NQ])
+    qvel = carray(f8_ptr(pi[_PI_QVEL]), pi[_PI_NV])
+    sx = carray(f8_ptr(pi[_PI_SITE]), 3 * pi[_PI_NSITE])
     pq = pi[_PI_PQ]
     for i in range(3):
         q[i] = qpos[pi[_PI_QA + i]]
         qd[i] = qvel[pi[_PI_VA + i]]
         p[i] = qpos[pq + i]
-    call_void2(pi[3], pi[0], pi[1])  # mj_kinematics: site positions of this qpos
+    call_void2(pi[_PI_KIN], pi[_PI_M], pi[_PI_D])  # mj_kinematics: site positions of this qpos
     best = 0.0
     for k in range(6):
         a = 3 * pi[_PI_S1 + k]
@@ -157,18 +166,18 @@ def mujoco_read(pf, pi, q, qd, p, diag, info):
     for i in range(3):
         if not (np.isfinite(q[i]) and np.isfinite(qd[i]) and np.isfinite(p[i])):
             return S.DIVERGED
-    if gap > pf[0]:
+    if gap > pf[_PF_GAP]:
         info[0] = gap
-        info[1] = pf[0]
+        info[1] = pf[_PF_GAP]
         return S.CONSTRAINT_GAP
-    if tilt > pf[1]:
+    if tilt > pf[_PF_TILT]:
         info[0] = tilt
-        info[1] = pf[1]
+        info[1] = pf[_PF_TILT]
         return S.TILT
     nlim = pi[_PI_NLIM]
     for j in range(nlim):
-        x = qpos[pi[_PI_NLIM + 1 + j]]
-        if x < pf[3 + 2 * j] or x > pf[4 + 2 * j]:
+        x = qpos[pi[_PI_LIM + j]]
+        if x < pf[_PF_LIM + 2 * j] or x > pf[_PF_LIM + 1 + 2 * j]:
             info[0] = j
             info[1] = x
             return S.JOINT_LIMIT
@@ -177,9 +186,9 @@ def mujoco_read(pf, pi, q, qd, p, diag, info):
 
 @kernel(signature=STEP_SIG)
 def mujoco_step(pf, pi, f, fe, n, f_applied, info):
-    ctrl = carray(f8_ptr(pi[6]), 3)
-    qfrc = carray(f8_ptr(pi[_PI_NLIM + 1 + pi[_PI_NLIM]]), pi[9])
-    lim = pf[2]
+    ctrl = carray(f8_ptr(pi[_PI_CTRL]), 3)
+    qfrc = carray(f8_ptr(pi[_PI_LIM + pi[_PI_NLIM]]), pi[_PI_NV])
+    lim = pf[_PF_CTRL]
     for i in range(3):
         if not abs(fe[i]) <= _MJ_MAXVAL:
             return S.BAD_CTRL
@@ -194,7 +203,7 @@ def mujoco_step(pf, pi, f, fe, n, f_applied, info):
         f_applied[i] = x
         ctrl[i] = x
     for _ in range(n):
-        call_void2(pi[2], pi[0], pi[1])
+        call_void2(pi[_PI_STEP], pi[_PI_M], pi[_PI_D])
     return S.OK
 
 

@@ -17,6 +17,8 @@ import numpy as np
 from .. import _kernels as K
 from .. import status as S
 from .._jit import kernel
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import RigidRodModel
 from ..errors import ParameterError
 from ..schema import Field, Schema, real
@@ -25,8 +27,10 @@ from .base import COMMON, READ_SIG, STEP_SIG, Plant, check_reset_state
 #: real-axis stability limit of classical RK4, |lambda dt| <= 2.785
 RK4_REAL_LIMIT = 2.785
 
-# pf layout: rp (17) | coef (5) | visc (3) | coul (3) | v_c | dt | q (3) | qd (3)
-_RP, _CO, _VI, _CU, _VC, _DT, _Q, _QD, _N = 0, 17, 22, 25, 28, 29, 30, 33, 36
+#: the plant's packed floats: the robot, the model's coefficients, viscous and Coulomb
+#: friction, v_c, the RK4 step, then the state q, qd
+PF = Layout(rp=N_DYNAMICS, coef=5, viscous=3, coulomb=3, v_c=1, dt=1, q=3, qd=3)
+_RP, _CO, _VI, _CU, _VC, _DT, _Q, _QD, _N = PF.bounds
 
 
 @kernel(signature=READ_SIG)
