@@ -40,26 +40,8 @@ GROUPS = ("dtheta", "da", "dq0", "tilt_r", "tilt_t", "dL")
 #: Physical kind of each group: "angle" (rad) or "length" (m).
 KIND = {"dtheta": "angle", "da": "length", "dq0": "length", "tilt_r": "angle",
         "tilt_t": "angle", "dL": "length"}
-#: Human description of each group.
-DESCRIPTION = {
-    "dtheta": "tower angle error",
-    "da": "tower (rail) radius error",
-    "dq0": "carriage zero offset along the rail",
-    "tilt_r": "rail tilt, radial (outwards with height)",
-    "tilt_t": "rail tilt, tangential (along t_i with height)",
-    "dL": "rod length error of the parallelogram",
-}
 NAMES = tuple(f"{g}_{i}" for g in GROUPS for i in (1, 2, 3))
 N_PARAMS = len(NAMES)
-
-
-def param_index(name: str) -> int:
-    """Index of parameter ``name`` (e.g. ``"dL_2"``) in the vector form."""
-    try:
-        return NAMES.index(name)
-    except ValueError:
-        raise ParameterError(f"unknown calibration parameter {name!r}; parameters are "
-                             f"{', '.join(NAMES)}") from None
 
 
 def param_kind(name: str) -> str:

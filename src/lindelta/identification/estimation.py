@@ -479,8 +479,6 @@ def _bounded_fit(W, F, sample):
     """Bounded least squares (all parameters >= 0) on the column-normalised
     W; returns (theta, HAC standard errors, white-noise standard errors,
     active-bound mask, HAC bandwidth in samples)."""
-    from scipy.optimize import lsq_linear
-
     n = W.shape[1]
     scale = R.column_scales(W)
     A = W / scale
@@ -488,6 +486,8 @@ def _bounded_fit(W, F, sample):
     x = np.linalg.solve(G, A.T @ F)     # unconstrained (cond(G) = cond(A)^2 <= 1e6 here)
     active = np.zeros(n, dtype=bool)
     if (x < 0).any():                   # a bound is active: bounded least squares
+        from scipy.optimize import lsq_linear  # only then: scipy.optimize's import is slow
+
         res = lsq_linear(A, F, bounds=(np.zeros(n), np.full(n, np.inf)), method="bvls")
         x, active = np.maximum(res.x, 0.0), res.active_mask != 0
     theta = x / scale
