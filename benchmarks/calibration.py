@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -26,9 +28,8 @@ from lindelta.geometry import Geometry, GeometryErrors
 from lindelta.calibration.plan import workspace_grid
 from lindelta.calibration.study import simulate_full, simulate_probe
 
-PRINTER = ld.RobotParams(a=0.12, c=0.02, d=0.03, L=0.25, z_min=0.25, z_max=0.45, m_p=0.1,
-                         m_s=0.15, m_l=0.02, gravity=(0, 0, -9.81), rod_radius=0.003,
-                         parallelogram_width=0.04)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from robots import PRINTER  # noqa: E402  (the printer-sized robot of the tests)
 
 
 def one(robot, mode, seed, n=200):

@@ -3,7 +3,7 @@
     python benchmarks/commands.py [--base 52e2b0e] [--rounds 5]
 
 `lindelta calibrate` of 200 generated full-mode measurements (the
-printer-sized robot) and `lindelta identify` of a generated 60-s, 1-kHz
+printer-sized robot of tests/robots.py) and `lindelta identify` of a generated 60-s, 1-kHz
 log (the paper's robot, CTC on the rigid-rod plant with friction), each in
 a fresh process, ``python -m lindelta`` with ``PYTHONPATH`` the tree's
 ``src``. The goal: at most 1 s beyond the command's work.
@@ -37,22 +37,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: the printer-sized robot of the calibration tests and benchmarks
-PRINTER_TOML = """[robot]
-a = 0.12
-c = 0.02
-d = 0.03
-L = 0.25
-z_min = 0.25
-z_max = 0.45
-m_p = 0.1
-m_s = 0.15
-m_l = 0.02
-gravity = [0.0, 0.0, -9.81]
-rod_radius = 0.003
-parallelogram_width = 0.04
-"""
-
 #: data generation, run once with this checkout
 GENERATE = r"""
 import json, sys
@@ -68,7 +52,14 @@ from lindelta.geometry import Geometry, GeometryErrors
 from lindelta.identification import estimation as S
 sys.path.insert(0, sys.argv[2])
 from identification_common import PAPER, TRUE_PAPER, excitation
+from robots import PRINTER
 out = Path(sys.argv[1])
+
+def robot_file(path, robot):
+    lines = ["[robot]"] + [f"{k} = {json.dumps(v)}" for k, v in robot.to_dict().items()]
+    path.write_text("\n".join(lines) + "\n")
+
+robot_file(out / "printer.toml", PRINTER)
 robot = load_robot(out / "printer.toml")
 rng = np.random.default_rng(0)
 true = Geometry(robot, GeometryErrors.random(rng))
@@ -82,8 +73,7 @@ plant = ld.plants.make_plant("rigid-rod", TRUE_PAPER, viscous=[2.0, 2.5, 1.8],
 res = ld.simulate(plant, ld.ComputedTorque(ld.MassSplitModel(PAPER, 0.5), 1500, 200), tr,
                   duration=60.0, start=list(tr.start))
 S.write_log(out / "log.csv", res.t, res.q, res.f)
-lines = ["[robot]"] + [f"{k} = {json.dumps(v)}" for k, v in PAPER.to_dict().items()]
-(out / "paper.toml").write_text("\n".join(lines) + "\n")
+robot_file(out / "paper.toml", PAPER)
 """
 
 #: the command twice in one process: the second call's wall time is the work
@@ -141,7 +131,6 @@ def measure(base: str = "52e2b0e", rounds: int = 5, base_dir: str | None = None)
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
         data.mkdir()
-        (data / "printer.toml").write_text(PRINTER_TOML)
         subprocess.run([sys.executable, "-c", GENERATE, str(data), str(ROOT / "tests")],
                        check=True, env=_env(ROOT / "src"), capture_output=True)
         cmds = {name: {t: commands(data, Path(tmp) / t)[name] for t in trees} for name in
