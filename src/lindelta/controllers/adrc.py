@@ -39,15 +39,13 @@ def adrc_law(t, q, qd, qr, qdr, qddr, params, state, f):
     st = _eso.eso_tick(t, q, qd, state, params[_WO])
     if st != 0:
         return st
-    out = np.empty(3)
     for i in range(3):
         u0 = (qddr[i] + params[_KP + i] * (qr[i] - state[i])
               + params[_KD + i] * (qdr[i] - state[3 + i]))
-        out[i] = params[_M + i] * (u0 - state[6 + i])
-    fs = K.saturate(out, params[_FM:_WO])
+        f[i] = params[_M + i] * (u0 - state[6 + i])
+    K.saturate_into(f, params[_FM:_WO], f)
     for i in range(3):
-        f[i] = fs[i]
-        state[9 + i] = fs[i] / params[_M + i]
+        state[9 + i] = f[i] / params[_M + i]
     return 0
 
 

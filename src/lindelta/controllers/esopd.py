@@ -39,7 +39,11 @@ def esopd_law(t, q, qd, qr, qdr, qddr, params, state, f):
     st = _eso.eso_tick(t, q, qd, state, params[_WO])
     if st != 0:
         return st
-    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    # K.terms_into's scratch (M, c, G in place), then e, e', a; the unsaturated
+    # force and M^-1 (for a clipped force)
+    W = np.empty((K.N_WORK + 3, 3, 3))
+    e, ed, a = W[K.N_WORK, 0], W[K.N_WORK, 1], W[K.N_WORK, 2]
+    out, b, Mi = W[K.N_WORK + 1, 0], W[K.N_WORK + 1, 1], W[K.N_WORK + 2]
     s2 = K.terms_into(params[_RP:_CO], params[_CO:_KP], q, qd, W)
     M, c, G = W[2], W[4, 1], W[4, 2]
     if s2 != K.OK:
@@ -48,18 +52,26 @@ def esopd_law(t, q, qd, qr, qdr, qddr, params, state, f):
         return 0
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
-    a = qddr + K.matvec3(Kv, qdr - qd) + K.matvec3(Kp, qr - q)
+    for i in range(3):
+        e[i] = qr[i] - q[i]
+        ed[i] = qdr[i] - qd[i]
+    for i in range(3):
+        a[i] = ((qddr[i] + (Kv[i, 0] * ed[0] + Kv[i, 1] * ed[1] + Kv[i, 2] * ed[2]))
+                + (Kp[i, 0] * e[0] + Kp[i, 1] * e[1] + Kp[i, 2] * e[2]))
     for i in range(3):
         a[i] -= state[6 + i]
-    out = K.matvec3(M, a) + c + G
-    fs = K.saturate(out, params[_FM:_WO])
+    for i in range(3):
+        out[i] = (M[i, 0] * a[0] + M[i, 1] * a[1] + M[i, 2] * a[2]) + c[i] + G[i]
+    K.saturate_into(out, params[_FM:_WO], f)
     clipped = False
     for i in range(3):
-        f[i] = fs[i]
-        if fs[i] != out[i]:
+        if f[i] != out[i]:
             clipped = True
     if clipped:  # the acceleration the model predicts for the force applied
-        a = K.solve3(M, fs - c - G)
+        for i in range(3):
+            b[i] = f[i] - c[i] - G[i]
+        K.inv3_into(M, Mi)
+        K.matvec3_into(Mi, b, a)
     for i in range(3):
         state[9 + i] = a[i]
     return 0

@@ -31,8 +31,11 @@ _RP, _CO, _KP, _KV, _FM, _N = PARAMS.bounds
 
 @law
 def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    zero = np.zeros(3)
-    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    # K.terms_into's scratch (M, c, G in place), then e, e' and a zero velocity
+    W = np.empty((K.N_WORK + 1, 3, 3))
+    e, ed, zero = W[K.N_WORK, 0], W[K.N_WORK, 1], W[K.N_WORK, 2]
+    for i in range(3):
+        zero[i] = 0.0
     st = K.terms_into(params[_RP:_CO], params[_CO:_KP], q, zero, W)
     G = W[4, 2]
     if st != K.OK:
@@ -41,8 +44,13 @@ def pdg_law(t, q, qd, qr, qdr, qddr, params, state, f):
         return 0
     Kp = params[_KP:_KV].reshape((3, 3))
     Kv = params[_KV:_FM].reshape((3, 3))
-    out = K.matvec3(Kp, qr - q) + K.matvec3(Kv, qdr - qd) + G
-    K.saturate_into(out, params[_FM:_N], f)
+    for i in range(3):
+        e[i] = qr[i] - q[i]
+        ed[i] = qdr[i] - qd[i]
+    for i in range(3):
+        f[i] = ((Kp[i, 0] * e[0] + Kp[i, 1] * e[1] + Kp[i, 2] * e[2])
+                + (Kv[i, 0] * ed[0] + Kv[i, 1] * ed[1] + Kv[i, 2] * ed[2])) + G[i]
+    K.saturate_into(f, params[_FM:_N], f)
     return 0
 
 

@@ -43,14 +43,14 @@ _RP, _CO, _LA, _BE, _K, _FM, _N = PARAMS.bounds
 
 @law
 def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    W = np.empty((K.N_WORK + 1, 3, 3))  # M, c, G in place (K.terms_into), then a
     st = K.terms_into(params[_RP:_CO], params[_CO:_LA], q, qd, W)
     M, c, G = W[2], W[4, 1], W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
         return 0
-    a = np.empty(3)
+    a = W[K.N_WORK, 0]
     for i in range(3):
         e = qr[i] - q[i]
         ed = qdr[i] - qd[i]
@@ -63,7 +63,9 @@ def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
         elif v < -k:
             v = -k
         a[i] = qddr[i] + lam * ed + v
-    K.saturate_into(K.matvec3(M, a) + c + G, params[_FM:_N], f)
+    for i in range(3):
+        f[i] = (M[i, 0] * a[0] + M[i, 1] * a[1] + M[i, 2] * a[2]) + c[i] + G[i]
+    K.saturate_into(f, params[_FM:_N], f)
     return 0
 
 
