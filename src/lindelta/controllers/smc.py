@@ -27,26 +27,30 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels as K
+from .._util import Layout
+from ..params import N_DYNAMICS
 from ..dynamics import DynamicModel, make_model
 from ..errors import ParameterError
 from ..schema import Field, Schema, scalar_or_vec3
 from . import _gains
 from .base import FORCE_LIMIT, Controller, law
 
-# params: rp (17) | coef (5) | Lambda (3) | beta = k / phi (3) | k (3) | fmax (3)
-_RP, _CO, _LA, _BE, _K, _FM, _N = 0, 17, 22, 25, 28, 31, 34
+#: the packed parameters: the robot, the model's coefficients, Lambda, beta = k / phi, k,
+#: the force limit
+PARAMS = Layout(rp=N_DYNAMICS, coef=5, lam=3, beta=3, k=3, fmax=3)
+_RP, _CO, _LA, _BE, _K, _FM, _N = PARAMS.bounds
 
 
 @law
 def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
-    W = np.empty((K.N_WORK, 3, 3))  # M, c, G in place (K.terms_into)
+    W = np.empty((K.N_WORK + 1, 3, 3))  # M, c, G in place (K.terms_into), then a
     st = K.terms_into(params[_RP:_CO], params[_CO:_LA], q, qd, W)
     M, c, G = W[2], W[4, 1], W[4, 2]
     if st != K.OK:
         for i in range(3):
             f[i] = np.nan
         return 0
-    a = np.empty(3)
+    a = W[K.N_WORK, 0]
     for i in range(3):
         e = qr[i] - q[i]
         ed = qdr[i] - qd[i]
@@ -59,7 +63,9 @@ def smc_law(t, q, qd, qr, qdr, qddr, params, state, f):
         elif v < -k:
             v = -k
         a[i] = qddr[i] + lam * ed + v
-    K.saturate_into(K.matvec3(M, a) + c + G, params[_FM:_N], f)
+    for i in range(3):
+        f[i] = (M[i, 0] * a[0] + M[i, 1] * a[1] + M[i, 2] * a[2]) + c[i] + G[i]
+    K.saturate_into(f, params[_FM:_N], f)
     return 0
 
 
@@ -134,8 +140,8 @@ class SlidingMode(_gains.ModelGainsConfig, Controller):
         return cls(MassSplitModel(robot), 30.0, omega_n=40.0, zeta=1.25)
 
     def pack(self):
-        return np.concatenate([self.model.robot.packed, self.model.coef, self.lam, self.beta,
-                               self.k, self.force_limit])
+        return PARAMS.pack(self.model.robot.packed, self.model.coef, self.lam, self.beta, self.k,
+                           self.force_limit)
 
     def __repr__(self):
         return (f"SlidingMode({self.model!r}, k={self.k.tolist()}, lam={self.lam.tolist()}, "
