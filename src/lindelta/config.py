@@ -192,7 +192,11 @@ class _Schema(dict):
         return self._value
 
     def table(self, name: str):
-        """The Schema (or Tagged) that resolves table ``name``."""
+        """The Schema (or Tagged) that resolves table ``name`` ([robot] without
+        building the others: a command that reads only the robot imports no
+        plug-in)."""
+        if name == "robot":
+            return ROBOT
         self._get()
         return self._tables[name]
 
@@ -304,10 +308,10 @@ def _check_top(ctx: _Ctx, d) -> dict:
     for k, v in d.items():
         if k in _TOP_KEYS or (k in PLANNING_TABLES and isinstance(v, dict)):
             continue
-        if k not in SCHEMA:
+        if k not in _TABLES:
             near = _nearest(k, allowed_top)
             what = f"table [{k}]" if isinstance(v, dict) else f"top-level key {k!r}"
-            hint = f"; did you mean [{near}]?" if near in SCHEMA else \
+            hint = f"; did you mean [{near}]?" if near in _TABLES else \
                 f"; did you mean {near!r}?" if near else ""
             raise ctx.error(None, None, f"unknown {what}{hint or ';'} allowed: "
                             + ", ".join(f"[{t}]" for t in _TABLES + PLANNING_TABLES)

@@ -9,9 +9,14 @@
 * :mod:`.study` - simulated study; :mod:`.cli` - ``lindelta calibrate``.
 """
 
-from .estimate import FitError, FitResult, Identifiability, fit, identifiability
-from ..geometry import NAMES, Geometry, GeometryErrors
-from .report import load_geometry
+from .._lazy import lazy_exports
 
 __all__ = ["Geometry", "GeometryErrors", "NAMES", "fit", "identifiability", "FitError",
            "FitResult", "Identifiability", "load_geometry"]
+
+# imported on first use: ``lindelta calibrate --help`` imports none of it
+__getattr__, __dir__ = lazy_exports(__name__, {
+    **{n: "estimate" for n in ("FitError", "FitResult", "Identifiability", "fit",
+                               "identifiability")},
+    **{n: "lindelta.geometry" for n in ("NAMES", "Geometry", "GeometryErrors")},
+    "load_geometry": "report"}, globals())

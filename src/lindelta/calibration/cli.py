@@ -13,8 +13,6 @@ from __future__ import annotations
 import argparse
 import math
 
-import numpy as np
-
 from ..errors import ConfigError, ParameterError
 
 
@@ -106,6 +104,8 @@ DEFAULT_POSES = {"full": 40, "probe": 30}
 
 
 def _run_plan(args) -> int:
+    import numpy as np
+
     from ..io import OutputDir, atomic_write_json, atomic_write_text
     from .data import write_csv
     from .estimate import expand_groups
@@ -170,6 +170,8 @@ def _cond(c) -> str:
 
 def _run_fit(args) -> int:
     import sys
+
+    import numpy as np
 
     from ..io import OutputDir, atomic_write_text
     from .data import read_measurements, write_csv

@@ -1,4 +1,4 @@
-"""Dynamic identification of linear delta robots (issue 10).
+"""Dynamic identification of linear delta robots.
 
 * :mod:`~lindelta.regressor`: f = Y(q, qd, qdd) theta for the
   exact and the lumped model, and the rank analysis (base parameters).
@@ -10,8 +10,11 @@
 The derivation is in ``docs/derivations.md``, section 7.
 """
 
-from ..regressor import (COEF_NAMES, PARAMETRISATIONS, base_parameters, condition_number,
-                        model_regressor, physical_parameters, stack)
+from .._lazy import lazy_exports
 
 __all__ = ["COEF_NAMES", "PARAMETRISATIONS", "base_parameters", "condition_number",
            "model_regressor", "physical_parameters", "stack"]
+
+# imported on first use: ``lindelta identify --help`` imports none of it
+__getattr__, __dir__ = lazy_exports(__name__, {n: "lindelta.regressor" for n in __all__},
+                                    globals())

@@ -129,7 +129,7 @@ def add_parser(subparsers) -> None:
                    help="required: the logged robot's file (geometry and gravity; its masses "
                         "are reported as nominal and bound the plausible result)")
     p.add_argument("--model", choices=("exact", "lumped"), default="exact")
-    from .estimation import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN
+    from .defaults import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN
 
     p.add_argument("--cutoff", type=_positive, default=DEFAULT_CUTOFF,
                    help=f"low-pass cut-off for the positions, Hz (default {DEFAULT_CUTOFF:g})")

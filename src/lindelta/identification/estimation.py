@@ -78,12 +78,7 @@ from ..io import atomic_write_text
 from ..params import RobotParams
 from .. import regressor as R
 
-#: Default low-pass cut-off, Hz.
-DEFAULT_CUTOFF = 20.0
-#: Default speed below which a rail equation is not fitted, m/s.
-DEFAULT_V_MIN = 0.01
-#: Largest accepted condition number of the column-normalised regressor.
-DEFAULT_COND_MAX = 1000.0
+from .defaults import DEFAULT_COND_MAX, DEFAULT_CUTOFF, DEFAULT_V_MIN  # noqa: E402,F401
 #: Fewest samples a fit accepts (after trimming), per parameter.
 MIN_SAMPLES_PER_PARAMETER = 20
 MIN_SAMPLES = 200
