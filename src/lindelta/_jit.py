@@ -11,6 +11,7 @@ reference results.
 from __future__ import annotations
 
 import os
+import time
 
 JIT_ENABLED = os.environ.get("LINDELTA_NO_JIT", "0") not in ("1", "true", "yes")
 
@@ -76,6 +77,50 @@ def guard_cache(package_dir=None) -> bool:
 
 if JIT_ENABLED and not os.environ.get("NUMBA_CACHE_DIR"):
     guard_cache()
+
+
+class _CompileClock:
+    """Seconds numba spent compiling in this process: the outermost
+    ``numba:compile`` events only (a kernel compiled inside another's compile
+    is counted once). Loading machine code from the on-disk cache is not a
+    compile and is not counted (it takes milliseconds)."""
+
+    def __init__(self):
+        self.total = 0.0
+        self._depth = 0
+        self._t0 = 0.0
+
+    def on_start(self, event) -> None:
+        if self._depth == 0:
+            self._t0 = time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, event) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            self.total += time.perf_counter() - self._t0
+
+
+_CLOCK = _CompileClock()
+
+if JIT_ENABLED:
+    from numba.core import event as _event
+
+    class _Listener(_event.Listener):
+        def on_start(self, event):
+            _CLOCK.on_start(event)
+
+        def on_end(self, event):
+            _CLOCK.on_end(event)
+
+    _event.register("numba:compile", _Listener())
+
+
+def compile_seconds() -> float:
+    """Seconds numba has spent compiling lindelta's (and any other) kernels in
+    this process so far; the difference around a piece of work is the
+    compile time inside it (what a first run after installation pays)."""
+    return _CLOCK.total
 
 
 def kernel(fn=None, *, inline: bool = False, signature=None):

@@ -49,7 +49,7 @@ from . import _kernels as K
 from . import status as S
 from ._jit import JIT_ENABLED, kernel, pointer, ready
 from .controllers.base import LAW_SIG, Controller, JointReference, as_force_limit
-from .errors import ParameterError, SimulationError, WorkspaceError
+from .errors import LindeltaError, ParameterError, SimulationError, WorkspaceError
 from .kinematics import inverse
 from .plants.base import READ_SIG, STEP_SIG
 from .sensor import SensorModel, sense
@@ -459,6 +459,9 @@ _INTERRUPT = None
 def _simulate(plant, controller, trajectory, duration, control_rate, start, sensor,
               force_limit, check_workspace, engine, on_failure, max_tracking_error,
               external_force):
+    from ._jit import compile_seconds
+
+    c0 = compile_seconds()
     for what, obj, needs, hint in (
             ("plant", plant, ("physics_dt", "reset", "measure", "robot"),
              "a lindelta plant (RigidRodPlant, plants.make_plant)"),
@@ -612,6 +615,9 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
                     f"{n_ticks * n_sub:.3g} steps: about {left + spent:.0f} s at the speed of "
                     f"its first {k} periods (Ctrl-C stops it, keeping the samples so far)",
                     stacklevel=3)
+    # numba's compile time inside this call (0 once the cache is warm): part
+    # of the run's wall time that is not the run's work
+    res.meta["compile_s"] = compile_seconds() - c0
     for i, name in enumerate(diag_names):
         res.extra[name] = diag_log[:, i]
     res.meta["plant_summary"] = plant.summary({nm: diag_log[:k, i]
@@ -649,43 +655,58 @@ def _simulate(plant, controller, trajectory, duration, control_rate, start, sens
     return out
 
 
-def warm_up(plants=("rigid-rod",)) -> None:
-    """Compile (or load from numba's on-disk cache) the loop and the built-in
-    controllers' laws, by a 10-ms run of each registered controller on each
-    plant named.
+def warm_up(plant=("rigid-rod",), controller=None, trajectory=None, **simulate_kwargs) -> float:
+    """Compile (or load from numba's on-disk cache) the code of a run.
+
+    ``warm_up(plant, controller, trajectory, **simulate_kwargs)`` runs a few
+    control periods of these very objects (the plant and the controller are
+    reset by every run, so they serve the real run afterwards unchanged):
+    the loop, the controller's law and the plant's read and step, whatever
+    they are. ``warm_up(("rigid-rod", "mujoco"))`` (plant names, no
+    controller) warms every registered controller that has an ``example``
+    on each plant named, along the paper's helix.
 
     Call it in a parent process before starting worker processes: the workers
-    then load the cached code instead of each compiling it, and never write
-    the cache at the same time.
+    then load the cached code (or, forked, inherit it) instead of each
+    compiling it, and never write the cache at the same time.
+
+    Returns the seconds numba spent compiling (0 with a warm cache).
     """
-    from .controllers import CONTROLLERS
-    from .params import RobotParams
-    from .plants import make_plant
-    from .trajectories import Helix
+    from ._jit import compile_seconds
 
-    robot = RobotParams.paper()
-    for name in plants:
-        plant = make_plant(name, robot)
-        for cname, cls in CONTROLLERS.items():
-            if not cls.__module__.startswith("lindelta."):
-                continue
-            ctrl = _example(cname, robot)
-            if ctrl is not None:
-                simulate(plant, ctrl, Helix.paper(), 0.01, on_failure="return")
+    c0 = compile_seconds()
+    if controller is None:
+        from .controllers import CONTROLLERS
+        from .params import RobotParams
+        from .plants import make_plant
+        from .trajectories import Helix
+
+        names = (plant,) if isinstance(plant, str) else tuple(plant)
+        robot = RobotParams.paper()
+        for name in names:
+            p = make_plant(name, robot)
+            for cls in CONTROLLERS.values():
+                ex = getattr(cls, "example", None)
+                if ex is not None:
+                    _warm_run(p, ex(robot), Helix.paper(), {})
+        return compile_seconds() - c0
+    _warm_run(plant, controller, trajectory, simulate_kwargs)
+    return compile_seconds() - c0
 
 
-def _example(name, robot):
-    """A built-in controller with its example gains, for warm-up."""
-    from .controllers import CONTROLLERS
+#: control periods of a warm-up run: the loop runs its first chunk, which
+#: needs every compiled function of the run
+WARM_UP_TICKS = 2
 
-    cls = CONTROLLERS[name]
-    ex = getattr(cls, "example", None)
-    if ex is not None:
-        return ex(robot)
-    from .controllers import PID, ComputedTorque
-    from .dynamics import MassSplitModel
-    if cls is ComputedTorque:
-        return ComputedTorque(MassSplitModel(robot), 1500.0, 200.0)
-    if cls is PID:
-        return PID(2500.0, 200.0, 350.0)
-    return None
+
+def _warm_run(plant, controller, trajectory, kwargs) -> None:
+    """A run of :data:`WARM_UP_TICKS` control periods, whatever its outcome."""
+    kw = dict(kwargs)
+    rate = float(kw.pop("control_rate", 1000.0))
+    kw.pop("duration", None)
+    kw.pop("on_failure", None)
+    try:
+        simulate(plant, controller, trajectory, WARM_UP_TICKS / rate, control_rate=rate,
+                 on_failure="return", **kw)
+    except LindeltaError:
+        pass  # a run that cannot start: the real run says why

@@ -552,14 +552,20 @@ def analyse(robot: RobotParams, n_points: int = 1_000_000, cond_max: float = CON
       the points inside (velocity and force: per unit actuator speed or
       force, in the worst direction and along X, Y, Z);
     * ``excluded``: how many grid points each test excluded;
-    * ``grid``: its size and step, and the evaluation time.
+    * ``grid``: its size and step, the evaluation time (``evaluation_s``)
+      and, apart from it, numba's compile time in this call (``compile_s``:
+      0 once the cache is warm).
     """
     if not isinstance(robot, RobotParams):
         raise WorkspaceError(f"robot must be a RobotParams, got {type(robot).__name__}")
+    from ._jit import compile_seconds
+
+    c_start = compile_seconds()
     P, axes, dv = grid_points(robot, n_points)
-    t0 = time.perf_counter()
+    c0, t0 = compile_seconds(), time.perf_counter()
     codes, cond, vel, frc = evaluate_points(robot, P, cond_max)
-    t_eval = time.perf_counter() - t0
+    # numba's compile on a first run after installation is not evaluation
+    t_eval = time.perf_counter() - t0 - (compile_seconds() - c0)
     shape = tuple(a.size for a in axes)
     inside = codes == K.PATH_OK
     n_in = int(inside.sum())
@@ -568,6 +574,7 @@ def analyse(robot: RobotParams, n_points: int = 1_000_000, cond_max: float = CON
                              "(z_min, z_max, stroke, joint ranges, rail_radius)")
     Pin = P[inside]
     cyl = inscribed_cylinder(robot, cond_max, n_z_cylinder)
+    t_compile = compile_seconds() - c_start
 
     def stats(v):
         v = v[np.isfinite(v)]
@@ -587,7 +594,7 @@ def analyse(robot: RobotParams, n_points: int = 1_000_000, cond_max: float = CON
                      for c in np.unique(codes) if c != K.PATH_OK},
         "grid": {"points": int(P.shape[0]), "shape": list(shape),
                  "step_m": [float(a[1] - a[0]) for a in axes], "inside": n_in,
-                 "evaluation_s": t_eval},
+                 "evaluation_s": t_eval, "compile_s": t_compile},
         "cond_max": float(cond_max),
     }
     return WorkspaceMaps(robot, axes, codes.reshape(shape), cond.reshape(shape),

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import Interrupted, OutputError
+from ..errors import Interrupted, LindeltaError, OutputError
 from ..io import MARKER, OutputDir, atomic_write_json
 from .metrics import compare_metrics
 from .spec import CompareSpec, load_compare
@@ -94,9 +94,27 @@ def _job_id(job) -> str:
 
 
 def warm_worker() -> None:
-    """Initializer of each worker: load the compiled kernels from numba's cache."""
+    """Initializer of each worker: import what a run needs (a forked worker
+    has it already, and the code the parent warmed up)."""
+    from .. import config  # noqa: F401
+
+
+def warm_runs(runs) -> None:
+    """Compile (or load from numba's cache), before any worker starts, the code
+    of these runs: one run of a few control periods for each distinct
+    (controller type, plant type) among them, with its own objects."""
     from ..simulation import warm_up
-    warm_up(("rigid-rod",))
+
+    seen = set()
+    for r in runs:
+        try:
+            plant, ctrl, traj, kw = build_run(r.experiment or r.config, r.f_ext, source=r.id)
+        except LindeltaError:  # the run itself will say why
+            continue
+        key = (type(plant), type(ctrl))
+        if key not in seen:
+            seen.add(key)
+            warm_up(plant, ctrl, traj, **kw)
 
 
 def run_compare(path, out_dir, workers=None, force=False, progress=True,
@@ -106,13 +124,12 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
     The runs go to the sweep executors (:mod:`lindelta.sweep.executors`):
     local worker processes, this process (``workers=0``) or a Dask cluster
     (``scheduler``)."""
-    from ..simulation import warm_up
     from ..sweep.executors import make_executor, run_journaled
     from .report import write_reports
 
     spec = load_compare(path)                      # every pair checked first
     t0 = time.perf_counter()
-    warm_up(("rigid-rod",))                        # compile once, before any worker
+    warm_runs(spec.runs)                           # compile once, before any worker
     with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         out, resumed = _prepare(spec, out_dir, force)
         out.start()

@@ -246,6 +246,25 @@ def score(u, spec) -> tuple:
     return float(v), True, ""
 
 
+def _warm_up(spec) -> None:
+    """Compile (or load from numba's cache), before any worker starts, the code
+    of the tuned run itself: its controller and plant, at the middle of the
+    search bounds, for a few control periods."""
+    from ..config import Experiment
+    from ..simulation import warm_up
+    from .run import build_run
+
+    lo, hi = np.array(spec["lo"]), np.array(spec["hi"])
+    x = np.sqrt(lo * hi) if spec["options"]["log"] else (lo + hi) / 2
+    cfg, f_ext = experiment_config(spec["base"], {**spec["controller"],
+                                                  **candidate(spec["keys"], x)}, spec["scenario"])
+    try:
+        plant, ctrl, traj, kw = build_run(Experiment.from_dict(cfg, source="warm-up"), f_ext)
+    except LindeltaError:  # the candidates will say why
+        return
+    warm_up(plant, ctrl, traj, **kw)
+
+
 def _score_job(job, spec):
     """Job function of the executors: job = (index, u) -> its score as a dict."""
     i, u = job
@@ -264,7 +283,6 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     from scipy.optimize import differential_evolution
     from tqdm import tqdm
 
-    from ..simulation import warm_up
     from ..sweep.executors import make_executor, stream
     from .run import warm_worker
 
@@ -275,7 +293,7 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     trials: list = []
     t0 = time.perf_counter()
     n_max = (o["maxiter"] + 1) * population(o["popsize"], len(bounds))
-    warm_up(("rigid-rod",))
+    _warm_up(spec)
     with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         executor = ex.name
         out = OutputDir(out_dir, force=force)

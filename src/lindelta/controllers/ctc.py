@@ -93,6 +93,12 @@ class ComputedTorque(Controller):
         return cls(model, values.get("kp"), values.get("kv"), force_limit=values["force_limit"],
                    omega_n=values.get("omega_n"), zeta=values.get("zeta"))
 
+    @classmethod
+    def example(cls, robot):
+        """The paper's gains (Kp = 1500, Kv = 200) on a mass-split model of ``robot``."""
+        from ..dynamics import MassSplitModel
+        return cls(MassSplitModel(robot), 1500.0, 200.0)
+
     def pack(self):
         return np.concatenate([self.model.robot.packed, self.model.coef, self.kp.ravel(),
                                self.kv.ravel(), self.force_limit])

@@ -66,6 +66,11 @@ class PID(Controller):
         self.force_limit = as_force_limit(force_limit)
         self.reset()
 
+    @classmethod
+    def example(cls, robot):
+        """The paper's gains (Kp = 2500, Ki = 200, Kd = 350)."""
+        return cls(2500.0, 200.0, 350.0)
+
     def pack(self):
         return np.concatenate([self.kp.ravel(), self.ki.ravel(), self.kd.ravel(),
                                self.force_limit])

@@ -190,17 +190,38 @@ class LocalPool:
 
     name = "local worker processes"
 
-    def __init__(self, workers: int, initializer=None):
+    def __init__(self, workers: int, initializer=None, start_method: str | None = None):
         self.n_slots = int(workers)
         self.initializer = initializer
+        self.start_method = start_method
         self._ex = None
         self._procs = {}  # pid -> Process, every worker started (the pool forgets dead ones)
 
+    def _method(self) -> str:
+        """``fork`` on Linux while this process has one thread (workers then
+        start at once, with every module and compiled kernel of the parent:
+        warm the kernels up before entering), else ``spawn``."""
+        if self.start_method is not None:
+            return self.start_method
+        if sys.platform.startswith("linux") and threading.active_count() == 1:
+            return "fork"
+        return "spawn"
+
     def __enter__(self):
-        ctx = multiprocessing.get_context("spawn")
+        method = self._method()
+        ctx = multiprocessing.get_context(method)
         self._ex = cf.ProcessPoolExecutor(max_workers=self.n_slots, mp_context=ctx,
                                           initializer=_worker_start,
                                           initargs=(os.getpid(), self.initializer))
+        if method == "fork":
+            # fork every worker now, while this process has one thread (the
+            # pool's own thread and a progress bar's come later), and with
+            # nothing buffered that a child would write out again
+            # (the pool forks them all on its first submit; a worker that dies
+            # starting up breaks the pool, and the first batch then says so)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            self._submit(_run_batch, [])
         return self
 
     def _terminate(self) -> None:

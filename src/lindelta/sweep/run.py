@@ -61,7 +61,9 @@ def run_one(base, item) -> dict:
 
     Returns
     -------
-    dict, the run's record: ``id``, ``index``, ``overrides``, ``wall_s`` and
+    dict, the run's record: ``id``, ``index``, ``overrides``, ``wall_s``,
+    ``compile_s`` (numba's compile time inside ``wall_s``: 0 once the parent
+    has warmed the sweep's code up) and
     the fields of a ``results.json`` run entry
     (:func:`lindelta.experiments.results.run_entry`: complete, message,
     timeseries (null: a sweep keeps none), metrics, config, seeds,
@@ -74,8 +76,10 @@ def run_one(base, item) -> dict:
     from ..config import run_experiment
     from ..experiments.results import run_entry
 
+    from .._jit import compile_seconds
+
     index, rid, ov = item
-    t0 = time.perf_counter()
+    c0, t0 = compile_seconds(), time.perf_counter()
     entry = None
     try:
         exp = base.with_overrides(ov, source=f"{base.source} run {rid}")
@@ -90,11 +94,13 @@ def run_one(base, item) -> dict:
     except LindeltaError as exc:
         entry = _refused(f"{type(exc).__name__}: {exc}")
     wall = time.perf_counter() - t0
+    compile_s = compile_seconds() - c0
     if entry is None:
         entry = run_entry(res, exp.resolved, timeseries=None, wall_time_s=wall,
                           metrics=sweep_metrics(res))
         del res
-    rec = {"id": rid, "index": int(index), "overrides": ov, "wall_s": wall, **entry,
+    rec = {"id": rid, "index": int(index), "overrides": ov, "wall_s": wall,
+           "compile_s": compile_s, **entry,
            "warnings": list(getattr(exp, "warnings", ()) if entry.get("config") else ())}
     return jsonable(rec, nonfinite="none")
 
@@ -125,6 +131,8 @@ class SweepSummary:
     best : list of dict     the best complete runs (lowest rmse_norm_m), id/overrides/metrics
     files : dict            name -> Path of each output
     invocation : int        index of this call in sweep.json's ``invocations``
+    compile_s : float       numba's compile time of this call (the parent's warm-up
+                            and the runs'), s: part of ``wall_s``, 0 with a warm cache
     """
 
     out_dir: Path
@@ -139,6 +147,7 @@ class SweepSummary:
     best: list
     files: dict
     invocation: int = 0
+    compile_s: float = 0.0
 
 
 def _claimed_before_start(p: Path) -> bool:
@@ -214,28 +223,21 @@ def run_sweep(path, out_dir, workers: int | None = None, scheduler: str | None =
                           worker_timeout=worker_timeout)
 
 
-def _warm_up(base) -> None:
-    """Compile once here, so that local workers load numba's cache rather than
-    all compiling (and writing it) at the same time: the built-in kernels of
-    the base's plant, then a 10-ms run of the base experiment itself (its own
-    controller, plant and trajectory types: the code every run will use)."""
-    try:
-        from ..simulation import warm_up
-    except ImportError:  # pragma: no cover - a core without warm_up
-        warm_up = None
-    if warm_up is not None:
-        try:
-            warm_up((base.plant_type,))
-        except TypeError:  # pragma: no cover - another signature
-            warm_up()
-    from ..config import run_experiment
+def _warm_up(base) -> float:
+    """Compile (or load from numba's cache) here, before the local workers
+    start, the code of the sweep's base experiment: a run of a few control
+    periods of its own plant, controller and trajectory. Forked workers then
+    inherit the compiled code; spawned ones load the cache rather than all
+    compiling (and writing) it at the same time. Returns numba's compile
+    time, s."""
+    from ..config import build
+    from ..simulation import warm_up
 
     try:
-        run_experiment(base.with_overrides({"simulation.duration": 0.01},
-                                           source=f"{base.source} (warm-up)"),
-                       on_failure="return")
-    except LindeltaError:  # a base that cannot run 10 ms: the runs will say why
-        pass
+        plant, controller, trajectory, kwargs = build(base)
+    except LindeltaError:  # a base that cannot be built: the runs will say why
+        return 0.0
+    return warm_up(plant, controller, trajectory, **kwargs)
 
 
 def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
@@ -292,18 +294,25 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
                              keys=("batch_size",))
     executor = make_executor(workers=workers, scheduler=scheduler,
                              worker_timeout=worker_timeout, initializer=_worker_init)
+    compile_s = 0.0
+    if isinstance(executor, LocalPool):
+        # before the workers start: forked, they inherit the modules a run
+        # needs and its compiled code
+        _worker_init()
+        compile_s = _warm_up(spec.base)
     # entering the executor connects to the cluster and waits for a worker:
     # a cluster that cannot run anything fails before the directory is claimed
     with executor:
         out, resumable, old = _open_dir(spec, out_dir, force)
         try:
             return _run(spec, out, resumable, old, executor, force, progress, batch_size,
-                        t_start)
+                        t_start, compile_s)
         finally:
             out.close()  # releases the lock; RUNNING stays if the sweep did not finish
 
 
-def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_start):
+def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_start,
+         compile_s=0.0):
     # claim every output now: a name taken by a file lindelta did not write
     # is refused before anything runs, not after the sweep
     for name in OUTPUTS:
@@ -337,13 +346,12 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
     out.start()
 
     n_todo = n - n_resumed
-    stats = {"computed": 0, "compute_s": 0.0}
+    stats = {"computed": 0, "compute_s": 0.0, "compile_s": float(compile_s)}
+    this["compile_s"] = stats["compile_s"]
     fn = functools.partial(run_one, spec.base)
     todo = (r for r in spec.runs() if not done[r[0]])
     try:
         if n_todo:
-            if isinstance(executor, LocalPool):
-                _warm_up(spec.base)
             for _, rec in run_journaled(fn, todo, runs_path, executor, key=lambda r: r[1],
                                         skip=(), extra={"invocation": k},
                                         batch_size=batch_size or spec.batch_size, total=n,
@@ -351,7 +359,9 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
                                         desc=spec.name or "sweep"):
                 stats["computed"] += 1
                 stats["compute_s"] += rec.get("wall_s") or 0.0
+                stats["compile_s"] += rec.get("compile_s") or 0.0
                 this["n_computed"] = stats["computed"]
+                this["compile_s"] = stats["compile_s"]
     except BaseException as exc:
         interrupted = isinstance(exc, KeyboardInterrupt)
         this["outcome"] = "interrupted" if interrupted else \
@@ -377,7 +387,7 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
                         n_computed=stats["computed"], n_complete=s["n_complete"],
                         n_failed=s["n_failed"], wall_s=time.perf_counter() - t_start,
                         compute_s=stats["compute_s"], best=s["best"], files=files,
-                        invocation=k)
+                        invocation=k, compile_s=stats["compile_s"])
 
 
 def _iso_now() -> str:
