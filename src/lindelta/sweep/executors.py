@@ -29,9 +29,11 @@ initializer=None)``
     A context manager. ``scheduler`` (a ``tcp://host:port`` address) selects
     :class:`DaskExecutor`; else ``workers`` = 0 selects :class:`InProcess`
     (runs in this process, handy for debugging and monkeypatching), and
-    ``workers`` = N or None (all cores) a :class:`LocalPool` of N spawned
-    processes. ``initializer()`` runs once in each local worker (imports, warm
-    caches). Entering it connects to the cluster and waits up to
+    ``workers`` = N or None (all cores) a :class:`LocalPool` of N local
+    processes: forked on Linux when the calling process has one thread (they
+    start with its modules and compiled code, so compile before entering),
+    else spawned. ``initializer()`` runs once in each local worker (imports,
+    warm caches). Entering it connects to the cluster and waits up to
     ``worker_timeout`` seconds for a Dask worker, so do it before writing
     anything: a cluster without workers fails before any output exists.
 
@@ -185,8 +187,10 @@ def _exit_text(code) -> str:
 
 
 class LocalPool:
-    """Batches on a pool of ``workers`` spawned local processes, a bounded
-    number in flight (two per worker)."""
+    """Batches on a pool of ``workers`` local processes, a bounded number in
+    flight (two per worker). ``start_method``: ``"fork"`` or ``"spawn"``
+    (default: fork on Linux while this process has one thread, else spawn);
+    forked workers are started on entering the pool."""
 
     name = "local worker processes"
 
