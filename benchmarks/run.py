@@ -387,6 +387,7 @@ from calibration import bench_calibration  # noqa: E402  (issue 12)
 from figures import bench_figures  # noqa: E402  (issue 8)
 from against_commit import bench_side_by_side  # noqa: E402  (issue 8)
 from controllers import bench_controllers  # noqa: E402  (issue 9: laws, 10-s runs, compare)
+from sweep_overhead import bench_sweep_overhead  # noqa: E402  (a sweep against its runs alone)
 
 #: name -> (section of BENCHMARKS.md, function returning rows)
 BENCHES = {
@@ -396,6 +397,8 @@ BENCHES = {
     "reproduce": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_reproduce),
     "sweep": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_sweep),
     "memory": ("Core: control updates, runs, sweeps, memory (issue 4)", bench_memory),
+    "sweep_overhead": ("Core: control updates, runs, sweeps, memory (issue 4)",
+                       bench_sweep_overhead),
     "user_law": ("The plug-in design (issue 8)", bench_user_law),
     "figures": ("The plug-in design (issue 8)", bench_figures),
     "side_by_side": ("The plug-in design (issue 8)", bench_side_by_side),
