@@ -13,7 +13,7 @@ $(BIN)/.lindelta-installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	@# compile the paper's runs once, now, into numba's on-disk cache (about a
-	@# minute of CPU): the first `make reproduce` then loads it instead
+	@# minute of CPU): the first make reproduce then loads it instead
 	@echo "compiling lindelta's kernels for the paper's runs (once)..."
 	$(BIN)/lindelta reproduce --out $(VENV)/lindelta-warm-up --force > /dev/null
 	@touch $@
