@@ -687,8 +687,12 @@ def warm_up(plant=("rigid-rod",), controller=None, trajectory=None, **simulate_k
             p = make_plant(name, robot)
             for cls in CONTROLLERS.values():
                 ex = getattr(cls, "example", None)
-                if ex is not None:
-                    _warm_run(p, ex(robot), Helix.paper(), {})
+                try:
+                    ctrl = None if ex is None else ex(robot)
+                except LindeltaError:  # an example that needs another robot: not warmed
+                    continue
+                if ctrl is not None:
+                    _warm_run(p, ctrl, Helix.paper(), {})
         return compile_seconds() - c0
     _warm_run(plant, controller, trajectory, simulate_kwargs)
     return compile_seconds() - c0
