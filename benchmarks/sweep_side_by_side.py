@@ -56,13 +56,16 @@ def _trivial(job):
 
 
 def _overhead(workers: int, n: int, tmp: Path) -> float:
+    import tempfile
     import time
 
     from lindelta.sweep.executors import make_executor, run_journaled
 
+    # a fresh journal each time: a journal of an earlier repeat would skip every job
+    journal = Path(tempfile.mkdtemp(dir=tmp)) / "trivial.jsonl"
     with make_executor(workers=workers) as ex:
         t0 = time.perf_counter()
-        k = sum(1 for _ in run_journaled(_trivial, range(n), tmp / "trivial.jsonl", ex,
+        k = sum(1 for _ in run_journaled(_trivial, range(n), journal, ex,
                                          key=str, total=n, progress=False))
         return k / (time.perf_counter() - t0)
 
