@@ -499,13 +499,21 @@ def _auto_batch(n_left: int, slots: int) -> int:
     return int(min(32, max(1, math.ceil(n_left / (4 * max(1, slots))))))
 
 
+class _NoBar:
+    """The progress bar of ``progress=False``."""
+
+    def update(self, n) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def stream_batches(fn, jobs, executor, batch_size: int | None = None,
                    total: int | None = None, initial: int = 0, progress: bool = True,
                    desc: str = "runs"):
     """Yield ``(batch, results)``, two lists, per finished batch (the
     arguments of :func:`stream`)."""
-    from tqdm import tqdm
-
     it = iter(jobs)
     left = [None if total is None else max(0, total - initial)]
 
@@ -524,8 +532,13 @@ def stream_batches(fn, jobs, executor, batch_size: int | None = None,
                 left[0] -= len(b)
             yield b
 
-    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", disable=not progress,
-               desc=desc, dynamic_ncols=True, leave=True)
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", desc=desc,
+                   dynamic_ncols=True, leave=True)
+    else:  # no tqdm at all: even a disabled bar leaves its monitor thread running, and
+        bar = _NoBar()  # a process with two threads spawns its next pool's workers
     try:
         for b, results in executor.map_batches(fn, batches()):
             yield b, results
