@@ -73,6 +73,12 @@ class ComputedTorque(_gains.ModelGainsConfig, Controller):
         self.kv = self._gain("kv", kv)
         self.force_limit = self._force_limit(force_limit)
 
+    @classmethod
+    def example(cls, robot):
+        """The paper's gains (Kp = 1500, Kv = 200) on a mass-split model of ``robot``."""
+        from ..dynamics import MassSplitModel
+        return cls(MassSplitModel(robot), 1500.0, 200.0)
+
     def pack(self):
         return PARAMS.pack(self.model.robot.packed, self.model.coef, self.kp, self.kv,
                            self.force_limit)

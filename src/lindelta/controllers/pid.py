@@ -70,6 +70,11 @@ class PID(Controller):
         self.force_limit = self._force_limit(force_limit)
         self.reset()
 
+    @classmethod
+    def example(cls, robot):
+        """The paper's gains (Kp = 2500, Ki = 200, Kd = 350)."""
+        return cls(2500.0, 200.0, 350.0)
+
     def pack(self):
         return PARAMS.pack(self.kp, self.ki, self.kd, self.force_limit)
 

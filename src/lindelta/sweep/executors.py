@@ -29,9 +29,11 @@ initializer=None)``
     A context manager. ``scheduler`` (a ``tcp://host:port`` address) selects
     :class:`DaskExecutor`; else ``workers`` = 0 selects :class:`InProcess`
     (runs in this process, handy for debugging and monkeypatching), and
-    ``workers`` = N or None (all cores) a :class:`LocalPool` of N spawned
-    processes. ``initializer()`` runs once in each local worker (imports, warm
-    caches). Entering it connects to the cluster and waits up to
+    ``workers`` = N or None (all cores) a :class:`LocalPool` of N local
+    processes: forked on Linux when the calling process has one thread (they
+    start with its modules and compiled code, so compile before entering),
+    else spawned. ``initializer()`` runs once in each local worker (imports,
+    warm caches). Entering it connects to the cluster and waits up to
     ``worker_timeout`` seconds for a Dask worker, so do it before writing
     anything: a cluster without workers fails before any output exists.
 
@@ -185,22 +187,45 @@ def _exit_text(code) -> str:
 
 
 class LocalPool:
-    """Batches on a pool of ``workers`` spawned local processes, a bounded
-    number in flight (two per worker)."""
+    """Batches on a pool of ``workers`` local processes, a bounded number in
+    flight (two per worker). ``start_method``: ``"fork"`` or ``"spawn"``
+    (default: fork on Linux while this process has one thread, else spawn);
+    forked workers are started on entering the pool."""
 
     name = "local worker processes"
 
-    def __init__(self, workers: int, initializer=None):
+    def __init__(self, workers: int, initializer=None, start_method: str | None = None):
         self.n_slots = int(workers)
         self.initializer = initializer
+        self.start_method = start_method
         self._ex = None
         self._procs = {}  # pid -> Process, every worker started (the pool forgets dead ones)
 
+    def _method(self) -> str:
+        """``fork`` on Linux while this process has one thread (workers then
+        start at once, with every module and compiled kernel of the parent:
+        warm the kernels up before entering), else ``spawn``."""
+        if self.start_method is not None:
+            return self.start_method
+        if sys.platform.startswith("linux") and threading.active_count() == 1:
+            return "fork"
+        return "spawn"
+
     def __enter__(self):
-        ctx = multiprocessing.get_context("spawn")
+        method = self._method()
+        ctx = multiprocessing.get_context(method)
         self._ex = cf.ProcessPoolExecutor(max_workers=self.n_slots, mp_context=ctx,
                                           initializer=_worker_start,
                                           initargs=(os.getpid(), self.initializer))
+        if method == "fork":
+            # fork every worker now, while this process has one thread (the
+            # pool's own thread and a progress bar's come later), and with
+            # nothing buffered that a child would write out again
+            # (the pool forks them all on its first submit; a worker that dies
+            # starting up breaks the pool, and the first batch then says so)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            self._submit(_run_batch, [])
         return self
 
     def _terminate(self) -> None:
@@ -474,13 +499,21 @@ def _auto_batch(n_left: int, slots: int) -> int:
     return int(min(32, max(1, math.ceil(n_left / (4 * max(1, slots))))))
 
 
+class _NoBar:
+    """The progress bar of ``progress=False``."""
+
+    def update(self, n) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def stream_batches(fn, jobs, executor, batch_size: int | None = None,
                    total: int | None = None, initial: int = 0, progress: bool = True,
                    desc: str = "runs"):
     """Yield ``(batch, results)``, two lists, per finished batch (the
     arguments of :func:`stream`)."""
-    from tqdm import tqdm
-
     it = iter(jobs)
     left = [None if total is None else max(0, total - initial)]
 
@@ -499,8 +532,13 @@ def stream_batches(fn, jobs, executor, batch_size: int | None = None,
                 left[0] -= len(b)
             yield b
 
-    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", disable=not progress,
-               desc=desc, dynamic_ncols=True, leave=True)
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", desc=desc,
+                   dynamic_ncols=True, leave=True)
+    else:  # no tqdm at all: even a disabled bar leaves its monitor thread running, and
+        bar = _NoBar()  # a process with two threads spawns its next pool's workers
     from .. import plugins
 
     try:  # the workers load this process's plug-ins before the first job
