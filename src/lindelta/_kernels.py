@@ -76,15 +76,6 @@ def matvec3(A, x):
     return y
 
 
-@kernel(inline=True)
-def tmatvec3(A, x):
-    """A^T x for a 3x3 A."""
-    y = np.empty(3)
-    for i in range(3):
-        y[i] = A[0, i] * x[0] + A[1, i] * x[1] + A[2, i] * x[2]
-    return y
-
-
 # --------------------------------------------------------------------------- #
 # kinematics
 

@@ -195,7 +195,7 @@ def _outputs(which: str):
 #: per run (a run keeps its time series in memory).
 MAX_SUBSTEPS = 1e5
 #: Largest number of physics steps of one run (control periods x steps per
-#: period). The rigid-rod plant's RK4 step took 1.5 us (issue 18: 1e8 steps
+#: period). The rigid-rod plant's RK4 step took 1.5 us (measured: 1e8 steps
 #: in 145 s) to 7.6 us (2026-12-21, 2 cores under a load of 5.7): 25 min to 2 h.
 MAX_PHYSICS_STEPS = 1e9
 #: Largest number of physics steps between two looks for Ctrl-C (a chunk

@@ -221,7 +221,7 @@ def best_klipper(geometry, grid, z_bed: float, q_home: float = 0.0, bed=None) ->
     commanded sliders, with the XY offset of the tower circle (which Klipper
     cannot express: its circle is centred on its origin) fitted as well and
     left out of the configuration. Forcing the offset to zero would make the
-    10 values distort the print to shift it (issue 18: 43 um shape error and
+    10 values distort the print to shift it (measured: 43 um shape error and
     arm lengths 0.8 mm off, against 4 um with the offset free).
 
     ``bed`` (M, 3) m: points of the bed plane for :attr:`KlipperExport.bed_z_error`

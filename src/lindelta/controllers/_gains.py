@@ -98,10 +98,6 @@ def damping(kp, kv) -> np.ndarray:
     return wn, np.asarray(kv, float) / (2.0 * wn)
 
 
-def real_field(doc, unit, default, **kw) -> Field:
-    return Field(real(**kw), default, unit, doc)
-
-
 # --------------------------------------------------------------------------- #
 # the controller's own model, shared by the model-based controllers
 

@@ -101,13 +101,6 @@ def gain_text(G: np.ndarray) -> str:
     return str(G.tolist())
 
 
-def f64(x):
-    # cheap pass-through for float64 C arrays (the hot path), conversion otherwise
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous:
-        return x
-    return np.ascontiguousarray(x, dtype=np.float64)
-
-
 #: the parameter every built-in controller shares
 FORCE_LIMIT = Field(optional(scalar_or_vec3(positive=True)), None, "N",
                     "clip the controller's command to +-limit")

@@ -12,11 +12,16 @@
 * :mod:`.reproduce`: :func:`reproduce` (``lindelta reproduce``) and :func:`format_table`.
 """
 
-from .metrics import PAPER_TABLE3, run_metrics
-from .outputs import provenance, read_timeseries_csv, write_timeseries_csv
-from .reproduce import format_table, markdown_table, paper_config, reproduce
-from .results import load_run
+from .._lazy import lazy_exports
 
 __all__ = ["PAPER_TABLE3", "run_metrics", "provenance", "read_timeseries_csv",
            "write_timeseries_csv", "reproduce", "format_table", "markdown_table",
            "paper_config", "load_run"]
+
+# each imported on first use: a sweep worker that needs the metrics does not
+# import reproduce, the figures and matplotlib
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "PAPER_TABLE3": "metrics", "run_metrics": "metrics",
+    "provenance": "outputs", "read_timeseries_csv": "outputs", "write_timeseries_csv": "outputs",
+    "reproduce": "reproduce", "format_table": "reproduce", "markdown_table": "reproduce",
+    "paper_config": "reproduce", "load_run": "results"}, globals())

@@ -13,7 +13,7 @@ Errors and positions are plotted in millimetres, forces in newtons, time in
 seconds (the labels say so). Labels are plain text with Unicode subscripts
 (no mathtext: its parser alone costs a fifth of a second per process).
 
-Speed (issue 8): figures are built without pyplot on the Agg canvas, with a
+Speed: figures are built without pyplot on the Agg canvas, with a
 fixed layout (margins in inches, no layout engine: constrained layout drew
 each figure twice and cost half the time), one shared style, and every line
 decimated per pixel column before it is drawn (:func:`decimate`: the first,
