@@ -12,11 +12,19 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 
 
 def test_the_reference_is_what_the_schemas_give():
+    """In a fresh process: the reference lists what lindelta ships, and a
+    plug-in that another test registered in this one is not part of it."""
+    import subprocess
+    import sys
+
     text = DOC.read_text(encoding="utf-8")
     assert not schema_docs.missing(text), \
         f"docs/configuration.md has no block for {schema_docs.missing(text)}"
-    assert schema_docs.render(text) == text, \
-        f"docs/configuration.md differs from the schemas; regenerate it: {schema_docs.COMMAND}"
+    r = subprocess.run([sys.executable, "-m", "lindelta.schema_docs", "--check", str(DOC)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, \
+        (f"docs/configuration.md differs from the schemas; regenerate it: "
+         f"{schema_docs.COMMAND}\n{r.stdout}{r.stderr}")
 
 
 def test_a_stale_reference_is_found_and_rewritten(tmp_path):
@@ -37,13 +45,11 @@ def test_a_stale_reference_is_found_and_rewritten(tmp_path):
 def test_every_controller_trajectory_and_plant_is_listed_once():
     """The old reference had two contradictory [controller] type rows, neither
     listing all nine controllers."""
-    from lindelta.controllers import CONTROLLERS
-    from lindelta.plants import PLANTS
-    from lindelta.trajectories import TRAJECTORIES
+    from lindelta import controllers, plants, trajectories
 
     text = DOC.read_text(encoding="utf-8")
-    for table, reg in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES),
-                       ("plant", PLANTS)):
+    for table, reg in (("controller", controllers.BUILTIN), ("trajectory", trajectories.BUILTIN),
+                       ("plant", plants.BUILTIN)):
         sec = text.split(f"\n### [{table}]\n")[1].split("\n### ")[0]
         rows = [ln for ln in sec.splitlines() if ln.startswith("| `type` |")]
         assert len(rows) == 1, (table, rows)

@@ -259,18 +259,47 @@ def test_a_sweep_with_an_installed_plugin_and_no_plugins_key(tmp_path):
     assert all(r["complete"] for r in sweep_records(tmp_path / "o"))
 
 
+_SPAWNED = textwrap.dedent('''
+    import sys
+    from lindelta import plugins
+    from lindelta.errors import LindeltaError
+    from lindelta.sweep.executors import LocalPool, stream_batches
+
+    if __name__ == "__main__":
+        plugins.load("./circle_traj.py")
+        try:
+            with LocalPool(2, start_method="spawn") as ex:
+                list(stream_batches(abs, [1, 2, 3, 4], ex, progress=False))
+        except LindeltaError as exc:
+            print(exc)
+            sys.exit(2)
+        print("every job ran")
+''')
+
+
 def test_workers_that_cannot_load_the_plugin_fail_the_sweep(here):
     """The parent loads the plug-in; its workers cannot (here: it refuses to
     load in a child process). The sweep must not end with exit 0 and every
-    run refused: it stops, naming the worker and the plug-in."""
+    run refused: it stops, naming the worker and the plug-in.
+
+    Forked workers (the default on Linux) inherit the parent's plug-ins, so
+    the sweep command completes there (checked too); workers that start
+    afresh (spawned, or Dask's) import them, and that is where it fails."""
     (here / "circle_traj.py").write_text(
         "import multiprocessing\n"
         "if multiprocessing.parent_process() is not None:\n"
         "    raise ImportError('not on this worker')\n" + CIRCLE)
     (here / "sweep.toml").write_text(SWEEP)
     p = lindelta("sweep", "sweep.toml", "--out", "o", "--workers", "2", cwd=here)
-    line = one_line_error(p, "worker process", "circle_traj.py", "not on this worker")
-    assert "pid" in line
+    assert p.returncode == 0 and all(r["complete"] for r in sweep_records(here / "o")), p.stderr
+    (here / "spawned.py").write_text(_SPAWNED)
+    env = dict(os.environ, PYTHONPATH=str(SRC))
+    r = subprocess.run([sys.executable, "spawned.py"], cwd=here, env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    line = r.stdout.strip()
+    for name in ("worker process", "circle_traj.py", "not on this worker", "pid"):
+        assert name in line, line
 
 
 def test_sweep_workers_0_runs_in_this_process_like_compare_and_tune(here):

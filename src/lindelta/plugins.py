@@ -80,6 +80,7 @@ class Registry(Mapping):
         """Name ``name`` as defined by ``module``, imported on first use."""
         with _LOCK:
             self._entries.setdefault(name, module)
+            VERSION[0] += 1
 
     def register(self, cls) -> None:
         """Register ``cls`` under ``cls.name`` (called when the class is defined).
@@ -97,23 +98,27 @@ class Registry(Mapping):
                 raise TypeError(f"{self.kind} name {name!r} is taken by {old.__module__}."
                                 f"{old.__qualname__}")
             self._entries[name] = cls
+            VERSION[0] += 1
             _note_module(cls.__module__)
 
     def remove(self, name: str) -> None:
         """Forget ``name`` if it is registered (e.g. a test's own plug-in)."""
         with _LOCK:
             self._entries.pop(name, None)
+            VERSION[0] += 1
 
     def clear(self) -> None:
         """Forget every entry (with :meth:`update`: put back a saved state, e.g.
         ``old = dict(reg)`` ... ``reg.clear(); reg.update(old)`` in a test)."""
         with _LOCK:
             self._entries.clear()
+            VERSION[0] += 1
 
     def update(self, entries) -> None:
         """Set entries ``name -> class`` (or ``name -> module``) as given."""
         with _LOCK:
             self._entries.update(dict(entries))
+            VERSION[0] += 1
 
     # -- reading it ---------------------------------------------------------- #
     def declared(self) -> list:
@@ -159,6 +164,12 @@ class Registry(Mapping):
 
 
 _REGISTRIES: dict = {}
+
+#: Count of changes to any registry (a class registered, a name declared,
+#: entries removed or restored): the configuration schema built from the
+#: registries is kept while it is unchanged (``schema.REGISTRY_VERSION`` is
+#: this list).
+VERSION = [0]
 
 
 def registry(kind: str) -> Registry:

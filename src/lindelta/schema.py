@@ -28,15 +28,17 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import plugins as _plugins
 from ._util import is_real, nearest, show, suggest
 from .errors import ParameterError
 
 REQUIRED = object()  #: sentinel: a field without a default
 
-#: Count of plug-in registrations (controllers, plants, trajectories): the
-#: configuration schema built from the registries is kept while it is
-#: unchanged (:func:`registered` bumps it).
-REGISTRY_VERSION = [0]
+#: Count of changes to the plug-in registries (controllers, plants,
+#: trajectories; :data:`lindelta.plugins.VERSION`, which every change bumps):
+#: the configuration schema built from the registries is kept while it is
+#: unchanged.
+REGISTRY_VERSION = _plugins.VERSION
 
 
 def registered() -> None:

@@ -35,5 +35,13 @@ def run(args) -> int:
                         force=args.force, worker_timeout=args.worker_timeout)
     print(f"{summary.n_runs} runs ({summary.n_resumed} already done, {summary.n_computed} "
           f"computed now): {summary.n_complete} complete, {summary.n_failed} stopped early "
-          f"or refused; {summary.wall_s:.1f} s; results in {args.out}")
+          f"or refused; {summary.wall_s:.1f} s{_compile_note(summary)}; results in {args.out}")
     return EXIT_OK
+
+
+def _compile_note(summary) -> str:
+    """ " (2.1 s of it compiling)" when numba compiled in this process (the
+    first run after an installation or an edit of lindelta's sources)."""
+    c = getattr(summary, "compile_s", None)
+    return f" ({c:.1f} s of it compiling)" if isinstance(c, (int, float)) and c >= 0.05 else ""
+

@@ -128,9 +128,12 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
     from ..sweep.executors import make_executor, run_journaled
     from .report import write_reports
 
+    from .._jit import compile_seconds
+
     spec = load_compare(path)                      # every pair checked first
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), compile_seconds()
     warm_runs(spec.runs)                           # compile once, before any worker
+    compile_s = compile_seconds() - c0             # numba's share of wall_s (0 when cached)
     with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         out, resumed = _prepare(spec, out_dir, force)
         out.start()
@@ -140,7 +143,7 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
                            "plant": spec.plant_type, "controllers": list(spec.controllers),
                            "scenarios": {k: v.get("description", "")
                                          for k, v in spec.scenarios.items()},
-                           "plugins": plugins.record()})
+                           "plugins": plugins.record(), "compile_s": compile_s})
         journal = out.file("runs.jsonl")
         n_done = len(read_journal(journal)) if resumed else 0
         if not resumed:
@@ -160,7 +163,7 @@ def run_compare(path, out_dir, workers=None, force=False, progress=True,
     write_reports(spec, records, out)
     out.finish()
     return {"records": records, "n_runs": len(spec.runs), "n_resumed": n_done,
-            "wall_s": time.perf_counter() - t0, "spec": spec}
+            "wall_s": time.perf_counter() - t0, "compile_s": compile_s, "spec": spec}
 
 
 # --------------------------------------------------------------------------- #

@@ -299,7 +299,11 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
     trials: list = []
     t0 = time.perf_counter()
     n_max = (o["maxiter"] + 1) * population(o["popsize"], len(bounds))
+    from .._jit import compile_seconds
+
+    c0 = compile_seconds()
     _warm_up(spec)
+    compile_s = compile_seconds() - c0             # numba's share of wall_s (0 when cached)
     with make_executor(workers, scheduler=scheduler, initializer=warm_worker) as ex:
         executor = ex.name
         out = OutputDir(out_dir, force=force)
@@ -343,7 +347,7 @@ def run_tune(path, out_dir, workers=None, force=False, progress=True, scheduler=
                "scipy.optimize.differential_evolution", "options": o, "bounds": bnds,
                "metric": o["metric"], "n_trials": len(trials), "n_failed": n_failed,
                "generations": int(result.nit), "executor": executor,
-               "plugins": plugins.record()}
+               "plugins": plugins.record(), "compile_s": compile_s}
     if not valid:
         # no candidate gave a value: nothing to call best, no best.toml (finish()
         # removes one an earlier tune wrote here)

@@ -319,18 +319,23 @@ def _axis_geometry(values):
 
 
 def heatmap(spec: SweepSpec, y, tot, path) -> Path:
+    # no pyplot and no layout engine (as lindelta's other figures): a Figure on
+    # the Agg canvas with fixed margins; constrained layout drew it twice and
+    # took more than half of the heat map's time
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.figure import Figure
     from matplotlib.ticker import FuncFormatter
 
     a0, a1 = spec.axes
     x, xe, xlog, xt = _axis_geometry(a0.values)
     yy, ye, ylog, yt = _axis_geometry(a1.values)
     shape = spec.shape
-    fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.2), constrained_layout=True)
+    fig = Figure(figsize=(12.5, 5.2))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    fig.subplots_adjust(left=0.07, right=0.97, bottom=0.15, top=0.80, wspace=0.32)
     both = np.concatenate([y, tot]) * 1e3
     fin_all = both[np.isfinite(both)]
     log_c = bool(fin_all.size and fin_all.min() > 0 and fin_all.max() / fin_all.min() > 5)
@@ -339,7 +344,7 @@ def heatmap(spec: SweepSpec, y, tot, path) -> Path:
                                   "total task RMSE (RMS of |p_ref - p|)")):
         Z = (arr.reshape(shape) * 1e3).T  # rows: second key, columns: first key
         fin = Z[np.isfinite(Z)]
-        cmap = plt.get_cmap("viridis").with_extremes(bad="0.75")
+        cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
         if not fin_all.size:
             norm = Normalize(0, 1)
         elif log_c:  # one colour scale for both panels
@@ -381,5 +386,4 @@ def heatmap(spec: SweepSpec, y, tot, path) -> Path:
                  f"on the {spec.base.plant_type} plant, {spec.n_runs} runs "
                  f"({spec.base.resolved['simulation']['duration']:g} s each)", fontsize=11)
     atomic_savefig(fig, path, dpi=110)
-    plt.close(fig)
     return Path(path)
