@@ -11,16 +11,35 @@ from lindelta.cli import build_parser
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 
 
-def test_readme_python_example_runs(capsys):
+def test_readme_python_example_runs(tmp_path):
+    """Every Python block of the README, in order, in a fresh process (as a
+    user runs it: ``import lindelta`` loads its subpackages on first use)."""
+    import json
+    import subprocess
+    import sys
+
     blocks = re.findall(r"```python\n(.*?)```", README, flags=re.S)
-    assert blocks, "README has no Python example"
-    ns: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), ns)
-    out = capsys.readouterr().out
-    rmse = np.array([float(x) for x in re.findall(r"[-+0-9.eE]+", out)[-3:]])
+    assert len(blocks) >= 2, "README has no Python example"
+    first = "\n".join(ln for ln in blocks[0].splitlines() if "print(" not in ln)
+    code = (first + "\nimport json, sys\nrmse = (((res.p_ref - res.p) ** 2).mean(axis=0) ** 0.5)"
+            "\nprint('RESULT', json.dumps([rmse.tolist(), list(M.shape), list(G.shape)]))\n"
+            + "\n".join(blocks[1:]) + "\nprint('FIGURES', json.dumps(sorted(figs)))\n")
+    src = Path(__file__).resolve().parents[1] / "src"
+    (tmp_path / "readme_example.py").write_text(code)    # a user's script (numba caches its law)
+    r = subprocess.run([sys.executable, "readme_example.py"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=900, env={**__import__("os").environ,
+                                                    "PYTHONPATH": str(src)})
+    assert r.returncode == 0, r.stderr[-3000:]
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
+    rmse, m_shape, g_shape = json.loads(line[len("RESULT "):])
     # the example is the paper's CTC run: its RMSE is the README table's CTC column
     np.testing.assert_allclose(rmse, [1.1941e-05, 2.0792e-03, 2.8836e-05], rtol=1e-3)
-    assert ns["M"].shape == (3, 3) and ns["G"].shape == (3,)
+    assert m_shape == [3, 3] and g_shape == [3]
+    figs = next(ln for ln in r.stdout.splitlines() if ln.startswith("FIGURES "))
+    assert json.loads(figs[len("FIGURES "):]) == ["forces", "joint_errors", "task_errors",
+                                                  "trajectory"]
+    assert (tmp_path / "out" / "ctc" / "results.json").is_file()
+    assert (tmp_path / "out" / "ctc" / "trajectory.png").is_file()
 
 
 def test_readme_commands_are_real_subcommands():

@@ -16,6 +16,14 @@ def lazy_exports(package: str, table: dict, namespace: dict):
     def __getattr__(name):
         mod = table.get(name)
         if mod is None:
+            # a subpackage or module of the package (``lindelta.plants``,
+            # ``lindelta.kinematics``): imported as ``import lindelta`` once did
+            from importlib.util import find_spec
+
+            if not name.startswith("__") and find_spec(f"{package}.{name}"):
+                value = importlib.import_module(f"{package}.{name}")
+                namespace[name] = value
+                return value
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         target = mod if mod.startswith("lindelta") else \
             f"{package}{mod if mod.startswith('.') else '.' + mod}"
