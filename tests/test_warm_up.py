@@ -123,7 +123,7 @@ def test_warm_up_of_a_controller_defined_outside_lindelta():
     finally:
         from lindelta.controllers import CONTROLLERS
 
-        CONTROLLERS.pop("warm-pd-test", None)
+        CONTROLLERS.remove("warm-pd-test")
 
 
 def test_simulate_and_workspace_record_compile_time_apart():

@@ -275,7 +275,7 @@ def load(spec: str, base_dir=None, what: str = "plug-in") -> dict:
                                   f"{_reason(exc)}") from None
             _LOADED.pop(name, None)  # its classes noted it already: record it as given
             _LOADED[name] = {"module": name, "path": str(path), "sha256": _sha256(path),
-                             "spec": str(path)}
+                             "spec": str(path), "explicit": True}
             return _LOADED[name]
         name = spec
         if name in _LOADED:
@@ -293,6 +293,7 @@ def load(spec: str, base_dir=None, what: str = "plug-in") -> dict:
             raise PluginError(f"{what} {spec!r} cannot be imported: {why}") from None
         _LOADED.pop(name, None)
         _note_module(name, spec)
+        _LOADED[name]["explicit"] = True
         return _LOADED[name]
 
 
@@ -338,18 +339,28 @@ def load_installed() -> None:
             load(ep.module, what=what)
 
 
+def _current() -> list:
+    """The plug-in modules of this process now: every one loaded by name or
+    file (a ``plugins`` key, ``--plugin``, an entry point), and every other
+    module that defines a class still registered (one imported by the user's
+    own code; a test that unregisters its classes takes its module off)."""
+    registered = {e.__module__ for reg in _REGISTRIES.values()
+                  for e in reg._entries.values() if not isinstance(e, str)}
+    return [r for r in _LOADED.values() if r.get("explicit") or r["module"] in registered]
+
+
 def record() -> list:
     """The plug-ins of this process, for provenance: a list of
     ``{"module", "path", "sha256"}`` (path and digest of the module's file,
     None for a module without one)."""
     with _LOCK:
-        return [{k: r[k] for k in ("module", "path", "sha256")} for r in _LOADED.values()]
+        return [{k: r[k] for k in ("module", "path", "sha256")} for r in _current()]
 
 
 def specs() -> tuple:
     """How to load this process's plug-ins elsewhere: module names and file paths."""
     with _LOCK:
-        return tuple(r["spec"] for r in _LOADED.values())
+        return tuple(r["spec"] for r in _current())
 
 
 # --------------------------------------------------------------------------- #
