@@ -188,3 +188,29 @@ def test_unknown_key_messages_have_one_home():
             if '"unknown key' in p.read_text() or "f\"unknown key" in p.read_text()
             or "unknown table or key" in p.read_text()]
     assert hits == ["schema.py"], hits
+
+
+def test_a_plant_table_is_checked_once_and_builds_the_plant_python_would(monkeypatch):
+    """config resolves [plant] by the plant's schema; the plant takes that
+    resolution as it is (not checked again) and has the options the Python
+    path, make_plant(type, robot, **options), gives."""
+    from lindelta.config import Experiment, build
+    from lindelta.plants import PLANTS, make_plant
+
+    for over in ({"plant": {"type": "rigid-rod", "viscous": [1.0, 2.0, 3.0]}},
+                 {"plant": {"type": "mujoco", "coulomb": 0.5, "physics_dt": 5e-4}}):
+        exp = Experiment.from_dict({**BASE, **over, "controller": {"type": "pid", "kp": 2500,
+                                                                   "ki": 200, "kd": 350}})
+        table = dict(exp.resolved["plant"])
+        cls = PLANTS[table.pop("type")]
+        python_way = make_plant(cls.name, exp.robot, **table).options
+        with monkeypatch.context() as m:
+            def refuse(*a, **k):
+                raise AssertionError("the plant's options were resolved a second time")
+            m.setattr(type(cls.schema), "resolve", refuse)
+            plant = build(exp)[0]
+        assert type(plant) is cls
+        assert plant.options.keys() == python_way.keys()
+        for k, v in python_way.items():
+            assert type(plant.options[k]) is type(v) and np.array_equal(
+                np.asarray(plant.options[k], dtype=object), np.asarray(v, dtype=object)), k

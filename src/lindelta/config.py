@@ -689,7 +689,7 @@ def _make_plant(ctx: _Ctx, plant_table: dict, robot: RobotParams):
     pl = dict(plant_table)
     ptype = pl.pop("type")
     try:
-        return make_plant(ptype, robot, **pl)
+        return make_plant(ptype, robot, resolved=True, **pl)
     except ParameterError as exc:
         raise ctx.error("plant", ", ".join(exc.keys) or None,
                         f"plant {ptype!r} cannot be built: {exc.reason}") from None

@@ -100,10 +100,21 @@ class Plant:
             cls.label = name
 
     def __init__(self, robot: RobotParams, **options):
+        self._setup(robot, self.schema.resolve(options, owner=f"plant {self.name}"))
+
+    @classmethod
+    def from_resolved(cls, robot: RobotParams, options: dict) -> "Plant":
+        """The plant of options its schema has resolved already (a ``[plant]``
+        table read by :mod:`lindelta.config`): each value is checked once."""
+        plant = cls.__new__(cls)
+        plant._setup(robot, dict(options))
+        return plant
+
+    def _setup(self, robot: RobotParams, options: dict) -> None:
         if not isinstance(robot, RobotParams):
             raise ParameterError(f"robot must be a RobotParams, got {type(robot).__name__}")
         self.robot = robot
-        self.options = self.schema.resolve(options, owner=f"plant {self.name}")
+        self.options = options
         dt = self.options["physics_dt"]
         if dt > self.max_physics_dt:
             raise ParameterError(f"physics_dt must be in (0, {self.max_physics_dt:g}] s for plant "
@@ -186,14 +197,16 @@ class Plant:
         return None
 
 
-def make_plant(name: str, robot, **options) -> Plant:
-    """Plant by name (``PLANTS``), e.g. ``"rigid-rod"`` or ``"mujoco"``."""
+def make_plant(name: str, robot, resolved: bool = False, **options) -> Plant:
+    """Plant by name (``PLANTS``), e.g. ``"rigid-rod"`` or ``"mujoco"``;
+    ``resolved``: the options are the plant's schema's resolution already
+    (a ``[plant]`` table from a file), not checked again."""
     cls = PLANTS.get(name)
     if cls is None:
         from .._util import suggest
         raise ParameterError(f"unknown plant {name!r}{suggest(name, PLANTS) or ';'} allowed: "
                              f"{', '.join(sorted(PLANTS))}", keys="type")
-    return cls(robot, **options)
+    return cls.from_resolved(robot, options) if resolved else cls(robot, **options)
 
 
 def check_reset_state(q, qd):
