@@ -245,6 +245,17 @@ def start_value():
     return check
 
 
+def any_table(what: str = "table", must: str = "a table"):
+    """Any table (its keys are another schema's business); ``what``: its kind
+    in the reference, ``must``: what the message says it must be."""
+    def check(v):
+        if not isinstance(v, dict):
+            raise Invalid(f"must be {must}, got {show(v)}")
+        return v
+    check.kind = what
+    return check
+
+
 def boolean():
     def check(v):
         if not isinstance(v, bool):

@@ -55,7 +55,7 @@ from pathlib import Path
 from .. import plugins
 from .._util import read_toml, show, suggest
 from ..errors import ConfigError
-from ..schema import REQUIRED, Field, Invalid, Schema, int_range, real, text, vec3
+from ..schema import REQUIRED, Field, Invalid, Schema, any_table, int_range, real, text, vec3
 from .metrics import METRICS
 
 COMPARE = Schema(
@@ -77,16 +77,6 @@ MAX_STEPS = 5e9
 MAX_TRACE_SAMPLES = 10_000_000
 #: steps a second on one core (rigid-rod plant), for the estimates in messages
 STEPS_PER_S = 5e5
-
-def any_table(what: str = "table"):
-    """A schema check: any table (its keys are another schema's business)."""
-    def check(v):
-        if not isinstance(v, dict):
-            raise Invalid(f"must be a table, got {show(v)}")
-        return v
-    check.kind = what
-    return check
-
 
 #: a scenario: what changes from the base ([scenarios.NAME] of compare,
 #: [scenario] of tune); resolved partially (only the keys given)

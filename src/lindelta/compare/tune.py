@@ -58,9 +58,9 @@ from .. import plugins
 from .._util import read_toml, show, suggest
 from ..errors import ConfigError, LindeltaError, SimulationError
 from ..io import OutputDir, atomic_savefig, atomic_write_json, atomic_write_text
-from ..schema import Field, Invalid, Schema, boolean, optional, real, text
+from ..schema import Field, Invalid, Schema, any_table, boolean, optional, real, text
 from .metrics import METRICS, compare_metrics
-from .spec import (SCENARIO, STEPS_PER_S, _Tag, any_table, experiment_config, int_range,
+from .spec import (SCENARIO, STEPS_PER_S, _Tag, experiment_config, int_range,
                    run_steps, work_problem)
 
 #: the score of a candidate that was refused, whose run stopped early or whose

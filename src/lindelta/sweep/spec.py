@@ -50,7 +50,8 @@ import numpy as np
 from .. import plugins
 from .._util import jsonable, nearest, read_toml, show as _show, suggest  # noqa: F401
 from ..errors import ConfigError
-from ..schema import REQUIRED, Field, Invalid, Schema, choice, int_range, optional, real, text
+from ..schema import (REQUIRED, Field, Invalid, Schema, any_table, choice, int_range, optional,
+                      real, text)
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "sweep_from_dict", "validate_sweep_runs", "run_id",
            "FORMAT", "MAX_RUNS"]
@@ -287,12 +288,7 @@ _values.kind = "non-empty list of values"
 
 
 def _any_table(what: str):
-    def check(v):
-        if not isinstance(v, dict):
-            raise Invalid(f"must be a table of dotted keys, got {_show(v)}")
-        return v
-    check.kind = what
-    return check
+    return any_table(what, must="a table of dotted keys")
 
 
 def _base_value(v):
