@@ -14,8 +14,8 @@ import numpy as np
 from .._util import jsonable
 from ..errors import Interrupted, LindeltaError, OutputError, ParameterError, SimulationError
 from ..io import MARKER, DirLock, OutputDir, atomic_write_json, marker_names
-from .executors import (DEFAULT_WORKER_TIMEOUT, ExecutionError, LocalPool, make_executor,
-                        run_journaled)
+from .executors import (DEFAULT_WORKER_TIMEOUT, ExecutionError, InProcess, LocalPool,
+                        make_executor, run_journaled)
 from .journal import invocation_history, new_invocation, read_runs
 from .report import write_summaries
 from .spec import SweepSpec, load_sweep
@@ -307,6 +307,22 @@ def run_sweep_spec(spec: SweepSpec, out_dir, workers: int | None = None,
             out.close()  # releases the lock; RUNNING stays if the sweep did not finish
 
 
+def _import_figures_meanwhile() -> None:
+    """Import matplotlib (0.6-0.9 s) on a thread while the workers run, for
+    the heat map at the end: the parent only waits for batches then. Started
+    after the pool is entered (its workers are forked from one thread)."""
+    import threading
+
+    def load():
+        try:
+            from matplotlib.backends import backend_agg  # noqa: F401
+            from matplotlib import figure  # noqa: F401
+        except ImportError:  # pragma: no cover - the heat map will say so
+            pass
+
+    threading.Thread(target=load, name="lindelta-import-figures", daemon=True).start()
+
+
 def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_start,
          compile_s=0.0):
     # claim every output now: a name taken by a file lindelta did not write
@@ -342,6 +358,9 @@ def _run(spec, out, resumable, old, executor, force, progress, batch_size, t_sta
     out.start()
 
     n_todo = n - n_resumed
+    if n_todo and spec.mode == "grid" and len(spec.axes) == 2 \
+            and not isinstance(executor, InProcess):
+        _import_figures_meanwhile()
     stats = {"computed": 0, "compute_s": 0.0, "compile_s": float(compile_s)}
     this["compile_s"] = stats["compile_s"]
     fn = functools.partial(run_one, spec.base)
