@@ -426,7 +426,9 @@ def run(args) -> int:
              "cycle_timeseries.csv", "cycle_sizing.png"]
     paths = {n: out.file(n) for n in names}
     out.start()
-    t0 = time.perf_counter()
+    from ._jit import compile_seconds
+
+    t0, c0 = time.perf_counter(), compile_seconds()
     geo = {k: spec[k] for k in ("height_up", "span", "height_down", "orientation_deg", "dwell",
                                 "center", "blend_fraction")}
     f_max, v_max = spec["force_limit"], spec["speed_limit"]
@@ -480,7 +482,8 @@ def run(args) -> int:
            "limiting_case": {"payload_kg": limiting["payload_kg"], "sizing": size,
                              "peak_force_over_limit": float(np.abs(f).max() /
                                                             np.max(spec["force_limit"]))},
-           "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed}
+           "mujoco_check": verify, "warnings": sorted(set(scaled)), "elapsed_s": elapsed,
+           "compile_s": compile_seconds() - c0}
     if not ok:
         doc["incomplete_reason"] = verify["message"]
     from .sizing import verdict
