@@ -244,8 +244,12 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
                               "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        # until the entry point has blocked SIGINT; it does so only while the
+        # command line imports (about 0.1 s: the heavy imports are the
+        # command's own now), so a busy machine may not show it to this poll:
+        # after 1.5 s the process is past the interpreter's start anyway
         t0 = time.monotonic()
-        while sigint_blocked(p.pid) is False and time.monotonic() - t0 < 30:
+        while sigint_blocked(p.pid) is False and time.monotonic() - t0 < 1.5:
             time.sleep(0.002)
         time.sleep(delay if sigint_blocked(p.pid) is not None else delay + 0.3)
         os.killpg(p.pid, signal.SIGINT)
