@@ -240,8 +240,10 @@ def test_ctrl_c_while_lindelta_imports_exits_130_in_one_line(tmp_path):
     for delay in (0.0, 0.3, 0.8):
         # to the whole process group, as a terminal sends it: MuJoCo's import
         # starts a Python subprocess (GLFW's probe) that must not print either
+        # (a 60-s run: the Ctrl-C lands before it ends, whenever the poll sees the block)
         p = subprocess.Popen([str(script), "simulate", str(cfg), "--out", str(tmp_path / "o"),
-                              "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              "--force", "--set", "simulation.duration=60"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         # until the entry point has blocked SIGINT; it does so only while the
