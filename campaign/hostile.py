@@ -91,14 +91,7 @@ def child_main(args) -> int:
     def emit(obj):
         os.write(fd, (json.dumps(obj) + "\n").encode())
 
-    import lindelta.cli as cli
-
-    orig = cli._positive_int
-
-    def workers_or_zero(text):  # the campaign runs sweeps in-process: --workers 0
-        return 0 if str(text).strip() == "0" else orig(text)
-
-    cli._positive_int = workers_or_zero
+    import lindelta.cli  # noqa: F401  (sweeps run in-process: --workers 0, which lindelta takes)
     work = Path(args.work)
     fam_dir = work / args.child
     fam_dir.mkdir(parents=True, exist_ok=True)
