@@ -112,6 +112,12 @@ def test_no_import_circles():
             a, b = node(mod), node(d)
             if a != b and b != "lindelta":
                 edges.setdefault(a, set()).add(b)
+    assert not _cycles(edges), _cycles(edges)
+
+
+def _cycles(edges: dict) -> list:
+    """The circles of a directed graph {node: successors} met by a depth-first
+    walk (each as its path, first node repeated at the end)."""
     seen, stack, cycles = set(), [], []
 
     def visit(n):
@@ -123,12 +129,13 @@ def test_no_import_circles():
         seen.add(n)
         stack.append(n)
         for m in sorted(edges.get(n, ())):
-            visit(m)
+            if m in edges:
+                visit(m)
         stack.pop()
 
     for n in sorted(edges):
         visit(n)
-    assert not cycles, cycles
+    return cycles
 
 
 @pytest.mark.parametrize("mod,expected", [("lindelta.plants.mujoco", 5),
@@ -143,21 +150,4 @@ def test_no_import_circles_between_modules_even_inside_a_package():
     """The same, module by module (a package is its ``__init__``): e.g.
     plants.base and plants.mujoco import each other in neither direction."""
     g = graph()
-    seen, stack, cycles = set(), [], []
-
-    def visit(n):
-        if n in stack:
-            cycles.append(stack[stack.index(n):] + [n])
-            return
-        if n in seen:
-            return
-        seen.add(n)
-        stack.append(n)
-        for m in sorted(g.get(n, ())):
-            if m in g:
-                visit(m)
-        stack.pop()
-
-    for n in sorted(g):
-        visit(n)
-    assert not cycles, cycles
+    assert not _cycles(g), _cycles(g)

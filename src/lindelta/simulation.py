@@ -770,8 +770,8 @@ def warm_up(plant=("rigid-rod",), controller=None, trajectory=None, **simulate_k
                     continue
                 if ctrl is not None:
                     _warm_run(p, ctrl, Helix.paper(), {})
-        return compile_seconds() - c0
-    _warm_run(plant, controller, trajectory, simulate_kwargs)
+    else:
+        _warm_run(plant, controller, trajectory, simulate_kwargs)
     return compile_seconds() - c0
 
 

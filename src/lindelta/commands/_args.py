@@ -7,7 +7,7 @@ import math
 
 
 def positive_int(text: str) -> int:
-    """An integer >= 1 (``--fps``)."""
+    """An integer >= 1 (``animate --fps``, ``excite --periods``, ...)."""
     try:
         v = int(text)
     except ValueError:
@@ -33,6 +33,15 @@ def workers(text: str) -> int:
 
 #: the help of ``--workers`` (sweep, compare, tune)
 WORKERS_HELP = "local worker processes (default: all cores; 0: this process)"
+
+
+def add_executor_options(p) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS``, the same for sweep,
+    compare and tune (where their runs go: :mod:`lindelta.sweep.executors`)."""
+    p.add_argument("--workers", type=workers, default=None, help=WORKERS_HELP)
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask cluster at this scheduler address (tcp://host:port; "
+                        'needs pip install "lindelta[cluster]")')
 
 
 def whole_count(text: str) -> int:

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from ._args import WORKERS_HELP, workers
+from ._args import add_executor_options
 
 
 def add_parser(sub):
     p = sub.add_parser("compare")
     p.add_argument("config", metavar="CONFIG.toml")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=workers, default=None, help=WORKERS_HELP)
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask cluster at this scheduler address (tcp://host:port)")
+    add_executor_options(p)
     p.add_argument("--force", action="store_true",
                    help="start over in a directory that holds another comparison")
     p.set_defaults(func=run)

@@ -5,16 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import EXIT_OK
-from ._args import WORKERS_HELP, workers
+from ._args import add_executor_options
 
 
 def add_parser(sub):
     p = sub.add_parser("sweep")
     p.add_argument("sweep", metavar="SWEEP.toml")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=workers, default=None, help=WORKERS_HELP)
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask cluster at this scheduler address")
+    add_executor_options(p)
     p.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
                    help="with --scheduler: how long to wait for a Dask worker (default 60)")
     p.add_argument("--force", action="store_true",

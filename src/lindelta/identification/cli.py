@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..commands._args import positive_int
+
 
 def _positive(text: str) -> float:
     try:
@@ -19,16 +21,6 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
     return v
 
 
@@ -103,9 +95,9 @@ def add_parser(subparsers) -> None:
                         "nominal masses")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--period", type=_positive, default=5.0, help="base period, s (default 5)")
-    p.add_argument("--periods", type=_count, default=4,
+    p.add_argument("--periods", type=positive_int, default=4,
                    help="periods in the CSV to play (default 4)")
-    p.add_argument("--harmonics", type=_count, default=5, help="harmonics per axis (default 5)")
+    p.add_argument("--harmonics", type=positive_int, default=5, help="harmonics per axis (default 5)")
     p.add_argument("--v-max", type=_positive, default=None,
                    help="slider speed limit, m/s (default: the file's [actuators] speed_limit, "
                         f"else {DEFAULT_V_MAX:g}; never above the file's)")
@@ -113,9 +105,9 @@ def add_parser(subparsers) -> None:
                    help="actuator force limit of the nominal model, N (default: the file's "
                         f"[actuators] force_limit, else {DEFAULT_F_MAX:g}; never above the file's)")
     p.add_argument("--rate", type=_positive, default=1000.0, help="CSV sample rate, Hz")
-    p.add_argument("--starts", type=_count, default=3, help="optimiser starting points")
+    p.add_argument("--starts", type=positive_int, default=3, help="optimiser starting points")
     p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
-    p.add_argument("--iterations", type=_count, default=150,
+    p.add_argument("--iterations", type=positive_int, default=150,
                    help="optimiser iterations per start (default 150)")
     p.add_argument("--force", action="store_true",
                    help="overwrite lindelta's own results in DIR (never other files)")
